@@ -1,0 +1,22 @@
+"""The controllers, by the names of SPEC section 4.  See :mod:`flexbase.controllers.base`."""
+
+from types import ModuleType
+
+from ..errors import FlexbaseError
+from . import extended_jacobian, pinv, pinv_vs, rns, singularity_consistent
+from .base import controller_params
+
+CONTROLLERS: dict[str, ModuleType] = {
+    mod.NAME: mod for mod in (pinv_vs, pinv, extended_jacobian, singularity_consistent, rns)
+}
+
+
+def get_controller(name: str) -> ModuleType:
+    """The controller module called ``name``."""
+    try:
+        return CONTROLLERS[name]
+    except KeyError:
+        raise FlexbaseError(f"controller: unknown {name!r}; allowed: {', '.join(CONTROLLERS)}") from None
+
+
+__all__ = ["CONTROLLERS", "get_controller", "controller_params"]

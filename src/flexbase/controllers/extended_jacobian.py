@@ -1,0 +1,22 @@
+"""``extended-jacobian``: ddq = J_vs^-1 [v'_e; G_b vb], eq. (7).
+
+Exact tip tracking and exact vibration suppression while J_vs is
+invertible; both terms grow as 1/det J_vs near an algorithmic singularity,
+which is what the paper's method avoids.
+"""
+
+from numba import njit
+
+from .linalg import extended_jacobian
+
+NAME = "extended-jacobian"
+DESCRIPTION = "Square extended Jacobian J_vs = [J; H_bm] inverted (eq. 7); unbounded at algorithmic singularities"
+
+
+@njit(cache=True)
+def resolve(J, H_bm, H_m, vb, dq, params):
+    G_b, _ = params
+    m = J.shape[0]
+    _, det, adj = extended_jacobian(J, H_bm)
+    b_b = 1.0 / det
+    return b_b * adj[:, :m], b_b * (adj[:, m:] @ (G_b @ vb)), det, b_b, True

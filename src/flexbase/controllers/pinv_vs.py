@@ -1,0 +1,30 @@
+"""``pinv-vs``: the paper's method, eqs. (16)-(20).
+
+ddq = J^+ v'_e + b_b n~_b G_b vb, with n~_b the last k columns of adj(J_vs)
+(so that J n~_b = 0 and H_bm n~_b = det(J_vs) I) and b_b = 1/det J_vs:
+the second term meets the vibration-suppression constraint H_bm ddq_n =
+G_b vb (eq. 5) inside the null space of J.  Near an algorithmic singularity
+|b_b| grows without bound, so the term is switched off (b_b = 0) while
+|b_b| exceeds the threshold.
+"""
+
+import numpy as np
+from numba import njit
+
+from .linalg import extended_jacobian, right_pinv
+
+NAME = "pinv-vs"
+DESCRIPTION = "Pseudoinverse tip tracking + switched vibration-suppression null-space term (the paper, eqs. 16-20)"
+
+
+@njit(cache=True)
+def resolve(J, H_bm, H_m, vb, dq, params):
+    G_b, threshold = params
+    m = J.shape[0]
+    _, det, adj = extended_jacobian(J, H_bm)
+    b_b = 1.0 / det if det != 0.0 else np.inf
+    on = abs(b_b) <= threshold
+    if not on:
+        b_b = 0.0
+    r = b_b * (adj[:, m:] @ (G_b @ vb))
+    return right_pinv(J), r, det, b_b, on

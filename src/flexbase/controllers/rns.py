@@ -1,0 +1,28 @@
+"""``rns``: Reaction Null-Space vibration control, eq. (3), ref. [17].
+
+Vibration suppression has priority: ddq = H_bm^+ G_b vb + P zeta with
+P = I - H_bm^+ H_bm the reaction null space.  The tip is tracked inside it:
+zeta = (J P)^+ (v'_e - J H_bm^+ G_b vb), so the tip motion is reactionless.
+J P loses rank exactly at the algorithmic singularities (det J_vs = 0), where
+(J P)^+ is unbounded.
+"""
+
+import numpy as np
+from numba import njit
+
+from .linalg import extended_jacobian
+
+NAME = "rns"
+DESCRIPTION = "Reaction null-space: vibration control H_bm^+ G_b vb first, reactionless tip tracking in its null space (eq. 3)"
+
+
+@njit(cache=True)
+def resolve(J, H_bm, H_m, vb, dq, params):
+    G_b, _ = params
+    n = J.shape[1]
+    _, det, _ = extended_jacobian(J, H_bm)
+    H_pinv = np.linalg.pinv(H_bm)
+    P = np.eye(n) - H_pinv @ H_bm
+    L = P @ np.linalg.pinv(J @ P)
+    vs = H_pinv @ (G_b @ vb)
+    return L, vs - L @ (J @ vs), det, 0.0, True

@@ -1,0 +1,37 @@
+"""``singularity-consistent``: ddq = b_m n_m + b_b n_b, eqs. (8)-(14), ref. [18].
+
+The null space of the column-augmented Jacobian (eq. 9) gives the two
+vector fields n_m = adj(J_vs)[:, :m] v'_e (reactionless motion along the
+path: J n_m = det(J_vs) v'_e, H_bm n_m = 0) and n_b = adj(J_vs)[:, m:] G_b vb
+(vibration suppression: J n_b = 0, H_bm n_b = det(J_vs) G_b vb).  Both are
+polynomial in the configuration, hence bounded everywhere, singular or not.
+
+Choosing b_m = b_b = 1/det J_vs (eqs. 13, 14) gives back eq. (7).  Here both
+scalars are the damped reciprocal
+
+    b = det / (det^2 + eps^2),   |b| <= 1 / (2 eps),
+
+with eps = 1 / b_b_threshold, i.e. the same neighbourhood of the singularity
+that ``pinv-vs`` switches in.  Away from it (|det| >> eps) b = (1/det)(1 -
+O(eps^2/det^2)), so the controller agrees with ``extended-jacobian``; at the
+singularity b passes through 0 continuously: tip acceleration along the path
+and vibration suppression are given up there, and stability is kept (the
+Singularity-Consistent trade).
+"""
+
+from numba import njit
+
+from .linalg import extended_jacobian
+
+NAME = "singularity-consistent"
+DESCRIPTION = "b_m n_m + b_b n_b from the column-augmented Jacobian (eqs. 8-14), b = det/(det^2+eps^2) bounded"
+
+
+@njit(cache=True)
+def resolve(J, H_bm, H_m, vb, dq, params):
+    G_b, threshold = params
+    m = J.shape[0]
+    eps = 1.0 / threshold
+    _, det, adj = extended_jacobian(J, H_bm)
+    b = det / (det * det + eps * eps)
+    return b * adj[:, :m], b * (adj[:, m:] @ (G_b @ vb)), det, b, True

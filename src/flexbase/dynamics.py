@@ -1,0 +1,186 @@
+"""The partitioned terms of eq. (1), computed by Pinocchio.
+
+For any robot (planar chain or URDF) a Pinocchio model is built with the k
+base deflection joints first and the n arm joints after them, so that the
+mass matrix partitions as ``[[H_b, H_bm], [H_bm^T, H_m]]`` and the bias
+forces as ``[c_b; c_m]``.
+
+State layout: ``x = [xi (k), q (n), vb (k), dq (n)]`` (every joint has one
+coordinate; URDF continuous joints are read as revolute ones).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .model import Robot
+from .planar import passive_force
+
+#: Rotational inertia of the planar base body [kg m^2] per kg of base mass;
+#: it never enters the planar motion (the base only translates), but both
+#: rigid-body engines need a positive one.
+BASE_GYRATION_SQ = 0.01
+#: Inertia of a planar link about its own axis, as a share of its in-plane
+#: inertia; off-plane, so it never enters the motion either.
+LINK_AXIAL_SHARE = 0.01
+
+
+@dataclass
+class PinocchioModel:
+    """A Pinocchio model of a robot with what the dynamics functions need.
+
+    Attributes
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+    tip_id : int
+        Frame index of the tip.
+    arm_root : int
+        Joint index of the first arm joint (its subtree is the arm).
+    k, n, m : int
+        Base directions, arm joints, task dimension.
+    K_b, D_b : ndarray, shape (k, k)
+    D_m : ndarray, shape (n,)
+    """
+
+    model: pin.Model
+    data: pin.Data
+    tip_id: int
+    arm_root: int
+    k: int
+    n: int
+    m: int
+    K_b: np.ndarray
+    D_b: np.ndarray
+    D_m: np.ndarray
+
+
+def planar_bodies(robot: Robot):
+    """Spatial inertias of a planar chain's bodies, shared by the Pinocchio and MuJoCo builders.
+
+    Returns
+    -------
+    list of (mass [kg], com (3,) [m], diagonal inertia about the com (3,) [kg m^2])
+        The base body first, then the links.
+    """
+    c = robot.planar
+    b = c.base_mass * BASE_GYRATION_SQ
+    bodies = [(c.base_mass, np.zeros(3), np.array([b, b, b]))]
+    for mass, com, inertia in zip(c.link_masses, c.link_com, c.link_inertia):
+        bodies.append((mass, np.array([com, 0.0, 0.0]), np.array([LINK_AXIAL_SHARE * inertia, inertia, inertia])))
+    return bodies
+
+
+def _planar_model(robot: Robot) -> tuple[pin.Model, int, int]:
+    chain = robot.planar
+    model = pin.Model()
+    parent = 0
+    for j, axis in enumerate(chain.base_axes):
+        joint = pin.JointModelPrismaticUnaligned(np.array([axis[0], axis[1], 0.0]))
+        parent = model.addJoint(parent, joint, pin.SE3.Identity(), f"base_{j + 1}")
+    bodies = planar_bodies(robot)
+    mass, com, diag = bodies[0]
+    model.appendBodyToJoint(parent, pin.Inertia(mass, com, np.diag(diag)), pin.SE3.Identity())
+    placement = pin.SE3.Identity()
+    arm_root = None
+    for i, (mass, com, diag) in enumerate(bodies[1:]):
+        parent = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint_{i + 1}")
+        arm_root = arm_root or parent
+        model.appendBodyToJoint(parent, pin.Inertia(mass, com, np.diag(diag)), pin.SE3.Identity())
+        placement = pin.SE3(np.eye(3), np.array([chain.link_lengths[i], 0.0, 0.0]))
+    tip = model.addFrame(pin.Frame(robot.tip_frame, parent, placement, pin.FrameType.OP_FRAME))
+    return model, tip, arm_root
+
+
+def build_pinocchio(robot: Robot) -> PinocchioModel:
+    """Build the Pinocchio model of ``robot`` (planar chain or URDF)."""
+    if robot.planar is not None:
+        model, tip, arm_root = _planar_model(robot)
+    else:
+        from .robot_file import urdf_model
+
+        model, tip, arm_root = urdf_model(robot)
+    model.gravity.linear = robot.gravity
+    return PinocchioModel(
+        model=model,
+        data=model.createData(),
+        tip_id=tip,
+        arm_root=arm_root,
+        k=robot.k,
+        n=robot.n,
+        m=robot.m,
+        K_b=np.ascontiguousarray(robot.K_b),
+        D_b=np.ascontiguousarray(robot.D_b),
+        D_m=robot.D_m.copy(),
+    )
+
+
+def pinocchio_terms(x: np.ndarray, pm: PinocchioModel):
+    """Every term the controllers and the logger need, at state ``x``, from Pinocchio.
+
+    Parameters
+    ----------
+    x : ndarray, shape (2 nv,)
+        State ``[xi, q, vb, dq]`` [m, rad, m/s, rad/s].
+    pm : PinocchioModel
+
+    Returns
+    -------
+    tuple
+        ``(M (nv, nv), nle (nv,), Jt (m, nv), Jtdv (m,), tip (m,), com (3,),
+        Jc (3, nv), Jcdv (3,))`` as in :func:`flexbase.planar.planar_terms`;
+        for the ``pose`` task the last three rows of ``Jt`` and ``Jtdv`` are
+        angular and ``tip`` holds the position and a rotation vector.
+    """
+    model, data = pm.model, pm.data
+    nv = model.nv
+    q, v = x[:nv], x[nv:]
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    nle = pin.nonLinearEffects(model, data, q, v)
+    pin.forwardKinematics(model, data, q, v, np.zeros(nv))
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    frame = pin.LOCAL_WORLD_ALIGNED
+    J6 = pin.getFrameJacobian(model, data, pm.tip_id, frame)
+    a6 = pin.getFrameClassicalAcceleration(model, data, pm.tip_id, frame)
+    placement = data.oMf[pm.tip_id]
+    if pm.m == 6:
+        rows = slice(0, 6)
+        drift = np.concatenate([a6.linear, a6.angular])
+        tip = np.concatenate([placement.translation, pin.log3(placement.rotation)])
+    else:
+        rows = slice(0, pm.m)
+        drift = a6.linear[: pm.m]
+        tip = placement.translation[: pm.m].copy()
+    Jc = pin.jacobianSubtreeCenterOfMass(model, data, q, pm.arm_root)
+    pin.centerOfMass(model, data, q, v, np.zeros(nv), True)
+    # subtree centres of mass come in the subtree root joint's frame
+    root = data.oMi[pm.arm_root]
+    com = root.act(data.com[pm.arm_root])
+    Jcdv = root.rotation @ data.acom[pm.arm_root]
+    return M, nle, np.ascontiguousarray(J6[rows]), drift, tip, com, Jc, Jcdv
+
+
+def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel) -> np.ndarray:
+    """Forward dynamics of eq. (1) by Pinocchio's ABA.
+
+    Parameters
+    ----------
+    x : ndarray, shape (2 nv,)
+        State [m, rad, m/s, rad/s].
+    tau : ndarray, shape (n,)
+        Arm joint torques [N m].
+    pm : PinocchioModel
+
+    Returns
+    -------
+    ndarray, shape (nv,)
+        Accelerations ``[ab; ddq]`` [m/s^2, rad/s^2].
+    """
+    nv = pm.model.nv
+    f = passive_force(x, pm.K_b, pm.D_b, pm.D_m)
+    f[pm.k :] += tau
+    return pin.aba(pm.model, pm.data, x[:nv], x[nv:], f).copy()

@@ -1,0 +1,277 @@
+"""Robot descriptions: the frozen parameters object, presets and validation.
+
+A robot is an arm of ``n`` actuated joints on a base that deflects elastically
+in ``k`` directions (passive joints with stiffness ``K_b`` and damping
+``D_b``); the arm joints have viscous damping ``D_m``.  Two kinds of
+description exist:
+
+* a :class:`PlanarChain` -- a planar serial arm of revolute joints about z on a
+  base that translates in the x-y plane.  ``paper-3r`` is one.  Its dynamics
+  have a compiled fast path that the tests hold equal to Pinocchio.
+* a URDF file plus the names of its base joints and tip frame (SPEC section 6).
+
+All quantities are SI: m, kg, kg m^2, N/m, N s/m, N m s/rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import FlexbaseError
+
+TASKS = {"position-2d": 2, "position-3d": 3, "pose": 6}
+
+
+def check_finite_positive(name: str, values, allow_zero: bool = False) -> np.ndarray:
+    """Return ``values`` as a float array after checking it is finite and positive.
+
+    Raises
+    ------
+    FlexbaseError
+        Naming ``name`` when a value is NaN, infinite, or not positive.
+    """
+    arr = as_float_array(name, values)
+    if allow_zero:
+        if np.any(arr < 0):
+            raise FlexbaseError(f"{name}: must be >= 0, got {arr.tolist()}")
+    elif np.any(arr <= 0):
+        raise FlexbaseError(f"{name}: must be > 0, got {arr.tolist()}")
+    return arr
+
+
+def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
+    """Convert ``values`` to a finite float array, optionally of a given length.
+
+    Raises
+    ------
+    FlexbaseError
+        Naming ``name`` for non-numbers, NaN or inf, or a wrong length.
+    """
+    try:
+        arr = np.array(values, dtype=float)
+    except (TypeError, ValueError):
+        raise FlexbaseError(f"{name}: must be a number or a list of numbers, got {values!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise FlexbaseError(f"{name}: must be finite (no NaN or inf), got {arr.tolist()}")
+    if length is not None:
+        if arr.ndim == 0:
+            raise FlexbaseError(f"{name}: must be a list of {length} numbers, got one number")
+        if arr.shape != (length,):
+            raise FlexbaseError(f"{name}: must have {length} values, got {arr.size}")
+    return arr
+
+
+def per_axis(name: str, value, length: int) -> np.ndarray:
+    """A scalar broadcast to ``length`` values, or a list of exactly ``length`` values."""
+    arr = as_float_array(name, value)
+    if arr.ndim == 0:
+        return np.full(length, float(arr))
+    return as_float_array(name, value, length)
+
+
+def square_matrix(name: str, value, size: int) -> np.ndarray:
+    """A scalar (times identity), a list of ``size`` diagonal values, or a size-by-size matrix."""
+    arr = as_float_array(name, value)
+    if arr.ndim == 0:
+        return float(arr) * np.eye(size)
+    if arr.shape == (size,):
+        return np.diag(arr)
+    if arr.shape == (size, size):
+        return arr
+    raise FlexbaseError(f"{name}: must be a scalar, {size} values or a {size}x{size} matrix, got shape {arr.shape}")
+
+
+@dataclass(frozen=True, eq=False)
+class PlanarChain:
+    """A planar arm of revolute z joints on a base translating in the x-y plane.
+
+    Joint 1 sits at the base body's origin; joint i+1 at distance
+    ``link_lengths[i]`` along link i; the tip at the far end of the last link.
+
+    Attributes
+    ----------
+    base_axes : ndarray, shape (k, 2)
+        Unit directions (inertial x-y) of the base's prismatic deflections.
+    base_mass : float
+        Mass of the base body [kg].
+    link_lengths, link_masses, link_com, link_inertia : ndarray, shape (n,)
+        Length [m], mass [kg], centre-of-mass distance from the link's joint
+        along the link [m], and inertia about the centre of mass about z
+        [kg m^2], per link.
+    """
+
+    base_axes: np.ndarray
+    base_mass: float
+    link_lengths: np.ndarray
+    link_masses: np.ndarray
+    link_com: np.ndarray
+    link_inertia: np.ndarray
+
+    def __post_init__(self):
+        axes = as_float_array("base.axes", self.base_axes)
+        if axes.ndim != 2 or axes.shape[1] != 2 or not 1 <= axes.shape[0] <= 2:
+            raise FlexbaseError("base.axes: must be 1 or 2 directions of 2 values each (planar base)")
+        norms = np.linalg.norm(axes, axis=1)
+        if np.any(norms < 1e-9):
+            raise FlexbaseError("base.axes: a direction has zero length")
+        axes = axes / norms[:, None]
+        if axes.shape[0] == 2 and abs(np.linalg.det(axes)) < 1e-6:
+            raise FlexbaseError("base.axes: the two directions are parallel")
+        object.__setattr__(self, "base_axes", axes)
+        object.__setattr__(self, "base_mass", float(check_finite_positive("base.mass", self.base_mass)))
+        lengths = check_finite_positive("links.lengths", self.link_lengths)
+        n = lengths.size
+        if lengths.ndim != 1 or n < 2:
+            raise FlexbaseError("links.lengths: must list at least 2 links")
+        object.__setattr__(self, "link_lengths", lengths)
+        object.__setattr__(self, "link_masses", check_finite_positive("links.masses", per_axis("links.masses", self.link_masses, n)))
+        com = check_finite_positive("links.com", per_axis("links.com", self.link_com, n), allow_zero=True)
+        if np.any(com > lengths):
+            raise FlexbaseError("links.com: each centre of mass must lie on its link (0 <= com <= length)")
+        object.__setattr__(self, "link_com", com)
+        object.__setattr__(self, "link_inertia", check_finite_positive("links.inertia", per_axis("links.inertia", self.link_inertia, n)))
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A redundant arm on an elastic base.
+
+    Attributes
+    ----------
+    name : str
+        Preset name or file path the robot came from.
+    k, n, m : int
+        Base deflection directions, arm joints, task dimension.
+    task : str
+        ``position-2d``, ``position-3d`` or ``pose``.
+    K_b, D_b : ndarray, shape (k, k)
+        Base stiffness [N/m or N m/rad] and damping [N s/m or N m s/rad].
+    D_m : ndarray, shape (n,)
+        Arm joint damping (diagonal) [N m s/rad].
+    gravity : ndarray, shape (3,)
+        Gravity [m/s^2]; zero for the paper's horizontal plane.
+    planar : PlanarChain or None
+        The planar chain, when the robot is one.
+    urdf : Path or None
+        URDF file of a URDF-described robot.
+    base_joints : tuple of str
+        Names of the URDF joints that are the base deflection (URDF robots).
+    tip_frame : str
+        Name of the tip frame.
+    """
+
+    name: str
+    k: int
+    n: int
+    task: str
+    K_b: np.ndarray
+    D_b: np.ndarray
+    D_m: np.ndarray
+    gravity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    planar: PlanarChain | None = None
+    urdf: Path | None = None
+    base_joints: tuple = ()
+    tip_frame: str = "tip"
+
+    def __post_init__(self):
+        if self.task not in TASKS:
+            raise FlexbaseError(f"task: must be one of {', '.join(TASKS)}, got {self.task!r}")
+        object.__setattr__(self, "K_b", square_matrix("base.stiffness", self.K_b, self.k))
+        object.__setattr__(self, "D_b", square_matrix("base.damping", self.D_b, self.k))
+        object.__setattr__(self, "D_m", check_finite_positive("joint_damping", per_axis("joint_damping", self.D_m, self.n), allow_zero=True))
+        object.__setattr__(self, "gravity", as_float_array("gravity", self.gravity, 3))
+        for label, mat in (("base.stiffness", self.K_b), ("base.damping", self.D_b)):
+            if not np.allclose(mat, mat.T):
+                raise FlexbaseError(f"{label}: must be symmetric")
+        if np.any(np.linalg.eigvalsh(self.K_b) <= 0):
+            raise FlexbaseError("base.stiffness: must be positive (definite), got " + str(self.K_b.tolist()))
+        if np.any(np.linalg.eigvalsh(self.D_b) < 0):
+            raise FlexbaseError("base.damping: must be >= 0 (positive semi-definite), got " + str(self.D_b.tolist()))
+        if self.n <= self.m:
+            raise FlexbaseError(f"task: {self.task} needs more than {self.m} arm joints for redundancy, the arm has {self.n}")
+        if self.planar is not None and self.task != "position-2d":
+            raise FlexbaseError("task: a planar chain supports only position-2d")
+
+    @property
+    def m(self) -> int:
+        """Task dimension."""
+        return TASKS[self.task]
+
+    @property
+    def nv(self) -> int:
+        """Generalized velocities: k base directions then n arm joints."""
+        return self.k + self.n
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled planar fast path applies (planar chain, no gravity)."""
+        return self.planar is not None and not np.any(self.gravity)
+
+    def reach(self) -> tuple[float, float]:
+        """Inner and outer reach of the tip from joint 1 [m] (planar chains only)."""
+        lengths = self.planar.link_lengths
+        outer = float(lengths.sum())
+        inner = max(0.0, float(lengths.max() - (outer - lengths.max())))
+        return inner, outer
+
+
+def paper_3r() -> Robot:
+    """The default robot of SPEC section 2: the paper's planar 3R arm on a base deflecting in x."""
+    lengths = np.array([0.4, 0.3, 0.2])
+    masses = np.array([1.0, 1.0, 0.5])
+    chain = PlanarChain(
+        base_axes=np.array([[1.0, 0.0]]),
+        base_mass=5.0,
+        link_lengths=lengths,
+        link_masses=masses,
+        link_com=lengths / 2,
+        link_inertia=masses * lengths**2 / 12,
+    )
+    return Robot(name="paper-3r", k=1, n=3, task="position-2d", K_b=500.0, D_b=1.0, D_m=0.05, planar=chain)
+
+
+def planar_4r_xy() -> Robot:
+    """A planar 4R arm on a base that deflects in x and y (k = 2), for the k > 1 case."""
+    lengths = np.array([0.4, 0.3, 0.25, 0.15])
+    masses = np.array([1.0, 0.8, 0.6, 0.3])
+    chain = PlanarChain(
+        base_axes=np.eye(2),
+        base_mass=5.0,
+        link_lengths=lengths,
+        link_masses=masses,
+        link_com=lengths / 2,
+        link_inertia=masses * lengths**2 / 12,
+    )
+    return Robot(name="planar-4r-xy", k=2, n=4, task="position-2d", K_b=[500.0, 800.0], D_b=1.0, D_m=0.05, planar=chain)
+
+
+PRESETS = {
+    "paper-3r": (paper_3r, "The paper's planar 3R arm on a base deflecting along x (SPEC section 2)"),
+    "planar-4r-xy": (planar_4r_xy, "A planar 4R arm on a base deflecting in x and y (k = 2)"),
+}
+
+
+def load_robot(spec: str, relative_to: Path | None = None) -> Robot:
+    """A robot from a preset name or a robot TOML path.
+
+    Parameters
+    ----------
+    spec : str
+        Preset name (see :data:`PRESETS`) or path to a robot TOML file.
+    relative_to : Path, optional
+        Folder that a relative TOML path is taken from.
+    """
+    if spec in PRESETS:
+        return PRESETS[spec][0]()
+    path = Path(spec)
+    if relative_to is not None and not path.is_absolute():
+        path = relative_to / path
+    if path.suffix != ".toml":
+        raise FlexbaseError(f"robot: unknown preset {spec!r}; allowed: {', '.join(PRESETS)} or a path to a robot .toml")
+    from .robot_file import load_robot_toml
+
+    return load_robot_toml(path)
+

@@ -1,0 +1,170 @@
+"""Compiled dynamics of a planar chain: the fast special path for :class:`PlanarChain` robots.
+
+Pinocchio (:mod:`flexbase.dynamics`) is the reference; ``tests/test_planar.py``
+holds every term computed here equal to it to 1e-10.  The chain is small
+enough that the terms follow from Kane's form of the equations of motion,
+
+    M = sum_i m_i Jv_i^T Jv_i + I_i jw_i jw_i^T,   c = sum_i m_i Jv_i^T (Jv_i' v),
+
+with Jv_i the Jacobian of link i's centre of mass and jw_i its (constant)
+angular-velocity row; there is no gyroscopic term in the plane.
+
+State layout (all functions): ``x = [xi (k), q (n), vb (k), dq (n)]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .model import Robot
+
+
+def planar_params(robot: Robot) -> tuple:
+    """The parameter tuple that the compiled functions take.
+
+    Returns
+    -------
+    tuple
+        ``(base_axes (k, 2), base_mass (1,), link_lengths (n,), link_masses (n,),
+        link_com (n,), link_inertia (n,), K_b (k, k), D_b (k, k), D_m (n,))``.
+    """
+    c = robot.planar
+    return (
+        np.ascontiguousarray(c.base_axes),
+        np.array([c.base_mass]),
+        c.link_lengths.copy(),
+        c.link_masses.copy(),
+        c.link_com.copy(),
+        c.link_inertia.copy(),
+        np.ascontiguousarray(robot.K_b),
+        np.ascontiguousarray(robot.D_b),
+        robot.D_m.copy(),
+    )
+
+
+@njit(cache=True)
+def _point(axes, lengths, phi, w, x, link, dist):
+    """Position, Jacobian (2, nv) and velocity-product acceleration J'v of a point on a link.
+
+    The point lies ``dist`` along link ``link`` from its joint.
+    """
+    k = axes.shape[0]
+    nv = k + lengths.shape[0]
+    pos = np.zeros(2)
+    for j in range(k):
+        pos += x[j] * axes[j]
+    jac = np.zeros((2, nv))
+    for j in range(k):
+        jac[0, j] = axes[j, 0]
+        jac[1, j] = axes[j, 1]
+    jdv = np.zeros(2)
+    col = np.zeros(2)
+    for j in range(link, -1, -1):
+        d = dist if j == link else lengths[j]
+        c = np.cos(phi[j])
+        s = np.sin(phi[j])
+        pos[0] += d * c
+        pos[1] += d * s
+        col[0] -= d * s
+        col[1] += d * c
+        jac[0, k + j] = col[0]
+        jac[1, k + j] = col[1]
+        jdv[0] -= d * w[j] ** 2 * c
+        jdv[1] -= d * w[j] ** 2 * s
+    return pos, jac, jdv
+
+
+@njit(cache=True)
+def _absolute(x, k, n):
+    """Absolute link angles phi (n,) [rad] and angular velocities w (n,) [rad/s]."""
+    phi = np.cumsum(x[k : k + n])
+    w = np.cumsum(x[2 * k + n :])
+    return phi, w
+
+
+@njit(cache=True)
+def planar_mass_bias(x, p):
+    """Mass matrix M (nv, nv) and bias forces c (nv,) (Coriolis and centrifugal) [SI]."""
+    axes, base_mass, lengths, masses, com, inertia = p[0], p[1], p[2], p[3], p[4], p[5]
+    k = axes.shape[0]
+    n = lengths.shape[0]
+    nv = k + n
+    phi, w = _absolute(x, k, n)
+    M = np.zeros((nv, nv))
+    for a in range(k):
+        for b in range(k):
+            M[a, b] = base_mass[0] * (axes[a, 0] * axes[b, 0] + axes[a, 1] * axes[b, 1])
+    c = np.zeros(nv)
+    for i in range(n):
+        _, jac, jdv = _point(axes, lengths, phi, w, x, i, com[i])
+        M += masses[i] * (jac.T @ jac)
+        for a in range(i + 1):
+            for b in range(i + 1):
+                M[k + a, k + b] += inertia[i]
+        c += masses[i] * (jac.T @ jdv)
+    return M, c
+
+
+@njit(cache=True)
+def planar_terms(x, p):
+    """Every term the controllers and the logger need, at state ``x``.
+
+    Returns
+    -------
+    M : ndarray, shape (nv, nv)
+        Mass matrix [kg, kg m, kg m^2].
+    nle : ndarray, shape (nv,)
+        Bias forces c = [c_b; c_m] [N, N m].
+    Jt : ndarray, shape (2, nv)
+        Tip position Jacobian, inertial frame [m or m/rad].
+    Jtdv : ndarray, shape (2,)
+        Tip velocity-product acceleration J' v [m/s^2].
+    tip : ndarray, shape (2,)
+        Tip position [m].
+    com : ndarray, shape (3,)
+        Centre of mass of the arm links [m].
+    Jc : ndarray, shape (3, nv)
+        Its Jacobian.
+    Jcdv : ndarray, shape (3,)
+        Its velocity-product acceleration [m/s^2].
+    """
+    axes, lengths, masses, com_d = p[0], p[2], p[3], p[4]
+    k = axes.shape[0]
+    n = lengths.shape[0]
+    nv = k + n
+    M, nle = planar_mass_bias(x, p)
+    phi, w = _absolute(x, k, n)
+    tip, Jt, Jtdv = _point(axes, lengths, phi, w, x, n - 1, lengths[n - 1])
+    com = np.zeros(3)
+    Jc = np.zeros((3, nv))
+    Jcdv = np.zeros(3)
+    total = masses.sum()
+    for i in range(n):
+        pos, jac, jdv = _point(axes, lengths, phi, w, x, i, com_d[i])
+        f = masses[i] / total
+        com[:2] += f * pos
+        Jc[:2] += f * jac
+        Jcdv[:2] += f * jdv
+    return M, nle, Jt, Jtdv, tip, com, Jc, Jcdv
+
+
+@njit(cache=True)
+def passive_force(x, K_b, D_b, D_m):
+    """Generalized passive force -[K_b xi + D_b vb; D_m dq] (nv,) [N, N m]."""
+    k = K_b.shape[0]
+    nv = x.shape[0] // 2
+    f = np.empty(nv)
+    f[:k] = -(K_b @ x[:k]) - D_b @ x[nv : nv + k]
+    f[k:] = -D_m * x[nv + k :]
+    return f
+
+
+@njit(cache=True)
+def planar_forward(x, tau, p):
+    """Forward dynamics of eq. (1): accelerations [ab; ddq] (nv,) for arm torques ``tau`` (n,) [N m]."""
+    M, c = planar_mass_bias(x, p)
+    f = passive_force(x, p[6], p[7], p[8]) - c
+    k = p[0].shape[0]
+    f[k:] += tau
+    return np.linalg.solve(M, f)
