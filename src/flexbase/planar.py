@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .linalg import spd_solve
 from .model import Robot
 
 
@@ -44,43 +45,43 @@ def planar_params(robot: Robot) -> tuple:
 
 
 @njit(cache=True)
-def _point(axes, lengths, phi, w, x, link, dist):
-    """Position, Jacobian (2, nv) and velocity-product acceleration J'v of a point on a link.
+def _point(axes, lengths, cos, sin, w, x, link, dist, pos, jac, jdv):
+    """Position (2,), Jacobian (2, nv) and velocity-product acceleration J'v (2,) of a point on a link.
 
-    The point lies ``dist`` along link ``link`` from its joint.
+    The point lies ``dist`` along link ``link`` from its joint; the results
+    are written into ``pos``, ``jac`` and ``jdv``.
     """
     k = axes.shape[0]
-    nv = k + lengths.shape[0]
-    pos = np.zeros(2)
+    pos[:] = 0.0
+    jac[:] = 0.0
+    jdv[:] = 0.0
     for j in range(k):
-        pos += x[j] * axes[j]
-    jac = np.zeros((2, nv))
-    for j in range(k):
+        pos[0] += x[j] * axes[j, 0]
+        pos[1] += x[j] * axes[j, 1]
         jac[0, j] = axes[j, 0]
         jac[1, j] = axes[j, 1]
-    jdv = np.zeros(2)
-    col = np.zeros(2)
+    cx = 0.0
+    cy = 0.0
     for j in range(link, -1, -1):
         d = dist if j == link else lengths[j]
-        c = np.cos(phi[j])
-        s = np.sin(phi[j])
+        c = cos[j]
+        s = sin[j]
         pos[0] += d * c
         pos[1] += d * s
-        col[0] -= d * s
-        col[1] += d * c
-        jac[0, k + j] = col[0]
-        jac[1, k + j] = col[1]
+        cx -= d * s
+        cy += d * c
+        jac[0, k + j] = cx
+        jac[1, k + j] = cy
         jdv[0] -= d * w[j] ** 2 * c
         jdv[1] -= d * w[j] ** 2 * s
-    return pos, jac, jdv
 
 
 @njit(cache=True)
 def _absolute(x, k, n):
-    """Absolute link angles phi (n,) [rad] and angular velocities w (n,) [rad/s]."""
+    """Cosine and sine of the absolute link angles (n,) and the links' angular velocities (n,) [rad/s]."""
     phi = np.cumsum(x[k : k + n])
     w = np.cumsum(x[2 * k + n :])
-    return phi, w
+    return np.cos(phi), np.sin(phi), w
 
 
 @njit(cache=True)
@@ -90,19 +91,29 @@ def planar_mass_bias(x, p):
     k = axes.shape[0]
     n = lengths.shape[0]
     nv = k + n
-    phi, w = _absolute(x, k, n)
+    cos, sin, w = _absolute(x, k, n)
     M = np.zeros((nv, nv))
     for a in range(k):
         for b in range(k):
             M[a, b] = base_mass[0] * (axes[a, 0] * axes[b, 0] + axes[a, 1] * axes[b, 1])
     c = np.zeros(nv)
+    pos = np.empty(2)
+    jac = np.empty((2, nv))
+    jdv = np.empty(2)
     for i in range(n):
-        _, jac, jdv = _point(axes, lengths, phi, w, x, i, com[i])
-        M += masses[i] * (jac.T @ jac)
+        _point(axes, lengths, cos, sin, w, x, i, com[i], pos, jac, jdv)
+        mi = masses[i]
+        cols = k + i + 1  # columns beyond it are zero
+        for a in range(cols):
+            c[a] += mi * (jac[0, a] * jdv[0] + jac[1, a] * jdv[1])
+            for b in range(a, cols):
+                M[a, b] += mi * (jac[0, a] * jac[0, b] + jac[1, a] * jac[1, b])
         for a in range(i + 1):
-            for b in range(i + 1):
+            for b in range(a, i + 1):
                 M[k + a, k + b] += inertia[i]
-        c += masses[i] * (jac.T @ jdv)
+    for a in range(nv):
+        for b in range(a):
+            M[a, b] = M[b, a]
     return M, c
 
 
@@ -134,14 +145,20 @@ def planar_terms(x, p):
     n = lengths.shape[0]
     nv = k + n
     M, nle = planar_mass_bias(x, p)
-    phi, w = _absolute(x, k, n)
-    tip, Jt, Jtdv = _point(axes, lengths, phi, w, x, n - 1, lengths[n - 1])
+    cos, sin, w = _absolute(x, k, n)
+    tip = np.empty(2)
+    Jt = np.empty((2, nv))
+    Jtdv = np.empty(2)
+    _point(axes, lengths, cos, sin, w, x, n - 1, lengths[n - 1], tip, Jt, Jtdv)
     com = np.zeros(3)
     Jc = np.zeros((3, nv))
     Jcdv = np.zeros(3)
+    pos = np.empty(2)
+    jac = np.empty((2, nv))
+    jdv = np.empty(2)
     total = masses.sum()
     for i in range(n):
-        pos, jac, jdv = _point(axes, lengths, phi, w, x, i, com_d[i])
+        _point(axes, lengths, cos, sin, w, x, i, com_d[i], pos, jac, jdv)
         f = masses[i] / total
         com[:2] += f * pos
         Jc[:2] += f * jac
@@ -167,4 +184,4 @@ def planar_forward(x, tau, p):
     f = passive_force(x, p[6], p[7], p[8]) - c
     k = p[0].shape[0]
     f[k:] += tau
-    return np.linalg.solve(M, f)
+    return spd_solve(M, f)

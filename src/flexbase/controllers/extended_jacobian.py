@@ -7,7 +7,7 @@ which is what the paper's method avoids.
 
 from numba import njit
 
-from .linalg import extended_jacobian
+from ..linalg import extended_jacobian, mv
 
 NAME = "extended-jacobian"
 DESCRIPTION = "Square extended Jacobian J_vs = [J; H_bm] inverted (eq. 7); unbounded at algorithmic singularities"
@@ -19,4 +19,4 @@ def resolve(J, H_bm, H_m, vb, dq, params):
     m = J.shape[0]
     _, det, adj = extended_jacobian(J, H_bm)
     b_b = 1.0 / det
-    return b_b * adj[:, :m], b_b * (adj[:, m:] @ (G_b @ vb)), det, b_b, True
+    return b_b * adj[:, :m], b_b * mv(adj[:, m:], mv(G_b, vb)), det, b_b, True

@@ -3,7 +3,7 @@
 import numpy as np
 from numba import njit
 
-from .linalg import extended_jacobian, right_pinv
+from ..linalg import extended_jacobian, right_pinv
 
 NAME = "pinv"
 DESCRIPTION = "Pseudoinverse tip tracking, no vibration suppression (eq. 15, zeta_a = 0)"

@@ -11,7 +11,7 @@ G_b vb (eq. 5) inside the null space of J.  Near an algorithmic singularity
 import numpy as np
 from numba import njit
 
-from .linalg import extended_jacobian, right_pinv
+from ..linalg import extended_jacobian, mv, right_pinv
 
 NAME = "pinv-vs"
 DESCRIPTION = "Pseudoinverse tip tracking + switched vibration-suppression null-space term (the paper, eqs. 16-20)"
@@ -26,5 +26,5 @@ def resolve(J, H_bm, H_m, vb, dq, params):
     on = abs(b_b) <= threshold
     if not on:
         b_b = 0.0
-    r = b_b * (adj[:, m:] @ (G_b @ vb))
+    r = b_b * mv(adj[:, m:], mv(G_b, vb))
     return right_pinv(J), r, det, b_b, on

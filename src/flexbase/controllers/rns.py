@@ -10,7 +10,7 @@ J P loses rank exactly at the algorithmic singularities (det J_vs = 0), where
 import numpy as np
 from numba import njit
 
-from .linalg import extended_jacobian
+from ..linalg import extended_jacobian
 
 NAME = "rns"
 DESCRIPTION = "Reaction null-space: vibration control H_bm^+ G_b vb first, reactionless tip tracking in its null space (eq. 3)"

@@ -21,7 +21,7 @@ Singularity-Consistent trade).
 
 from numba import njit
 
-from .linalg import extended_jacobian
+from ..linalg import extended_jacobian, mv
 
 NAME = "singularity-consistent"
 DESCRIPTION = "b_m n_m + b_b n_b from the column-augmented Jacobian (eqs. 8-14), b = det/(det^2+eps^2) bounded"
@@ -34,4 +34,4 @@ def resolve(J, H_bm, H_m, vb, dq, params):
     eps = 1.0 / threshold
     _, det, adj = extended_jacobian(J, H_bm)
     b = det / (det * det + eps * eps)
-    return b * adj[:, :m], b * (adj[:, m:] @ (G_b @ vb)), det, b, True
+    return b * adj[:, :m], b * mv(adj[:, m:], mv(G_b, vb)), det, b, True

@@ -1,24 +1,17 @@
 """Classical fourth-order Runge-Kutta on eq. (1) with the torque held constant."""
 
 import numpy as np
-from numba import njit
+
+from .._jit import specialize
 
 
-@njit(cache=True)
-def rk4(forward, p, x, tau, dt, substeps):
-    """Advance state ``x`` (2 nv,) by ``dt`` [s] in ``substeps`` RK4 steps under constant ``tau``.
+def _rk4_step(x, tau, dt, params):
+    """Advance state ``x`` (2 nv,) by ``dt`` [s] under constant ``tau`` (n,); ``params = (p, substeps)``.
 
-    Parameters
-    ----------
-    forward : callable
-        ``forward(x, tau, p) -> acc (nv,)``, the forward dynamics.
-
-    Returns
-    -------
-    x_next : ndarray, shape (2 nv,)
-    acc : ndarray, shape (nv,)
-        Accelerations at the start of the step.
+    Returns the new state and the accelerations (nv,) at the start of the step.
+    ``forward(x, tau, p) -> acc (nv,)`` is bound by :func:`make_rk4`.
     """
+    p, substeps = params
     nv = x.shape[0] // 2
     h = dt / substeps
     acc0 = np.empty(nv)
@@ -26,7 +19,7 @@ def rk4(forward, p, x, tau, dt, substeps):
     for s in range(substeps):
         xs = x
         for stage in range(4):
-            a = forward(xs, tau, p)
+            a = forward(xs, tau, p)  # noqa: F821 (bound by specialize)
             if s == 0 and stage == 0:
                 acc0[:] = a
             k[stage, :nv] = xs[nv:]
@@ -35,3 +28,16 @@ def rk4(forward, p, x, tau, dt, substeps):
                 xs = x + (h if stage == 2 else 0.5 * h) * k[stage]
         x = x + (h / 6.0) * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
     return x, acc0
+
+
+def make_rk4(forward, compiled: bool):
+    """A plant step ``step(x, tau, dt, (p, substeps)) -> (x_next, acc)`` integrating ``forward`` by RK4.
+
+    Parameters
+    ----------
+    forward : callable
+        ``forward(x, tau, p) -> acc (nv,)``; compiled when ``compiled`` is true.
+    compiled : bool
+        Compile the step (numba, cached on disk) or run it as Python.
+    """
+    return specialize(_rk4_step, compiled, forward=forward)

@@ -1,0 +1,132 @@
+"""Small dense linear algebra, compiled, shared by the controllers and the planar dynamics.
+
+The matrices here are 1x1 to 7x7; for up to 3x3 closed forms avoid LAPACK's
+per-call overhead, which would otherwise dominate a control step.
+"""
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def det_small(A):
+    """Determinant of a square A (n, n); closed form for n <= 3."""
+    n = A.shape[0]
+    if n == 1:
+        return A[0, 0]
+    if n == 2:
+        return A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+    if n == 3:
+        return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+                - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+                + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+    return np.linalg.det(A)
+
+
+@njit(cache=True)
+def adjugate(A):
+    """Adjugate (transposed cofactor matrix) of a square A (n, n), exact also where A is singular.
+
+    ``A @ adjugate(A) = det(A) I`` for every A, so ``adjugate(A) / det(A)`` is
+    the inverse where it exists.
+    """
+    n = A.shape[0]
+    adj = np.empty((n, n))
+    if n == 1:
+        adj[0, 0] = 1.0
+        return adj
+    minor = np.empty((n - 1, n - 1))
+    for i in range(n):
+        for j in range(n):
+            r = 0
+            for a in range(n):
+                if a == i:
+                    continue
+                c = 0
+                for b in range(n):
+                    if b == j:
+                        continue
+                    minor[r, c] = A[a, b]
+                    c += 1
+                r += 1
+            sign = 1.0 if (i + j) % 2 == 0 else -1.0
+            adj[j, i] = sign * det_small(minor)
+    return adj
+
+
+@njit(cache=True)
+def inv_small(A):
+    """Inverse of a square A (n, n); by the adjugate for n <= 3."""
+    if A.shape[0] <= 3:
+        return adjugate(A) / det_small(A)
+    return np.linalg.inv(A)
+
+
+@njit(cache=True)
+def right_pinv(J):
+    """Moore-Penrose pseudoinverse J^T (J J^T)^-1 of a full-row-rank J (m, n) -> (n, m)."""
+    return mm(J.T, inv_small(mm(J, J.T)))
+
+
+@njit(cache=True)
+def extended_jacobian(J, H_bm):
+    """J_vs = [J; H_bm] (n, n), its determinant and its adjugate."""
+    J_vs = np.vstack((J, H_bm))
+    return J_vs, det_small(J_vs), adjugate(J_vs)
+
+
+@njit(cache=True)
+def spd_solve(M, f):
+    """Solve M a = f for a symmetric positive definite M (n, n) by Cholesky, f (n,)."""
+    n = M.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = M[j, j]
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        L[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            L[i, j] = s / L[j, j]
+    y = np.empty(n)
+    for i in range(n):
+        s = f[i]
+        for p in range(i):
+            s -= L[i, p] * y[p]
+        y[i] = s / L[i, i]
+    a = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for p in range(i + 1, n):
+            s -= L[p, i] * a[p]
+        a[i] = s / L[i, i]
+    return a
+
+
+@njit(cache=True)
+def mm(A, B):
+    """Matrix product A (p, q) B (q, r) by plain loops: faster than a BLAS call at these sizes."""
+    p, q = A.shape
+    r = B.shape[1]
+    C = np.zeros((p, r))
+    for i in range(p):
+        for j in range(q):
+            a = A[i, j]
+            for c in range(r):
+                C[i, c] += a * B[j, c]
+    return C
+
+
+@njit(cache=True)
+def mv(A, x):
+    """Matrix-vector product A (p, q) x (q,) by plain loops."""
+    p, q = A.shape
+    y = np.zeros(p)
+    for i in range(p):
+        s = 0.0
+        for j in range(q):
+            s += A[i, j] * x[j]
+        y[i] = s
+    return y

@@ -1,0 +1,58 @@
+"""The summary metrics of SPEC section 5, from a :class:`SimulationResult`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Length of the final window of ``residual_base_deflection_m`` [s].
+RESIDUAL_WINDOW_S = 1.0
+
+
+def translational(result) -> np.ndarray:
+    """Norm of the translational part of the base deflection over time (N,) [m].
+
+    Planar chains deflect only by translation; URDF robots mark their
+    prismatic base joints in ``result.params["prismatic"]``.
+    """
+    mask = result.params.get("prismatic")
+    xi = result.xi if mask is None else result.xi[:, np.asarray(mask, dtype=bool)]
+    return np.linalg.norm(xi, axis=1) if xi.shape[1] else np.zeros(len(result.t))
+
+
+def sign_changes(t: np.ndarray, y: np.ndarray) -> list[float]:
+    """Times where ``y`` changes sign, linearly interpolated between samples [s]."""
+    s = np.sign(y)
+    idx = np.flatnonzero((s[:-1] * s[1:] < 0))
+    return [float(t[i] + (t[i + 1] - t[i]) * y[i] / (y[i] - y[i + 1])) for i in idx]
+
+
+def off_intervals(t: np.ndarray, active: np.ndarray) -> list[list[float]]:
+    """[start, end] pairs [s] of the runs of samples where ``active`` is 0."""
+    off = np.concatenate([[False], active < 0.5, [False]])
+    edges = np.flatnonzero(np.diff(off.astype(int)))
+    return [[float(t[a]), float(t[b - 1])] for a, b in zip(edges[::2], edges[1::2])]
+
+
+def summarize(result) -> dict:
+    """The summary.json object of SPEC section 5."""
+    t = result.t
+    empty = len(t) == 0
+    defl = translational(result)
+    window = t >= (t[-1] - RESIDUAL_WINDOW_S) if not empty else np.zeros(0, bool)
+    return {
+        "scenario": result.scenario,
+        "controller": result.controller,
+        "plant": result.plant,
+        "completed": result.completed,
+        "status": result.status,
+        "message": result.message,
+        "t_end": float(t[-1]) if not empty else 0.0,
+        "peak_base_deflection_m": float(defl.max()) if not empty else 0.0,
+        "residual_base_deflection_m": float(defl[window].max()) if not empty else 0.0,
+        "max_tip_error_m": float(result.tip_err.max()) if not empty else 0.0,
+        "rms_tip_error_m": float(np.sqrt(np.mean(result.tip_err**2))) if not empty else 0.0,
+        "max_joint_speed_rad_s": float(np.abs(result.dq).max()) if not empty else 0.0,
+        "singularity_crossings_s": sign_changes(t, result.det_jvs),
+        "vs_off_intervals_s": off_intervals(t, result.vs_active),
+        "wall_time_s": float(result.wall_time_s),
+    }

@@ -1,0 +1,228 @@
+"""Scenarios: a robot, a path, a controller and its gains, and how to simulate (SPEC sections 3 and 6)."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .controllers import get_controller
+from .errors import FlexbaseError
+from .model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, square_matrix
+
+PLANTS = ("pinocchio", "mujoco")
+BASE_ACCELERATION = ("model", "measured")
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Everything one closed-loop run needs.
+
+    Attributes
+    ----------
+    name : str
+    robot : Robot
+    controller : str
+        A name of SPEC section 4 (``flexbase list``).
+    plant : str
+        ``pinocchio`` or ``mujoco``.
+    q0 : ndarray, shape (n,)
+        Initial joint angles [rad].
+    xi0, vb0 : ndarray, shape (k,)
+        Initial base deflection [m or rad] and velocity [m/s or rad/s].
+    displacement : ndarray, shape (m,)
+        Straight-line tip displacement, inertial frame [m].
+    duration : float
+        Path duration T [s] (quintic rest-to-rest).
+    settle : float
+        Time simulated after the path ends [s].
+    control_rate : float
+        Control sampling rate [Hz], zero-order hold on the torque.
+    kp, kv : ndarray, shape (m,)
+        Tip feedback gains [s^-2], [s^-1].
+    G_b : ndarray, shape (k, k)
+        Vibration-suppression gain [kg/s].
+    b_b_threshold : float
+        Vibration suppression off while |b_b| exceeds it [1/(kg m^3)].
+    substeps : int
+        RK4 steps per control step.
+    max_joint_speed : float
+        Divergence bound on |dq| [rad/s].
+    base_acceleration : str
+        ``model`` (predicted, the algebraic loop solved exactly) or
+        ``measured`` (the last sample's plant value plus noise).
+    accel_noise : float
+        Standard deviation of the measured base acceleration's noise [m/s^2].
+    velocity_noise : float
+        Standard deviation of noise on the measured base velocity [m/s].
+    torque_limit : ndarray, shape (n,), or None
+        Joint torque saturation [N m]; None for none.
+    seed : int
+        Seed of every random draw of the run.
+    """
+
+    name: str
+    robot: Robot
+    q0: np.ndarray
+    displacement: np.ndarray
+    duration: float
+    controller: str = "pinv-vs"
+    plant: str = "pinocchio"
+    settle: float = 3.0
+    control_rate: float = 1000.0
+    xi0: np.ndarray | None = None
+    vb0: np.ndarray | None = None
+    kp: np.ndarray | float = 20000.0
+    kv: np.ndarray | float = 200.0
+    G_b: np.ndarray | float = 30.0
+    b_b_threshold: float = 1.0e4
+    substeps: int = 1
+    max_joint_speed: float = 1000.0
+    base_acceleration: str = "model"
+    accel_noise: float = 0.0
+    velocity_noise: float = 0.0
+    torque_limit: np.ndarray | float | None = None
+    seed: int = 0
+    path_type: str = field(default="line")
+
+    def __post_init__(self):
+        r = self.robot
+        get_controller(self.controller)
+        if self.plant not in PLANTS:
+            raise FlexbaseError(f"plant: unknown {self.plant!r}; allowed: {', '.join(PLANTS)}")
+        if self.path_type != "line":
+            raise FlexbaseError(f"path.type: unknown {self.path_type!r}; allowed: line")
+        if self.base_acceleration not in BASE_ACCELERATION:
+            raise FlexbaseError(f"simulation.base_acceleration: unknown {self.base_acceleration!r}; allowed: {', '.join(BASE_ACCELERATION)}")
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        set_("q0", as_float_array("initial.q", self.q0, r.n))
+        set_("xi0", np.zeros(r.k) if self.xi0 is None else as_float_array("initial.xi", self.xi0, r.k))
+        set_("vb0", np.zeros(r.k) if self.vb0 is None else as_float_array("initial.vb", self.vb0, r.k))
+        set_("displacement", as_float_array("path.displacement", self.displacement, r.m))
+        for name, label in (("duration", "path.duration"), ("control_rate", "control_rate"), ("b_b_threshold", "gains.b_b_threshold"), ("max_joint_speed", "simulation.max_joint_speed")):
+            value = float(as_float_array(label, getattr(self, name)))
+            if value <= 0:
+                raise FlexbaseError(f"{label}: must be > 0, got {value}")
+            set_(name, value)
+        for name, label in (("settle", "settle"), ("accel_noise", "simulation.accel_noise"), ("velocity_noise", "simulation.velocity_noise")):
+            value = float(as_float_array(label, getattr(self, name)))
+            if value < 0:
+                raise FlexbaseError(f"{label}: must be >= 0, got {value}")
+            set_(name, value)
+        for name in ("kp", "kv"):
+            gains = per_axis(f"gains.{name}", getattr(self, name), r.m)
+            if np.any(gains <= 0):
+                raise FlexbaseError(f"gains.{name}: must be > 0, got {gains.tolist()}")
+            set_(name, gains)
+        G_b = square_matrix("gains.g_b", self.G_b, r.k)
+        if np.any(np.linalg.eigvalsh((G_b + G_b.T) / 2) < 0):
+            raise FlexbaseError(f"gains.g_b: must be >= 0 (positive semi-definite), got {G_b.tolist()}")
+        set_("G_b", G_b)
+        if self.torque_limit is not None:
+            set_("torque_limit", check_finite_positive("simulation.torque_limit", per_axis("simulation.torque_limit", self.torque_limit, r.n)))
+        if not isinstance(self.substeps, int) or self.substeps < 1:
+            raise FlexbaseError(f"simulation.substeps: must be a whole number >= 1, got {self.substeps!r}")
+        if not isinstance(self.seed, int):
+            raise FlexbaseError(f"simulation.seed: must be a whole number, got {self.seed!r}")
+
+    @property
+    def dt(self) -> float:
+        """Control step [s]."""
+        return 1.0 / self.control_rate
+
+    @property
+    def t_total(self) -> float:
+        """Simulated time T + settle [s]."""
+        return self.duration + self.settle
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+# TOML layout: table -> {key: Scenario field}
+_TOP = {"robot": None, "controller": "controller", "plant": "plant", "settle": "settle", "control_rate": "control_rate"}
+_TABLES = {
+    "initial": {"q": "q0", "xi": "xi0", "vb": "vb0"},
+    "path": {"type": "path_type", "displacement": "displacement", "duration": "duration"},
+    "gains": {"kp": "kp", "kv": "kv", "g_b": "G_b", "b_b_threshold": "b_b_threshold"},
+    "simulation": {
+        "substeps": "substeps",
+        "max_joint_speed": "max_joint_speed",
+        "base_acceleration": "base_acceleration",
+        "accel_noise": "accel_noise",
+        "velocity_noise": "velocity_noise",
+        "torque_limit": "torque_limit",
+        "seed": "seed",
+    },
+}
+_REQUIRED = ("robot", "initial.q", "path.type", "path.displacement", "path.duration")
+
+
+def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -> Scenario:
+    """A validated :class:`Scenario` from the parsed TOML layout of SPEC section 6.
+
+    Raises
+    ------
+    FlexbaseError
+        For unknown or missing keys and values out of range, naming the key.
+    """
+    kwargs = {"name": name}
+    for key, value in data.items():
+        if key in _TABLES:
+            if not isinstance(value, dict):
+                raise FlexbaseError(f"{key}: must be a table")
+            for sub, sub_value in value.items():
+                if sub not in _TABLES[key]:
+                    raise FlexbaseError(f"{key}.{sub}: unknown key; allowed: {', '.join(_TABLES[key])}")
+                kwargs[_TABLES[key][sub]] = sub_value
+        elif key in _TOP:
+            if _TOP[key]:
+                kwargs[_TOP[key]] = value
+        else:
+            raise FlexbaseError(f"{key}: unknown key; allowed: {', '.join(list(_TOP) + list(_TABLES))}")
+    for req in _REQUIRED:
+        table, _, sub = req.partition(".")
+        if (sub and sub not in data.get(table, {})) or (not sub and table not in data):
+            raise FlexbaseError(f"{req}: required key is missing")
+    if not isinstance(data["robot"], str):
+        raise FlexbaseError("robot: must be a preset name or a path to a robot TOML")
+    return Scenario(robot=load_robot(data["robot"], relative_to), **kwargs)
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise FlexbaseError(f"scenario: file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise FlexbaseError(f"scenario: {path} is not valid TOML: {exc}") from None
+
+
+def builtin_scenarios() -> dict[str, Path]:
+    """Shipped scenario files by name."""
+    folder = resources.files("flexbase") / "data" / "scenarios"
+    return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".toml")}
+
+
+def scenario_description(path: Path) -> str:
+    """The first comment line of a scenario file."""
+    first = path.read_text().splitlines()[0]
+    return first.lstrip("# ").strip()
+
+
+def load_scenario(spec: str | Path) -> Scenario:
+    """A scenario by shipped name (``paper-slow``, ``paper-fast``, ...) or TOML path."""
+    shipped = builtin_scenarios()
+    if str(spec) in shipped:
+        path = shipped[str(spec)]
+        return scenario_from_dict(_read_toml(path), str(spec), path.parent)
+    path = Path(spec)
+    if path.suffix != ".toml":
+        raise FlexbaseError(f"scenario: unknown {str(spec)!r}; allowed: {', '.join(sorted(shipped))} or a path to a .toml file")
+    return scenario_from_dict(_read_toml(path), path.stem, path.parent)

@@ -1,0 +1,340 @@
+"""The closed loop: sampled control with a zero-order hold on the torque, and its result.
+
+At every control sample ``t_i = i dt`` the controller reads the plant's
+state, computes the reference tip acceleration (eq. 17), resolves the
+redundancy (``ddq = L w + r``, see :mod:`flexbase.controllers.base`),
+obtains the base acceleration (model-predicted: the algebraic loop between
+the controller and the base row of eq. (1) solved exactly; or measured: the
+last sample's plant value plus noise), and applies the inverse dynamics of
+eq. (19).  The plant then integrates eq. (1) over one step with that torque
+held.  For planar robots on the default plant every piece is compiled and
+the whole loop runs in machine code; otherwise the same loop body runs as
+Python around Pinocchio or MuJoCo.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._jit import specialize
+from .controllers import controller_params, get_controller
+from .dynamics import build_pinocchio, pinocchio_terms
+from .errors import FlexbaseError
+from .linalg import inv_small, mm, mv
+from .planar import planar_params, planar_terms
+from .plants.mujoco_plant import make_mujoco_plant
+from .plants.pinocchio_plant import make_plant
+from .scenario import Scenario
+from .trajectory import line_params, line_reference
+
+STATUS = {0: "ok", 1: "diverged", 2: "diverged", 3: "diverged"}
+REASON = {1: "non-finite state", 2: "joint speed above the bound", 3: "non-finite torque from the controller"}
+
+
+def _control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured, vb_noise):
+    """Torque (n,) [N m], desired tip (m,), det J_vs, b_b and vs_on at state ``x``; ``resolve`` is bound."""
+    K_b, D_b, D_m = elastic
+    M, nle, Jt, Jtdv, tip, com, Jc, Jcdv = terms
+    nv = M.shape[0]
+    xi = x[:k]
+    v = x[nv:]
+    vb = v[:k] + vb_noise
+    dq = v[k:]
+    H_b = M[:k, :k]
+    H_bm = np.ascontiguousarray(M[:k, k:])
+    H_m = M[k:, k:]
+    J_b = Jt[:, :k]
+    J = np.ascontiguousarray(Jt[:, k:])
+    pd, vd, ad = ref
+    a_ref = ad + kv * (vd - mv(Jt, v)) + kp * (pd - tip)
+    L, r, det, b_b, on = resolve(J, H_bm, H_m, vb, dq, ctrl_p)  # noqa: F821 (bound by specialize)
+    A = mv(L, a_ref - Jtdv) + r
+    B = mm(L, J_b)
+    if measured:
+        ab = ab_meas
+    else:
+        ab = mv(inv_small(H_b - mm(H_bm, B)), -nle[:k] - mv(D_b, v[:k]) - mv(K_b, xi) - mv(H_bm, A))
+    ddq = A - mv(B, ab)
+    tau = mv(H_m, ddq) + mv(H_bm.T, ab) + D_m * dq + nle[k:]
+    return tau, pd, det, b_b, on
+
+
+def _loop(i0, i1, dt, x, ab_meas, k, model_p, elastic, plant_p, ctrl_p, ref_p, kp, kv, measured, noise, tau_max, qd_max,
+          X, ACC, TAU, TIP, TIPD, DIAG, COM, COMA):
+    """Control samples i0 <= i < i1 (see :func:`make_loop`); terms_fn, plant_fn, control, ref_fn are bound."""
+    nv = x.shape[0] // 2
+    last = X.shape[0] - 1
+    for i in range(i0, i1):
+        t = i * dt
+        terms = terms_fn(x, model_p)  # noqa: F821
+        ref = ref_fn(t, ref_p)  # noqa: F821
+        tau, pd, det, b_b, on = control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured, noise[i, k:])  # noqa: F821
+        if not np.all(np.isfinite(tau)):
+            return i, 3, x, ab_meas
+        tau = np.minimum(np.maximum(tau, -tau_max), tau_max)
+        x_next, acc = plant_fn(x, tau, dt, plant_p)  # noqa: F821
+        X[i] = x
+        ACC[i] = acc
+        TAU[i] = tau
+        TIP[i] = terms[4]
+        TIPD[i] = pd
+        DIAG[i, 0] = det
+        DIAG[i, 1] = b_b
+        DIAG[i, 2] = 1.0 if on else 0.0
+        COM[i] = terms[5]
+        COMA[i] = mv(terms[6], acc) + terms[7]
+        ab_meas = acc[:k] + noise[i, :k]
+        if i == last:
+            return i + 1, 0, x, ab_meas
+        if not np.all(np.isfinite(x_next)):
+            return i + 1, 1, x, ab_meas
+        if np.max(np.abs(x_next[nv + k :])) > qd_max:
+            return i + 1, 2, x, ab_meas
+        x = x_next
+    return i1, 0, x, ab_meas
+
+
+def make_loop(terms_fn, plant_fn, resolve, ref_fn, compiled: bool):
+    """The closed loop over given model, plant, controller and reference functions.
+
+    ``compiled`` makes it machine code (numba, cached on disk per
+    combination); otherwise the same body runs as Python, e.g. around
+    Pinocchio or MuJoCo.  The loop runs control samples ``i0 <= i < i1``,
+    logging row i for each, and returns (rows done, status, x, ab_meas).
+    Status: 0 ok, 1 non-finite state, 2 joint speed above ``qd_max``, 3
+    non-finite torque.  ``noise`` (N, 2 k) holds the base-acceleration then
+    base-velocity noise per sample.
+    """
+    control = specialize(_control, compiled, resolve=resolve)
+    return specialize(_loop, compiled, terms_fn=terms_fn, plant_fn=plant_fn, control=control, ref_fn=ref_fn)
+
+
+@dataclass
+class SimulationResult:
+    """One closed-loop run.  Arrays are time-first: shape (N,) or (N, width).
+
+    Attributes
+    ----------
+    t : (N,) time [s]
+    xi, vb, ab : (N, k) base deflection [m or rad], velocity, acceleration
+    q, dq : (N, n) joint angles [rad], velocities [rad/s]
+    tau : (N, n) joint torques held over the following step [N m]
+    tip, tip_des : (N, m) actual and desired tip position [m]
+    tip_err : (N,) Euclidean norm of desired minus actual tip position [m]
+    det_jvs : (N,) det J_vs
+    b_b : (N,) vibration-suppression scalar applied [1/(kg m^3)]
+    vs_active : (N,) 1 while the vibration-suppression term is on
+    arm_com, arm_com_acc : (N, 3) centre of mass of the arm links and its acceleration, inertial [m, m/s^2]
+    status : str
+        ``ok`` or ``diverged``; ``message`` says why.
+    """
+
+    scenario: str
+    controller: str
+    plant: str
+    t: np.ndarray
+    xi: np.ndarray
+    vb: np.ndarray
+    ab: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    tip: np.ndarray
+    tip_des: np.ndarray
+    tip_err: np.ndarray
+    det_jvs: np.ndarray
+    b_b: np.ndarray
+    vs_active: np.ndarray
+    arm_com: np.ndarray
+    arm_com_acc: np.ndarray
+    status: str
+    message: str
+    wall_time_s: float
+    params: dict = field(default_factory=dict)
+
+    @property
+    def completed(self) -> bool:
+        """True when the whole simulated time ran without divergence."""
+        return self.status == "ok"
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The columns of ``timeseries.csv`` in SPEC section 5 order, name -> (N,) array."""
+        cols = {"t": self.t}
+        for label, arr in (("xi", self.xi), ("vb", self.vb), ("ab", self.ab), ("q", self.q), ("dq", self.dq), ("tau", self.tau)):
+            for j in range(arr.shape[1]):
+                cols[f"{label}_{j + 1}"] = arr[:, j]
+        axes = "xyz"[: min(self.tip.shape[1], 3)]
+        for j, a in enumerate(axes):
+            cols[f"tip_{a}"] = self.tip[:, j]
+        for j, a in enumerate(axes):
+            cols[f"tip_des_{a}"] = self.tip_des[:, j]
+        for j in range(3, self.tip.shape[1]):  # pose task: rotation vector
+            cols[f"tip_r{j - 2}"] = self.tip[:, j]
+        for j in range(3, self.tip.shape[1]):
+            cols[f"tip_des_r{j - 2}"] = self.tip_des[:, j]
+        cols["tip_err"] = self.tip_err
+        cols["det_jvs"] = self.det_jvs
+        cols["b_b"] = self.b_b
+        cols["vs_active"] = self.vs_active
+        com_axes = "xy" if self.tip.shape[1] == 2 else "xyz"
+        for j, a in enumerate(com_axes):
+            cols[f"arm_com_{a}"] = self.arm_com[:, j]
+        for j, a in enumerate(com_axes):
+            cols[f"arm_com_a{a}"] = self.arm_com_acc[:, j]
+        return cols
+
+    def to_pandas(self):
+        """The time series as a :class:`pandas.DataFrame` with the CSV's columns."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns())
+
+    def summary(self) -> dict:
+        """The metrics of ``summary.json`` (SPEC section 5)."""
+        from .metrics import summarize
+
+        return summarize(self)
+
+
+def check_path(scenario: Scenario, p0: np.ndarray) -> None:
+    """Raise a one-line error if the path leaves the reachable workspace (base at equilibrium).
+
+    The tip must stay strictly between the chain's inner and outer reach
+    around joint 1 (planar chains) or within the outer reach (other robots).
+    """
+    from .robot_file import reach_of
+
+    centre, inner, outer = reach_of(scenario.robot)
+    s = np.linspace(0.0, 1.0, 201)
+    pts = p0[None, :3] + s[:, None] * scenario.displacement[None, :3]
+    dist = np.linalg.norm(pts - centre[None, : pts.shape[1]], axis=1)
+    bad = np.flatnonzero((dist >= outer) | (dist <= inner))
+    if bad.size:
+        p = pts[bad[0]]
+        raise FlexbaseError(
+            f"path.displacement: the path leaves the reachable workspace at {np.round(p, 4).tolist()} m "
+            f"(distance {dist[bad[0]]:.4f} m from joint 1; reachable: {inner:.4f} < r < {outer:.4f} m)"
+        )
+
+
+def _model(robot, compiled):
+    if compiled and robot.compiled:
+        return planar_terms, planar_params(robot), True
+    return pinocchio_terms, build_pinocchio(robot), False
+
+
+def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True, progress=None) -> SimulationResult:
+    """Run ``scenario`` in closed loop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller_robot : Robot, optional
+        The model the controller believes in (defaults to the plant's robot;
+        differ them to study model error).
+    compiled : bool
+        Use the compiled planar path where it applies (False: Pinocchio everywhere).
+    progress : callable, optional
+        Called as ``progress(t_done, t_total)`` after every simulated second.
+
+    Returns
+    -------
+    SimulationResult
+        Also when the run diverged (``status == "diverged"``): what was simulated.
+    """
+    robot = scenario.robot
+    ctrl_robot = controller_robot or robot
+    if ctrl_robot.k != robot.k or ctrl_robot.n != robot.n or ctrl_robot.task != robot.task:
+        raise FlexbaseError("controller_robot: must have the plant robot's k, n and task")
+    if robot.k != robot.n - robot.m:
+        raise FlexbaseError(f"robot: base directions k = {robot.k} must equal n - m = {robot.n - robot.m} for these controllers")
+    resolve = get_controller(scenario.controller).resolve
+    terms_fn, model_p, model_compiled = _model(ctrl_robot, compiled)
+    dt = scenario.dt
+    if scenario.plant == "mujoco":
+        plant_fn, plant_p = make_mujoco_plant(robot, dt, scenario.substeps)
+        plant_compiled = False
+    else:
+        plant_fn, plant_p, plant_compiled = make_plant(robot, scenario.substeps, compiled)
+    k, n, m = robot.k, robot.n, robot.m
+    nv = k + n
+    x = np.concatenate([scenario.xi0, scenario.q0, scenario.vb0, np.zeros(n)])
+    p0 = np.asarray(terms_fn(x, model_p)[4], dtype=float)
+    check_path(scenario, p0)
+    steps = int(round(scenario.t_total / dt))
+    N = steps + 1
+    rng = np.random.default_rng(scenario.seed)
+    noise = np.zeros((N, 2 * k))
+    if scenario.accel_noise > 0:
+        noise[:, :k] = rng.normal(0.0, scenario.accel_noise, (N, k))
+    if scenario.velocity_noise > 0:
+        noise[:, k:] = rng.normal(0.0, scenario.velocity_noise, (N, k))
+    tau_max = np.full(n, np.inf) if scenario.torque_limit is None else scenario.torque_limit
+    X = np.zeros((N, 2 * nv))
+    ACC = np.zeros((N, nv))
+    TAU = np.zeros((N, n))
+    TIP = np.zeros((N, m))
+    TIPD = np.zeros((N, m))
+    DIAG = np.zeros((N, 3))
+    COM = np.zeros((N, 3))
+    COMA = np.zeros((N, 3))
+    loop = make_loop(terms_fn, plant_fn, resolve, line_reference, model_compiled and plant_compiled)
+    elastic = (np.ascontiguousarray(ctrl_robot.K_b), np.ascontiguousarray(ctrl_robot.D_b), ctrl_robot.D_m.copy())
+    ref_p = line_params(p0, scenario.displacement, scenario.duration)
+    ctrl_p = controller_params(scenario.G_b, scenario.b_b_threshold)
+    measured = scenario.base_acceleration == "measured"
+    ab_meas = np.zeros(k)
+    chunk = max(1, int(round(scenario.control_rate)))
+    done, status = 0, 0
+    wall = 0.0
+    while done < N and status == 0:
+        start = time.perf_counter()
+        done, status, x, ab_meas = loop(
+            done, min(N, done + chunk), dt, x, ab_meas, k, model_p, elastic, plant_p, ctrl_p, ref_p, scenario.kp, scenario.kv, measured, noise, tau_max, scenario.max_joint_speed,
+            X, ACC, TAU, TIP, TIPD, DIAG, COM, COMA,
+        )
+        wall += time.perf_counter() - start
+        if progress is not None:
+            progress(min(done * dt, scenario.t_total), scenario.t_total)
+    rows = slice(0, done)
+    t = np.arange(done) * dt
+    message = "" if status == 0 else f"{REASON[status]} after t = {t[-1] if done else 0.0:.4f} s"
+    return SimulationResult(
+        scenario=scenario.name,
+        controller=scenario.controller,
+        plant=scenario.plant,
+        t=t,
+        xi=X[rows, :k],
+        vb=X[rows, nv : nv + k],
+        ab=ACC[rows, :k],
+        q=X[rows, k:nv],
+        dq=X[rows, nv + k :],
+        tau=TAU[rows],
+        tip=TIP[rows],
+        tip_des=TIPD[rows],
+        tip_err=np.linalg.norm(TIPD[rows, : min(m, 3)] - TIP[rows, : min(m, 3)], axis=1),
+        det_jvs=DIAG[rows, 0],
+        b_b=DIAG[rows, 1],
+        vs_active=DIAG[rows, 2],
+        arm_com=COM[rows],
+        arm_com_acc=COMA[rows],
+        status=STATUS[status],
+        message=message,
+        wall_time_s=wall,
+        params={"dt": dt, "k": k, "n": n, "m": m, "duration": scenario.duration, "t_total": scenario.t_total},
+    )
+
+
+def print_progress(label: str):
+    """A progress callback that writes ``label: t / T s`` to stderr."""
+
+    def report(t_done: float, t_total: float) -> None:
+        end = "\n" if t_done >= t_total else "\r"
+        sys.stderr.write(f"{label}: {t_done:6.2f} / {t_total:.2f} s simulated{end}")
+        sys.stderr.flush()
+
+    return report
