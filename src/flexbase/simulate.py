@@ -329,12 +329,19 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     )
 
 
-def print_progress(label: str):
-    """A progress callback that writes ``label: t / T s`` to stderr."""
+def print_progress(label: str, stream=None):
+    """A progress callback writing ``label: t / T s simulated`` to ``stream`` (default stderr).
+
+    On a terminal the line is rewritten in place; elsewhere only the final
+    line is written, so logs stay short.
+    """
+    stream = stream or sys.stderr
+    live = stream.isatty()
 
     def report(t_done: float, t_total: float) -> None:
-        end = "\n" if t_done >= t_total else "\r"
-        sys.stderr.write(f"{label}: {t_done:6.2f} / {t_total:.2f} s simulated{end}")
-        sys.stderr.flush()
+        final = t_done >= t_total
+        if live or final:
+            stream.write(f"\r{label}: {t_done:6.2f} / {t_total:.2f} s simulated" + ("\n" if final else ""))
+            stream.flush()
 
     return report

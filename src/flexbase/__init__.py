@@ -1,0 +1,18 @@
+"""flexbase: dynamics and control of kinematically redundant manipulators on flexible bases.
+
+Quick start::
+
+    import flexbase
+    result = flexbase.simulate(flexbase.load_scenario("paper-fast"))
+    result.summary()["peak_base_deflection_m"]
+"""
+
+from .errors import FlexbaseError
+from .model import PRESETS, PlanarChain, Robot, load_robot
+from .scenario import Scenario, load_scenario
+from .simulate import SimulationResult, simulate
+from .io import write_run
+
+__all__ = ["FlexbaseError", "PRESETS", "PlanarChain", "Robot", "Scenario", "SimulationResult", "load_robot", "load_scenario",
+           "simulate", "write_run"]
+__version__ = "0.1.0"

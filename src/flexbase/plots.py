@@ -1,0 +1,75 @@
+"""Figures in the manner of the paper's Figs. 2 and 3, and controller comparisons."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .metrics import off_intervals, translational  # noqa: E402
+
+
+def _shade_off(ax, result) -> None:
+    for start, end in off_intervals(result.t, result.vs_active):
+        if end - start < result.t[-1]:  # a controller that never suppresses gets no shading
+            ax.axvspan(start, max(end, start + 2 * (result.t[1] - result.t[0])), color="tab:red", alpha=0.25, lw=0)
+
+
+def run_figure(result, path: Path) -> None:
+    """Six panels against time: tip path, base deflection, arm CoM acceleration, joint speeds, det J_vs, tip error.
+
+    Intervals where vibration suppression is off are shaded red on the time panels.
+    """
+    t = result.t
+    fig, axes = plt.subplots(3, 2, figsize=(11, 10), constrained_layout=True)
+    title = f"{result.scenario} - {result.controller} - {result.plant} plant"
+    if not result.completed:
+        title += f"  [{result.message}]"
+    fig.suptitle(title)
+    ax = axes[0, 0]
+    ax.plot(result.tip_des[:, 0], result.tip_des[:, 1], "k--", lw=1.5, label="desired")
+    ax.plot(result.tip[:, 0], result.tip[:, 1], "tab:blue", lw=1, label="actual")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="(a) tip path")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend()
+    panels = [
+        (axes[0, 1], [(result.xi * 1e3, [f"xi_{j + 1}" for j in range(result.xi.shape[1])])], "base deflection [mm]", "(b) base deflection"),
+        (axes[1, 0], [(result.arm_com_acc[:, :2], ["x", "y"])], "[m/s$^2$]", "(c) arm CoM acceleration"),
+        (axes[1, 1], [(result.dq, [f"dq_{j + 1}" for j in range(result.dq.shape[1])])], "[rad/s]", "(d) joint velocities"),
+        (axes[2, 0], [(result.det_jvs[:, None], ["det J_vs"])], "det J_vs", "(e) det J_vs (red: vibration suppression off)"),
+    ]
+    for ax, series, ylabel, name in panels:
+        for data, labels in series:
+            for j, label in enumerate(labels):
+                ax.plot(t, data[:, j], lw=1, label=label)
+        ax.set(xlabel="t [s]", ylabel=ylabel, title=name)
+        ax.legend(fontsize=8)
+        _shade_off(ax, result)
+    axes[2, 0].axhline(0.0, color="k", lw=0.5)
+    ax = axes[2, 1]
+    ax.semilogy(t, np.maximum(result.tip_err, 1e-12) * 1e3, lw=1)
+    ax.set(xlabel="t [s]", ylabel="[mm]", title="(f) tip error")
+    _shade_off(ax, result)
+    for ax in axes.flat[1:]:
+        ax.axvline(result.params["duration"], color="grey", ls=":", lw=1)
+        ax.grid(alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def comparison_figure(results, path: Path, title: str) -> None:
+    """Base deflection (norm of the translational part) of several runs on one axis [mm]."""
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    for r in results:
+        label = r.controller + ("" if r.completed else f" (diverged at {r.t[-1]:.2f} s)")
+        ax.plot(r.t, translational(r) * 1e3, lw=1, label=label)
+    ax.axvline(results[0].params["duration"], color="grey", ls=":", lw=1, label="path ends")
+    ax.set(xlabel="t [s]", ylabel="|base deflection| [mm]", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
