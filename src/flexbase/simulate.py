@@ -98,6 +98,15 @@ def _loop(i0, i1, dt, x, ab_meas, k, model_p, elastic, plant_p, ctrl_p, ref_p, k
     return i1, 0, x, ab_meas
 
 
+def make_control(resolve, compiled: bool):
+    """The sampled control law around one controller's ``resolve`` (compiled or Python).
+
+    ``control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured,
+    vb_noise) -> (tau (n,), p_des (m,), det_jvs, b_b, vs_on)``.
+    """
+    return specialize(_control, compiled, resolve=resolve)
+
+
 def make_loop(terms_fn, plant_fn, resolve, ref_fn, compiled: bool):
     """The closed loop over given model, plant, controller and reference functions.
 
@@ -109,7 +118,7 @@ def make_loop(terms_fn, plant_fn, resolve, ref_fn, compiled: bool):
     non-finite torque.  ``noise`` (N, 2 k) holds the base-acceleration then
     base-velocity noise per sample.
     """
-    control = specialize(_control, compiled, resolve=resolve)
+    control = make_control(resolve, compiled)
     return specialize(_loop, compiled, terms_fn=terms_fn, plant_fn=plant_fn, control=control, ref_fn=ref_fn)
 
 

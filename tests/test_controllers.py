@@ -1,0 +1,152 @@
+"""Controller identities: what each resolve promises, checked on the model's own matrices."""
+
+import numpy as np
+import pytest
+
+from flexbase.controllers import CONTROLLERS, controller_params
+from flexbase.dynamics import build_pinocchio, pinocchio_forward, pinocchio_terms
+from flexbase.linalg import adjugate, det_small
+from flexbase.model import paper_3r
+from flexbase.simulate import make_control
+
+from conftest import random_states
+
+THRESHOLD = 1e4
+G = 30.0
+
+
+def _blocks(robot, x):
+    M, nle, Jt, Jtdv, tip, com, Jc, Jcdv = pinocchio_terms(x, build_pinocchio(robot))
+    k = robot.k
+    return (np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]), np.ascontiguousarray(M[k:, k:]),
+            x[robot.nv:robot.nv + k], x[robot.nv + k:])
+
+
+def _nonsingular_states(robot, count, seed, min_det=10.0 / THRESHOLD):
+    """The ``count`` random states farthest from det J_vs = 0 among 20 x count draws (all beyond ``min_det``)."""
+    states = random_states(robot, 20 * count, seed)
+    dets = [abs(np.linalg.det(np.vstack(_blocks(robot, x)[:2]))) for x in states]
+    order = np.argsort(dets)[::-1][:count]
+    assert dets[order[-1]] > min_det
+    return [states[i] for i in order]
+
+
+def test_adjugate_identity_including_singular_matrices():
+    rng = np.random.default_rng(20)
+    for n in (1, 2, 3, 4, 5):
+        A = rng.normal(size=(n, n))
+        np.testing.assert_allclose(A @ adjugate(A), det_small(A) * np.eye(n), atol=1e-12)
+        assert det_small(A) == pytest.approx(np.linalg.det(A), rel=1e-12, abs=1e-14)
+        if n > 1:
+            A[-1] = A[0] * 2.0  # singular, rank n-1: adj has rank 1 and A adj(A) = 0
+            adj = adjugate(A)
+            np.testing.assert_allclose(A @ adj, 0.0, atol=1e-12)
+            assert np.linalg.matrix_rank(adj) == 1
+
+
+@pytest.mark.parametrize("name", ["pinv-vs", "pinv", "extended-jacobian", "rns"])
+def test_task_acceleration_is_met(planar_robot, name):
+    """J ddq equals the demanded task acceleration w for every w (ddq = L w + r)."""
+    params = controller_params(G * np.eye(planar_robot.k), THRESHOLD)
+    rng = np.random.default_rng(21)
+    for x in _nonsingular_states(planar_robot, 10, seed=22):
+        J, H_bm, H_m, vb, dq = _blocks(planar_robot, x)
+        L, r, det, b_b, on = CONTROLLERS[name].resolve(J, H_bm, H_m, vb, dq, params)
+        w = rng.normal(size=planar_robot.m)
+        np.testing.assert_allclose(J @ (L @ w + r), w, atol=1e-9)
+        assert det == pytest.approx(np.linalg.det(np.vstack([J, H_bm])), rel=1e-10)
+
+
+@pytest.mark.parametrize("name", ["pinv-vs", "extended-jacobian", "rns"])
+def test_vibration_suppression_term(planar_robot, name):
+    """While on, the redundancy term r meets H_bm r = G_b vb inside the null space of J (eq. 5, eq. 16)."""
+    G_b = G * np.eye(planar_robot.k)
+    params = controller_params(G_b, THRESHOLD)
+    for x in _nonsingular_states(planar_robot, 10, seed=23):
+        J, H_bm, H_m, vb, dq = _blocks(planar_robot, x)
+        L, r, det, b_b, on = CONTROLLERS[name].resolve(J, H_bm, H_m, vb, dq, params)
+        assert on
+        if name == "pinv-vs":
+            assert b_b == pytest.approx(1.0 / det, rel=1e-12)
+            np.testing.assert_allclose(J @ r, 0.0, atol=1e-10)
+        np.testing.assert_allclose(H_bm @ (r - L @ (J @ r)), G_b @ vb, atol=1e-9)
+        if name != "pinv-vs":  # the whole acceleration meets the constraint: H_bm ddq = G_b vb for w = 0
+            np.testing.assert_allclose(H_bm @ r, G_b @ vb, atol=1e-9)
+
+
+def test_pinv_vs_switches_off_inside_threshold():
+    robot = paper_3r()
+    # find a configuration with |det J_vs| just below 1/threshold along q3 by bisection on the sign change
+    q = np.array([0.0, 0.5, 0.5])
+    x = lambda q3: np.concatenate([[0.0], [q[0], q[1], q3], [0.01], [0.0, 0.0, 0.0]])  # noqa: E731
+    det = lambda q3: np.linalg.det(np.vstack(_blocks(robot, x(q3))[:2]))  # noqa: E731
+    grid = np.linspace(-3, 3, 601)
+    signs = np.sign([det(g) for g in grid])
+    i = int(np.flatnonzero(signs[:-1] * signs[1:] < 0)[0])
+    lo, hi = grid[i], grid[i + 1]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if np.sign(det(mid)) != np.sign(det(lo)) else (mid, hi)
+    params = controller_params(G * np.eye(1), THRESHOLD)
+    J, H_bm, H_m, vb, dq = _blocks(robot, x(lo))
+    L, r, d, b_b, on = CONTROLLERS["pinv-vs"].resolve(J, H_bm, H_m, vb, dq, params)
+    assert abs(d) < 1.0 / THRESHOLD
+    assert not on and b_b == 0.0
+    np.testing.assert_allclose(r, 0.0)
+
+
+def test_extended_jacobian_and_singularity_consistent_agree_away_from_singularities(planar_robot):
+    """b = det/(det^2+eps^2) differs from 1/det by the factor 1/(1 + eps^2/det^2)."""
+    params = controller_params(G * np.eye(planar_robot.k), THRESHOLD)
+    eps = 1.0 / THRESHOLD
+    for x in _nonsingular_states(planar_robot, 10, seed=24):
+        J, H_bm, H_m, vb, dq = _blocks(planar_robot, x)
+        ext = CONTROLLERS["extended-jacobian"].resolve(J, H_bm, H_m, vb, dq, params)
+        sc = CONTROLLERS["singularity-consistent"].resolve(J, H_bm, H_m, vb, dq, params)
+        bound = 2 * eps**2 / ext[2] ** 2
+        np.testing.assert_allclose(sc[0], ext[0], rtol=bound, atol=1e-12)
+        np.testing.assert_allclose(sc[1], ext[1], rtol=bound, atol=1e-12)
+
+
+def test_singularity_consistent_stays_bounded_at_the_singularity():
+    robot = paper_3r()
+    params = controller_params(G * np.eye(1), THRESHOLD)
+    rng = np.random.default_rng(25)
+    J, H_bm, H_m, vb, dq = _blocks(robot, random_states(robot, 1, seed=26)[0])
+    # make J_vs exactly singular: H_bm in the row space of J
+    H_sing = (rng.normal(size=2) @ J)[None, :]
+    L, r, det, b_b, on = CONTROLLERS["singularity-consistent"].resolve(J, H_sing, H_m, vb, dq, params)
+    assert det == pytest.approx(0.0, abs=1e-14)
+    assert np.all(np.isfinite(L)) and np.all(np.isfinite(r))
+    assert abs(b_b) <= THRESHOLD / 2 + 1e-9
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_torque_realises_the_commanded_tip_acceleration(name):
+    """Closing the loop once: with the model-predicted base acceleration, the plant's tip acceleration equals eq. (17).
+
+    The singularity-consistent controller realises the part of it that does
+    not come from the base's and the arm's motion scaled by
+    s = det^2 / (det^2 + eps^2) (its b_m = det / (det^2 + eps^2) times J n_m = det w).
+    """
+    robot = paper_3r()
+    pm = build_pinocchio(robot)
+    control = make_control(CONTROLLERS[name].resolve, False)
+    params = controller_params(G * np.eye(1), THRESHOLD)
+    elastic = (robot.K_b, robot.D_b, robot.D_m)
+    kp, kv = np.full(2, 2e4), np.full(2, 200.0)
+    for x in _nonsingular_states(robot, 5, seed=27):
+        terms = pinocchio_terms(x, pm)
+        ref = (terms[4] + 1e-3, np.array([0.1, -0.2]), np.array([0.5, 0.3]))
+        tau, *_ = control(x, 1, terms, elastic, params, ref, kp, kv, np.zeros(1), False, np.zeros(1))
+        acc = pinocchio_forward(x, tau, pm)
+        Jt, Jtdv, tip = terms[2], terms[3], terms[4]
+        a_ref = ref[2] + kv * (ref[1] - Jt @ x[4:]) + kp * (ref[0] - tip)
+        scale = 1.0
+        if name == "singularity-consistent":
+            det = np.linalg.det(np.vstack([Jt[:, 1:], terms[0][:1, 1:]]))
+            scale = det**2 / (det**2 + (1.0 / THRESHOLD) ** 2)
+        # tip acceleration not produced by the arm's joint accelerations: velocity products and base motion
+        passive = Jtdv + Jt[:, :1] @ acc[:1]
+        tip_acc = Jt @ acc + Jtdv
+        np.testing.assert_allclose(tip_acc - passive, scale * (a_ref - passive), rtol=1e-9, atol=1e-9)
