@@ -21,10 +21,10 @@ def prepare_dir(out: str | Path) -> Path:
 
 
 def write_timeseries(result, path: Path) -> None:
-    """One row per control sample, header row, SI units, SPEC column order."""
+    """One row per control sample, header row, SI units, SPEC column order; 17 digits round-trip float64 exactly."""
     cols = result.columns()
     data = np.column_stack(list(cols.values())) if len(result.t) else np.zeros((0, len(cols)))
-    np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.12g")
+    np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
 
 
 def write_summary(summary: dict, path: Path) -> None:
