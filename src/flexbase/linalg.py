@@ -68,11 +68,50 @@ def right_pinv(J):
     return mm(J.T, inv_small(mm(J, J.T)))
 
 
+#: Relative cut-off of the singular values of H_bm P in :func:`extended_jacobian` (the
+#: directions of P's zero eigenvalues give singular values of round-off size).
+PINV_RCOND = 1e-10
+
+
 @njit(cache=True)
 def extended_jacobian(J, H_bm):
-    """J_vs = [J; H_bm] (n, n), its determinant and its adjugate."""
+    """J_vs = [J; H_bm] (m + k, n), its determinant and its adjugate, generalised to k != n - m.
+
+    For k = n - m (square J_vs): det J_vs and adj(J_vs), exactly.
+
+    Otherwise the tip constraint J ddq = w is kept exact and the vibration
+    constraint H_bm ddq = y is met by least squares inside the null space of
+    J: with P = I - J^+ J and Z = P (H_bm P)^+ (n, k),
+
+        X = [J^+ - Z H_bm J^+,  Z]   (n, m + k),  ddq = X [w; y],
+
+    which is J_vs^-1 when J_vs is square and J_vs^+ when it is wide
+    (k < n - m).  ``det`` is then the volume of J_vs, the product of its
+    min(m + k, n) singular values (|det J_vs| when square; >= 0, zero exactly
+    where the least-squares problem loses rank), and ``adj = det X``, which
+    stays bounded where det -> 0 like the adjugate does, so that
+    ``adj / det`` is the solution map wherever det != 0.
+
+    Returns
+    -------
+    J_vs : ndarray, shape (m + k, n)
+    det : float
+    adj : ndarray, shape (n, m + k)
+    """
     J_vs = np.vstack((J, H_bm))
-    return J_vs, det_small(J_vs), adjugate(J_vs)
+    m, n = J.shape
+    k = H_bm.shape[0]
+    if m + k == n:
+        return J_vs, det_small(J_vs), adjugate(J_vs)
+    gram = mm(J_vs, J_vs.T) if m + k < n else mm(J_vs.T, J_vs)
+    vol = np.sqrt(max(np.linalg.det(gram), 0.0))
+    J_pinv = right_pinv(J)
+    P = np.eye(n) - mm(J_pinv, J)
+    Z = mm(P, np.linalg.pinv(mm(H_bm, P), PINV_RCOND))
+    X = np.empty((n, m + k))
+    X[:, :m] = J_pinv - mm(Z, mm(H_bm, J_pinv))
+    X[:, m:] = Z
+    return J_vs, vol, vol * X
 
 
 @njit(cache=True)

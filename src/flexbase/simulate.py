@@ -28,6 +28,7 @@ from .linalg import inv_small, mm, mv
 from .planar import planar_params, planar_terms
 from .plants.mujoco_plant import make_mujoco_plant
 from .plants.pinocchio_plant import make_plant
+from .robot_file import prismatic_mask
 from .scenario import Scenario
 from .trajectory import line_params, line_reference
 
@@ -259,8 +260,6 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     ctrl_robot = controller_robot or robot
     if ctrl_robot.k != robot.k or ctrl_robot.n != robot.n or ctrl_robot.task != robot.task:
         raise FlexbaseError("controller_robot: must have the plant robot's k, n and task")
-    if robot.k != robot.n - robot.m:
-        raise FlexbaseError(f"robot: base directions k = {robot.k} must equal n - m = {robot.n - robot.m} for these controllers")
     resolve = get_controller(scenario.controller).resolve
     terms_fn, model_p, model_compiled = _model(ctrl_robot, compiled)
     dt = scenario.dt
@@ -334,7 +333,8 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         status=STATUS[status],
         message=message,
         wall_time_s=wall,
-        params={"dt": dt, "k": k, "n": n, "m": m, "duration": scenario.duration, "t_total": scenario.t_total},
+        params={"dt": dt, "k": k, "n": n, "m": m, "duration": scenario.duration, "t_total": scenario.t_total,
+                "prismatic": prismatic_mask(robot).tolist()},
     )
 
 

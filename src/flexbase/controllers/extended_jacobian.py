@@ -3,6 +3,11 @@
 Exact tip tracking and exact vibration suppression while J_vs is
 invertible; both terms grow as 1/det J_vs near an algorithmic singularity,
 which is what the paper's method avoids.
+
+For k != n - m, J_vs^-1 becomes the generalised inverse of
+:func:`flexbase.linalg.extended_jacobian`: the tip constraint exact, the
+vibration constraint by least squares inside the null space of J (J_vs^+
+when k < n - m), with b_b = 1 / vol(J_vs).
 """
 
 from numba import njit

@@ -1,4 +1,8 @@
-"""``pinv``: pseudoinverse tip tracking without vibration suppression (eq. 15 with zeta_a = 0)."""
+"""``pinv``: pseudoinverse tip tracking without vibration suppression (eq. 15 with zeta_a = 0).
+
+Any k, n, m: only det_jvs is reported, which for k != n - m is the volume of
+J_vs (see :func:`flexbase.linalg.extended_jacobian`).
+"""
 
 import numpy as np
 from numba import njit

@@ -6,6 +6,14 @@ the second term meets the vibration-suppression constraint H_bm ddq_n =
 G_b vb (eq. 5) inside the null space of J.  Near an algorithmic singularity
 |b_b| grows without bound, so the term is switched off (b_b = 0) while
 |b_b| exceeds the threshold.
+
+For k != n - m (J_vs not square) the same code runs on the generalised
+adjugate of :func:`flexbase.linalg.extended_jacobian`: the term is the least-
+squares solution of the vibration-suppression constraint inside the null
+space of J, ddq_n = P (H_bm P)^+ G_b vb with P = I - J^+ J (exact when
+k < n - m), b_b = 1 / vol(J_vs) with vol the product of J_vs's singular
+values (>= 0, so det_jvs then has no sign changes), and the same switching
+test: off while |b_b| exceeds the threshold, i.e. near a rank loss of H_bm P.
 """
 
 import numpy as np

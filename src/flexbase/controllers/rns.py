@@ -5,6 +5,10 @@ P = I - H_bm^+ H_bm the reaction null space.  The tip is tracked inside it:
 zeta = (J P)^+ (v'_e - J H_bm^+ G_b vb), so the tip motion is reactionless.
 J P loses rank exactly at the algorithmic singularities (det J_vs = 0), where
 (J P)^+ is unbounded.
+
+The formulas hold as written for any k, n, m (H_bm^+ is the least-squares
+inverse when k > n); det_jvs is then the volume of J_vs
+(:func:`flexbase.linalg.extended_jacobian`).
 """
 
 import numpy as np

@@ -17,6 +17,11 @@ O(eps^2/det^2)), so the controller agrees with ``extended-jacobian``; at the
 singularity b passes through 0 continuously: tip acceleration along the path
 and vibration suppression are given up there, and stability is kept (the
 Singularity-Consistent trade).
+
+For k != n - m, adj(J_vs) and det J_vs are the generalised ones of
+:func:`flexbase.linalg.extended_jacobian` (det X and vol(J_vs) >= 0, X the
+least-squares solution map), so that b adj -> X away from a rank loss and
+-> 0 at one, as in the square case.
 """
 
 from numba import njit
