@@ -18,6 +18,7 @@ test: $(STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/flexbase reproduce --out results
+	mkdir -p docs && cp results/paper-fast/pinv-vs/figure.png docs/paper-fast-pinv-vs.png
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
