@@ -33,6 +33,18 @@ def _run(args) -> int:
     return 0
 
 
+def _animate(args) -> int:
+    from .animate import animate, still
+
+    if args.at is not None:
+        out = still(args.result_dir, args.at, args.out or os.path.join(args.result_dir, f"still-{args.at:g}s.png"))
+        print(f"wrote {out}")
+    else:
+        out, frames = animate(args.result_dir, args.out or os.path.join(args.result_dir, "animation.gif"))
+        print(f"wrote {out} ({frames} frames)")
+    return 0
+
+
 def _reproduce(args) -> int:
     from .reproduce import reproduce
 
@@ -84,6 +96,11 @@ def parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="the paper's simulations with pinv-vs, pinv and extended-jacobian, and report.md")
     rep.add_argument("--out", default="results", help="output folder (default results)")
     rep.set_defaults(func=_reproduce)
+    ani = sub.add_parser("animate", help="animate a run (arm, exaggerated base deflection, path, tip trace)")
+    ani.add_argument("result_dir", metavar="RESULT_DIR", help="a folder written by flexbase run")
+    ani.add_argument("--out", help="FILE.gif or FILE.mp4 (default RESULT_DIR/animation.gif); FILE.png with --at")
+    ani.add_argument("--at", type=float, metavar="T", help="write a PNG still of time T [s] instead")
+    ani.set_defaults(func=_animate)
     lst = sub.add_parser("list", help="presets, scenarios and controllers")
     lst.add_argument("--json", action="store_true")
     lst.set_defaults(func=_list)

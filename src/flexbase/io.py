@@ -42,6 +42,8 @@ def write_run(result, out: str | Path, plots: bool = True) -> dict:
     """
     path = prepare_dir(out)
     summary = result.summary()
+    if "robot" in result.params:  # preset name or robot TOML path: lets `flexbase animate` redraw the run
+        summary["robot"] = result.params["robot"]
     write_timeseries(result, path / "timeseries.csv")
     write_summary(summary, path / "summary.json")
     if plots and len(result.t) > 1:

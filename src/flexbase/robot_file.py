@@ -238,7 +238,7 @@ def load_robot_toml(path: Path) -> Robot:
     urdf = (path.parent / data["urdf"]).resolve()
     model, tip, _ = _build(urdf, joints, data["tip_frame"])
     robot = Robot(
-        name=str(path),
+        name=str(path.resolve()),
         k=k,
         n=model.nv - k,
         task=data["task"],

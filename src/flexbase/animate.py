@@ -1,0 +1,233 @@
+"""Animations and stills of a run from its result folder (``flexbase animate``).
+
+The arm is redrawn from ``timeseries.csv`` (joint angles and base
+deflection per sample) with the robot named in ``summary.json`` (key
+``robot``, written by :func:`flexbase.io.write_run`; older folders of shipped
+scenarios are recognised by the scenario name).  The base deflection is
+multiplied by a factor, shown in the title, so that millimetres are visible
+next to a metre-long arm; the desired path (dashed) and the tip's trace are
+drawn as they were, unexaggerated.  Robots with a 2-D task are drawn in the
+x-y plane, others in a 3-D view.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+from matplotlib import animation  # noqa: E402
+
+from .dynamics import build_pinocchio  # noqa: E402
+from .errors import FlexbaseError  # noqa: E402
+from .io import read_summary  # noqa: E402
+from .model import load_robot  # noqa: E402
+from .robot_file import prismatic_mask, reach_of  # noqa: E402
+
+#: Exaggerated peak translational deflection, as a share of the arm's outer reach.
+SHOWN_SHARE = 0.05
+#: Largest exaggerated base rotation drawn [rad].
+MAX_SHOWN_ROTATION = 0.2
+#: Half-length of the bars that show the base frame's x and y axes [m].
+BASE_BAR = 0.1
+
+
+def _robot_of(folder: Path, summary: dict):
+    spec = summary.get("robot")
+    if spec is None:
+        from .scenario import builtin_scenarios, load_scenario
+
+        if summary.get("scenario") not in builtin_scenarios():
+            raise FlexbaseError(f"RESULT_DIR: {folder}/summary.json names no robot and {summary.get('scenario')!r} "
+                                "is not a shipped scenario; re-run it with this version of flexbase")
+        return load_scenario(summary["scenario"]).robot
+    return load_robot(spec)
+
+
+def load_run(folder: str | Path):
+    """The robot and the columns of a result folder.
+
+    Returns
+    -------
+    robot : Robot
+    cols : dict of str -> ndarray, shape (N,)
+        The columns of ``timeseries.csv``.
+    summary : dict
+    """
+    folder = Path(folder)
+    for name in ("timeseries.csv", "summary.json"):
+        if not (folder / name).is_file():
+            raise FlexbaseError(f"RESULT_DIR: {folder} has no {name} (a folder written by flexbase run)")
+    summary = read_summary(folder / "summary.json")
+    robot = _robot_of(folder, summary)
+    data = np.genfromtxt(folder / "timeseries.csv", delimiter=",", names=True, ndmin=1)
+    cols = {name: np.atleast_1d(data[name]) for name in data.dtype.names}
+    k = sum(1 for c in cols if c.startswith("xi_"))
+    n = sum(1 for c in cols if c.startswith("q_"))
+    if (k, n) != (robot.k, robot.n):
+        raise FlexbaseError(f"RESULT_DIR: the time series has k = {k}, n = {n} but robot {robot.name} has k = {robot.k}, n = {robot.n}")
+    if len(cols["t"]) < 1:
+        raise FlexbaseError(f"RESULT_DIR: {folder}/timeseries.csv has no rows")
+    return robot, cols, summary
+
+
+class Scene:
+    """Arm, base, path and trace of one run, drawable at any sample.
+
+    Parameters
+    ----------
+    robot : Robot
+    cols : dict
+        Columns of ``timeseries.csv``.
+    """
+
+    def __init__(self, robot, cols):
+        self.robot = robot
+        self.pm = build_pinocchio(robot)
+        self.t = cols["t"]
+        k, n = robot.k, robot.n
+        self.xi = np.column_stack([cols[f"xi_{j + 1}"] for j in range(k)])
+        self.q = np.column_stack([cols[f"q_{j + 1}"] for j in range(n)])
+        axes = "xyz" if "tip_z" in cols else "xy"
+        self.tip = np.column_stack([cols[f"tip_{a}"] for a in axes])
+        self.tip_des = np.column_stack([cols[f"tip_des_{a}"] for a in axes])
+        self.dims = 2 if robot.task == "position-2d" else 3
+        self.factor = self._factor(prismatic_mask(robot), reach_of(robot)[2])
+
+    def _factor(self, prismatic, reach: float) -> float:
+        """A round exaggeration factor: peak translation shown as SHOWN_SHARE of the reach, rotations capped."""
+        trans = np.linalg.norm(self.xi[:, prismatic], axis=1).max() if prismatic.any() else 0.0
+        rot = np.abs(self.xi[:, ~prismatic]).max() if (~prismatic).any() else 0.0
+        reach = reach if np.isfinite(reach) else 1.0
+        factor = SHOWN_SHARE * reach / trans if trans > 0 else 1.0
+        if rot > 0:
+            factor = min(factor, MAX_SHOWN_ROTATION / rot)
+        if factor <= 1.0:
+            return 1.0
+        return float(10 ** np.floor(np.log10(factor)) * (5 if factor / 10 ** np.floor(np.log10(factor)) >= 5 else 1))
+
+    def points(self, i: int):
+        """Drawn points at sample ``i``, base deflection exaggerated.
+
+        Returns
+        -------
+        arm : ndarray, shape (n + 1, 3)
+            Arm joints then the tip [m].
+        base : ndarray, shape (3,)
+            Origin of the last base joint's frame (the mount) [m].
+        rest : ndarray, shape (3,)
+            The same with the base at equilibrium [m].
+        bars : ndarray, shape (2, 2, 3)
+            End points of the mount frame's x and y axis bars [m].
+        """
+        model, data = self.pm.model, self.pm.data
+        k = self.robot.k
+        pin.forwardKinematics(model, data, np.concatenate([self.factor * self.xi[i], self.q[i]]))
+        pin.updateFramePlacements(model, data)
+        arm = np.array([data.oMi[j].translation for j in range(k + 1, model.njoints)] + [data.oMf[self.pm.tip_id].translation])
+        mount = data.oMi[k]
+        base = mount.translation.copy()
+        bars = np.array([[base - BASE_BAR * mount.rotation[:, a], base + BASE_BAR * mount.rotation[:, a]] for a in range(2)])
+        pin.forwardKinematics(model, data, np.concatenate([np.zeros(k), self.q[i]]))
+        rest = data.oMi[k].translation.copy()
+        return arm, base, rest, bars
+
+    def figure(self, title: str):
+        """A figure and a function ``draw(i)`` that updates it to sample ``i``."""
+        fig = plt.figure(figsize=(6.4, 5.6), dpi=90)
+        ax = fig.add_subplot(projection="3d" if self.dims == 3 else None)
+        d = self.dims
+        ax.plot(*self.tip_des[:, :d].T, "k--", lw=1, label="desired path")
+        trace, = ax.plot([], [], "tab:blue", lw=1.2, label="tip trace")
+        arm_line, = ax.plot([], [], "o-", color="tab:orange", lw=3, ms=4, label="arm")
+        bar_lines = [ax.plot([], [], "-", color="tab:green", lw=4)[0] for _ in range(2 if d == 3 else 1)]
+        rest_mark, = ax.plot([], [], "s", mfc="none", mec="grey", ms=9, label="base at rest")
+        base_mark, = ax.plot([], [], "s", color="tab:green", ms=8, label=f"base (deflection x {self.factor:g})")
+        everything = np.vstack([self.points(i)[0] for i in np.linspace(0, len(self.t) - 1, 12).astype(int)] + [self.tip_des[:, :d].reshape(-1, d) @ np.eye(d, 3)])
+        lo, hi = everything.min(axis=0) - 0.15, everything.max(axis=0) + 0.15
+        centre, half = (lo + hi) / 2, (hi - lo).max() / 2
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        if d == 3:
+            ax.set_zlim(centre[2] - half, centre[2] + half)
+            ax.set_zlabel("z [m]")
+            ax.set_box_aspect((1, 1, 1))
+        else:
+            ax.set_aspect("equal")
+            ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7)
+        heading = fig.suptitle(title, fontsize=9)
+
+        def set_data(line, pts):
+            line.set_data(pts[:, 0], pts[:, 1])
+            if d == 3:
+                line.set_3d_properties(pts[:, 2])
+
+        def draw(i: int):
+            arm, base, rest, bars = self.points(i)
+            set_data(arm_line, arm)
+            set_data(trace, self.tip[: i + 1])
+            for line, bar in zip(bar_lines, bars):
+                set_data(line, bar)
+            set_data(base_mark, base[None])
+            set_data(rest_mark, rest[None])
+            heading.set_text(f"{title}   t = {self.t[i]:.2f} s")
+            return [arm_line, trace, base_mark, rest_mark, *bar_lines]
+
+        return fig, draw
+
+
+def _title(summary: dict, factor: float) -> str:
+    return f"{summary.get('scenario')} - {summary.get('controller')} - {summary.get('plant')}  (base deflection x {factor:g})"
+
+
+def still(folder: str | Path, at: float, out: str | Path) -> Path:
+    """A PNG of the run at time ``at`` [s] (the sample nearest to it)."""
+    robot, cols, summary = load_run(folder)
+    out = Path(out)
+    if out.suffix.lower() != ".png":
+        raise FlexbaseError(f"--out: a still (--at) is written as .png, got {out.name!r}")
+    t = cols["t"]
+    if not t[0] <= at <= t[-1]:
+        raise FlexbaseError(f"--at: must lie in the run's time span [{t[0]:g}, {t[-1]:g}] s, got {at:g}")
+    scene = Scene(robot, cols)
+    fig, draw = scene.figure(_title(summary, scene.factor))
+    draw(int(np.argmin(np.abs(t - at))))
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def animate(folder: str | Path, out: str | Path, fps: float = 15.0, max_frames: int = 200) -> tuple[Path, int]:
+    """A GIF (Pillow) or MP4 (ffmpeg) of the run, one frame per 1/fps s of simulated time, at most ``max_frames``.
+
+    Returns
+    -------
+    path : Path
+    frames : int
+        Number of frames written.
+    """
+    out = Path(out)
+    suffix = out.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise FlexbaseError(f"--out: must end in .gif or .mp4 (or .png with --at), got {out.name!r}")
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise FlexbaseError("--out: .mp4 needs ffmpeg on PATH, which is not installed; allowed without it: .gif")
+    robot, cols, summary = load_run(folder)
+    scene = Scene(robot, cols)
+    t = scene.t
+    count = int(min(max_frames, max(1, np.floor((t[-1] - t[0]) * fps) + 1)))
+    frames = np.unique(np.searchsorted(t, np.linspace(t[0], t[-1], count)).clip(0, len(t) - 1))
+    fig, draw = scene.figure(_title(summary, scene.factor))
+    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    writer = animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
+    anim.save(out, writer=writer)
+    plt.close(fig)
+    return out, len(frames)

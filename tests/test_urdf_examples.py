@@ -1,0 +1,48 @@
+"""The shipped k > 1 examples (planar-4r-xy, flex7-line): pinv-vs tracks on both plants, and the plants agree."""
+
+import numpy as np
+import pytest
+
+from flexbase.metrics import translational
+from flexbase.scenario import load_scenario
+from flexbase.simulate import simulate
+
+EXAMPLES = ["planar-4r-xy", "flex7-line"]
+
+
+@pytest.fixture(scope="module", params=EXAMPLES)
+def runs(request):
+    scenario = load_scenario(request.param)
+    return scenario, {plant: simulate(scenario.replace(plant=plant)) for plant in ("pinocchio", "mujoco")}
+
+
+def test_example_tracks_under_a_millimetre_on_both_plants(runs):
+    scenario, results = runs
+    assert scenario.controller == "pinv-vs" and scenario.robot.k > 1
+    for result in results.values():
+        assert result.completed, result.message
+        assert result.tip_err.max() < 1e-3
+
+
+def test_plants_agree_on_peak_base_deflection(runs):
+    _, results = runs
+    peaks = {plant: r.summary()["peak_base_deflection_m"] for plant, r in results.items()}
+    assert peaks["mujoco"] == pytest.approx(peaks["pinocchio"], rel=0.01)
+
+
+def test_example_meets_an_algorithmic_singularity(runs):
+    """Both paths were chosen to cross det J_vs = 0; vibration suppression is switched off there and back on."""
+    _, results = runs
+    summary = results["pinocchio"].summary()
+    assert len(summary["singularity_crossings_s"]) >= 1
+    off = summary["vs_off_intervals_s"]
+    assert off and all(b - a < 0.5 for a, b in off)
+
+
+def test_deflection_metric_counts_only_translations(runs):
+    scenario, results = runs
+    result = results["pinocchio"]
+    prismatic = np.array(result.params["prismatic"])
+    expected = {"planar-4r-xy": [True, True], "flex7-line": [True, True, False, False]}[scenario.name]
+    np.testing.assert_array_equal(prismatic, expected)
+    np.testing.assert_allclose(translational(result), np.linalg.norm(result.xi[:, :2], axis=1))
