@@ -65,8 +65,13 @@ def comparison_figure(results, path: Path, title: str) -> None:
     """Base deflection (norm of the translational part) of several runs on one axis [mm]."""
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
     for r in results:
-        label = r.controller + ("" if r.completed else f" (diverged at {r.t[-1]:.2f} s)")
-        ax.plot(r.t, translational(r) * 1e3, lw=1, label=label)
+        label = r.controller + ("" if r.completed else f" (diverged at {r.t[-1]:.2f} s: x)")
+        line, = ax.plot(r.t, translational(r) * 1e3, lw=1, label=label)
+        if not r.completed and len(r.t):
+            ax.plot(r.t[-1], 0.0, "x", color=line.get_color(), ms=9, mew=2)
+    finished = [translational(r).max() * 1e3 for r in results if r.completed and len(r.t)]
+    if finished:  # keep the completed runs readable; a diverged one leaves the axis upwards
+        ax.set_ylim(0.0, 1.4 * max(finished))
     ax.axvline(results[0].params["duration"], color="grey", ls=":", lw=1, label="path ends")
     ax.set(xlabel="t [s]", ylabel="|base deflection| [mm]", title=title)
     ax.grid(alpha=0.3)
