@@ -1,0 +1,82 @@
+"""flexbase animate: a GIF for a planar and for a spatial run (frame count, not blank), a PNG still, clear errors."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from flexbase import cli
+from flexbase.animate import animate
+from flexbase.io import write_run
+from flexbase.scenario import load_scenario
+from flexbase.simulate import simulate
+
+
+@pytest.fixture(scope="module", params=["paper-slow", "flex7-line"])
+def run_dir(request, tmp_path_factory):
+    """A short run (1 s path, 0.2 s settle) of a planar and of a spatial shipped scenario."""
+    scenario = load_scenario(request.param).replace(duration=1.0, settle=0.2)
+    out = tmp_path_factory.mktemp(request.param)
+    result = simulate(scenario, compiled=False)
+    assert result.completed, result.message
+    write_run(result, out, plots=False)
+    return out
+
+
+def _frames(path):
+    with Image.open(path) as im:
+        count = im.n_frames
+        frames = []
+        for i in (0, count - 1):
+            im.seek(i)
+            frames.append(np.asarray(im.convert("RGB")))
+    return count, frames
+
+
+def test_gif_has_one_frame_per_step_and_is_drawn(run_dir, tmp_path):
+    out, written = animate(run_dir, tmp_path / "run.gif", fps=10.0)
+    count, (first, last) = _frames(out)
+    assert written == count == 13  # 1.2 s of simulated time at 10 frames/s, both ends included
+    for frame in (first, last):
+        colours = np.unique(frame.reshape(-1, 3), axis=0)
+        assert len(colours) > 8  # arm, base, path and axes, not a blank canvas
+        assert (frame.std(axis=2) > 30).mean() > 0.002  # coloured (arm, base) pixels, not only grey
+    assert np.abs(first.astype(int) - last).sum() > 0  # the arm moved
+
+
+def test_cli_writes_default_gif_and_still(run_dir, capsys):
+    assert cli.main(["animate", str(run_dir)]) == 0
+    assert (run_dir / "animation.gif").is_file()
+    assert cli.main(["animate", str(run_dir), "--at", "0.5"]) == 0
+    with Image.open(run_dir / "still-0.5s.png") as im:
+        assert np.asarray(im.convert("L")).std() > 5
+
+
+def test_summary_names_the_robot(run_dir):
+    robot = json.loads((run_dir / "summary.json").read_text())["robot"]
+    assert robot == "paper-3r" or robot.endswith("flex7.toml")
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--at", "99"], "--at: must lie in the run's time span"),
+    (["--out", "x.avi"], "--out: must end in .gif or .mp4"),
+    (["--at", "0.1", "--out", "x.gif"], "--out: a still (--at) is written as .png"),
+])
+def test_bad_animate_arguments_fail_with_one_line(run_dir, capsys, args, expected):
+    assert cli.main(["animate", str(run_dir), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert expected in err and len(err.splitlines()) == 1
+
+
+def test_mp4_without_ffmpeg_is_a_clear_error(run_dir, tmp_path, capsys):
+    if shutil.which("ffmpeg"):
+        pytest.skip("ffmpeg is installed here")
+    assert cli.main(["animate", str(run_dir), "--out", str(tmp_path / "run.mp4")]) == 2
+    assert "ffmpeg" in capsys.readouterr().err
+
+
+def test_folder_without_a_run_is_refused(tmp_path, capsys):
+    assert cli.main(["animate", str(tmp_path)]) == 2
+    assert "RESULT_DIR" in capsys.readouterr().err
