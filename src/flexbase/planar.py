@@ -172,8 +172,13 @@ def passive_force(x, K_b, D_b, D_m):
     k = K_b.shape[0]
     nv = x.shape[0] // 2
     f = np.empty(nv)
-    f[:k] = -(K_b @ x[:k]) - D_b @ x[nv : nv + k]
-    f[k:] = -D_m * x[nv + k :]
+    for i in range(k):
+        s = 0.0
+        for j in range(k):
+            s += K_b[i, j] * x[j] + D_b[i, j] * x[nv + j]
+        f[i] = -s
+    for i in range(k, nv):
+        f[i] = -D_m[i - k] * x[nv + i]
     return f
 
 
