@@ -334,7 +334,7 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         message=message,
         wall_time_s=wall,
         params={"dt": dt, "k": k, "n": n, "m": m, "duration": scenario.duration, "t_total": scenario.t_total,
-                "prismatic": prismatic_mask(robot).tolist()},
+                "prismatic": prismatic_mask(robot).tolist(), "robot": robot.name},
     )
 
 
