@@ -33,11 +33,29 @@ def off_intervals(t: np.ndarray, active: np.ndarray) -> list[list[float]]:
     return [[float(t[a]), float(t[b - 1])] for a, b in zip(edges[::2], edges[1::2])]
 
 
+def path_deviation(result) -> tuple[np.ndarray, float | None]:
+    """Distance of the tip from the geometric path (N,) [m], and when the reference reached the end [s].
+
+    The path is the segment from ``params["path_start"]`` along
+    ``params["path_displacement"]``: unlike ``tip_err`` this does not care
+    when the tip is where, so it judges a replanned timing.  The arrival time
+    is the first sample whose desired tip is the end point (None if never).
+    """
+    p0 = np.asarray(result.params["path_start"])
+    d = np.asarray(result.params["path_displacement"])
+    tip = result.tip[:, : len(d)]
+    s = np.clip((tip - p0) @ d / (d @ d), 0.0, 1.0)
+    dist = np.linalg.norm(tip - (p0 + s[:, None] * d), axis=1)
+    at_end = np.flatnonzero(np.linalg.norm(result.tip_des[:, : len(d)] - (p0 + d), axis=1) <= 1e-12 * (1.0 + np.linalg.norm(d)))
+    return dist, float(result.t[at_end[0]]) if at_end.size else None
+
+
 def summarize(result) -> dict:
     """The summary.json object of SPEC section 5."""
     t = result.t
     empty = len(t) == 0
     defl = translational(result)
+    path_err, t_arrive = path_deviation(result) if not empty else (None, None)
     window = t >= (t[-1] - RESIDUAL_WINDOW_S) if not empty else np.zeros(0, bool)
     return {
         "scenario": result.scenario,
@@ -51,6 +69,8 @@ def summarize(result) -> dict:
         "residual_base_deflection_m": float(defl[window].max()) if not empty else 0.0,
         "max_tip_error_m": float(result.tip_err.max()) if not empty else 0.0,
         "rms_tip_error_m": float(np.sqrt(np.mean(result.tip_err**2))) if not empty else 0.0,
+        "max_path_error_m": float(path_err.max()) if not empty else 0.0,
+        "path_end_time_s": t_arrive,
         "max_joint_speed_rad_s": float(np.abs(result.dq).max()) if not empty else 0.0,
         "singularity_crossings_s": sign_changes(t, result.det_jvs),
         "vs_off_intervals_s": off_intervals(t, result.vs_active),

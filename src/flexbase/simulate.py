@@ -30,7 +30,7 @@ from .plants.mujoco_plant import make_mujoco_plant
 from .plants.pinocchio_plant import make_plant
 from .robot_file import prismatic_mask
 from .scenario import Scenario
-from .trajectory import line_params, line_reference
+from .trajectory import line
 
 STATUS = {0: "ok", 1: "diverged", 2: "diverged", 3: "diverged"}
 REASON = {1: "non-finite state", 2: "joint speed above the bound", 3: "non-finite torque from the controller"}
@@ -64,7 +64,7 @@ def _control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured, vb_no
     return tau, pd, det, b_b, on
 
 
-def _loop(i0, i1, dt, x, ab_meas, k, model_p, elastic, plant_p, ctrl_p, ref_p, kp, kv, measured, noise, tau_max, qd_max,
+def _loop(i0, i1, dt, x, ab_meas, z, k, model_p, elastic, plant_p, ctrl_p, ref_p, kp, kv, measured, noise, tau_max, qd_max,
           X, ACC, TAU, TIP, TIPD, DIAG, COM, COMA):
     """Control samples i0 <= i < i1 (see :func:`make_loop`); terms_fn, plant_fn, control, ref_fn are bound."""
     nv = x.shape[0] // 2
@@ -72,10 +72,10 @@ def _loop(i0, i1, dt, x, ab_meas, k, model_p, elastic, plant_p, ctrl_p, ref_p, k
     for i in range(i0, i1):
         t = i * dt
         terms = terms_fn(x, model_p)  # noqa: F821
-        ref = ref_fn(t, ref_p)  # noqa: F821
-        tau, pd, det, b_b, on = control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured, noise[i, k:])  # noqa: F821
+        pd, vd, ad, z_next = ref_fn(t, z, terms, k, ref_p)  # noqa: F821
+        tau, pd, det, b_b, on = control(x, k, terms, elastic, ctrl_p, (pd, vd, ad), kp, kv, ab_meas, measured, noise[i, k:])  # noqa: F821
         if not np.all(np.isfinite(tau)):
-            return i, 3, x, ab_meas
+            return i, 3, x, ab_meas, z
         tau = np.minimum(np.maximum(tau, -tau_max), tau_max)
         x_next, acc = plant_fn(x, tau, dt, plant_p)  # noqa: F821
         X[i] = x
@@ -90,13 +90,14 @@ def _loop(i0, i1, dt, x, ab_meas, k, model_p, elastic, plant_p, ctrl_p, ref_p, k
         COMA[i] = mv(terms[6], acc) + terms[7]
         ab_meas = acc[:k] + noise[i, :k]
         if i == last:
-            return i + 1, 0, x, ab_meas
+            return i + 1, 0, x, ab_meas, z
         if not np.all(np.isfinite(x_next)):
-            return i + 1, 1, x, ab_meas
+            return i + 1, 1, x, ab_meas, z
         if np.max(np.abs(x_next[nv + k :])) > qd_max:
-            return i + 1, 2, x, ab_meas
+            return i + 1, 2, x, ab_meas, z
         x = x_next
-    return i1, 0, x, ab_meas
+        z = z_next
+    return i1, 0, x, ab_meas, z
 
 
 def make_control(resolve, compiled: bool):
@@ -114,7 +115,8 @@ def make_loop(terms_fn, plant_fn, resolve, ref_fn, compiled: bool):
     ``compiled`` makes it machine code (numba, cached on disk per
     combination); otherwise the same body runs as Python, e.g. around
     Pinocchio or MuJoCo.  The loop runs control samples ``i0 <= i < i1``,
-    logging row i for each, and returns (rows done, status, x, ab_meas).
+    logging row i for each, and returns (rows done, status, x, ab_meas, z),
+    z (2,) the reference's state (see :func:`flexbase.trajectory.line_reference`).
     Status: 0 ok, 1 non-finite state, 2 joint speed above ``qd_max``, 3
     non-finite torque.  ``noise`` (N, 2 k) holds the base-acceleration then
     base-velocity noise per sample.
@@ -260,7 +262,7 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     ctrl_robot = controller_robot or robot
     if ctrl_robot.k != robot.k or ctrl_robot.n != robot.n or ctrl_robot.task != robot.task:
         raise FlexbaseError("controller_robot: must have the plant robot's k, n and task")
-    resolve = get_controller(scenario.controller).resolve
+    controller = get_controller(scenario.controller)
     terms_fn, model_p, model_compiled = _model(ctrl_robot, compiled)
     dt = scenario.dt
     if scenario.plant == "mujoco":
@@ -290,19 +292,20 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     DIAG = np.zeros((N, 3))
     COM = np.zeros((N, 3))
     COMA = np.zeros((N, 3))
-    loop = make_loop(terms_fn, plant_fn, resolve, line_reference, model_compiled and plant_compiled)
+    ref_fn, ref_p = getattr(controller, "reference", line)(p0, scenario.displacement, scenario.duration, dt)
+    loop = make_loop(terms_fn, plant_fn, controller.resolve, ref_fn, model_compiled and plant_compiled)
     elastic = (np.ascontiguousarray(ctrl_robot.K_b), np.ascontiguousarray(ctrl_robot.D_b), ctrl_robot.D_m.copy())
-    ref_p = line_params(p0, scenario.displacement, scenario.duration)
     ctrl_p = controller_params(scenario.G_b, scenario.b_b_threshold)
     measured = scenario.base_acceleration == "measured"
     ab_meas = np.zeros(k)
+    z = np.array([0.0, 1.0])  # the reference's virtual time [s] and its rate
     chunk = max(1, int(round(scenario.control_rate)))
     done, status = 0, 0
     wall = 0.0
     while done < N and status == 0:
         start = time.perf_counter()
-        done, status, x, ab_meas = loop(
-            done, min(N, done + chunk), dt, x, ab_meas, k, model_p, elastic, plant_p, ctrl_p, ref_p, scenario.kp, scenario.kv, measured, noise, tau_max, scenario.max_joint_speed,
+        done, status, x, ab_meas, z = loop(
+            done, min(N, done + chunk), dt, x, ab_meas, z, k, model_p, elastic, plant_p, ctrl_p, ref_p, scenario.kp, scenario.kv, measured, noise, tau_max, scenario.max_joint_speed,
             X, ACC, TAU, TIP, TIPD, DIAG, COM, COMA,
         )
         wall += time.perf_counter() - start
@@ -334,7 +337,8 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         message=message,
         wall_time_s=wall,
         params={"dt": dt, "k": k, "n": n, "m": m, "duration": scenario.duration, "t_total": scenario.t_total,
-                "prismatic": prismatic_mask(robot).tolist(), "robot": robot.name},
+                "prismatic": prismatic_mask(robot).tolist(), "robot": robot.name,
+                "path_start": p0[:m].tolist(), "path_displacement": scenario.displacement.tolist()},
     )
 
 

@@ -1,7 +1,9 @@
-"""References for the tip: the paper's quintic rest-to-rest straight line."""
+"""References for the tip: the paper's quintic rest-to-rest straight line, on real or warped time."""
 
 import numpy as np
 from numba import njit
+
+from .nullspace import self_motion_coupling
 
 
 @njit(cache=True)
@@ -25,13 +27,29 @@ def quintic(s):
 
 
 @njit(cache=True)
-def line_reference(t, params):
-    """Desired tip position, velocity and acceleration on a straight line at time ``t``.
+def _on_line(p0, d, T, tau, tau_dot, tau_ddot):
+    """Point, velocity and acceleration of the quintic line at virtual time ``tau`` with rate ``tau_dot``, ``tau_ddot``."""
+    sigma, ds, dds = quintic(tau / T)
+    return p0 + sigma * d, (ds * tau_dot / T) * d, (dds * tau_dot * tau_dot / (T * T) + ds * tau_ddot / T) * d
+
+
+@njit(cache=True)
+def line_reference(t, z, terms, k, params):
+    """Desired tip position, velocity and acceleration on a straight line at time ``t`` (the paper's timing).
+
+    Every reference has this signature: the loop passes the planner state
+    ``z`` and the model terms at the sample, and keeps the returned next state.
 
     Parameters
     ----------
     t : float
         Time [s]; the end point is held for t > T.
+    z : ndarray, shape (2,)
+        Planner state (virtual time [s], its rate); unused here, returned as is.
+    terms : tuple
+        The model terms at the sample (see :func:`flexbase.planar.planar_terms`); unused here.
+    k : int
+        Number of base directions.
     params : tuple
         ``(p0 (m,), displacement (m,), T)``: start [m], displacement [m], duration [s].
 
@@ -39,12 +57,73 @@ def line_reference(t, params):
     -------
     p, v, a : ndarray, shape (m,)
         [m], [m/s], [m/s^2].
+    z_next : ndarray, shape (2,)
+        The planner state at the next sample.
     """
     p0, d, T = params
-    sigma, ds, dds = quintic(t / T)
-    return p0 + sigma * d, (ds / T) * d, (dds / (T * T)) * d
+    p, v, a = _on_line(p0, d, T, t, 1.0, 0.0)
+    return p, v, a, z
 
 
-def line_params(p0, displacement, duration) -> tuple:
-    """The parameter tuple of :func:`line_reference`."""
-    return (np.asarray(p0, dtype=float).copy(), np.asarray(displacement, dtype=float).copy(), float(duration))
+@njit(cache=True)
+def warped_line_reference(t, z, terms, k, params):
+    """The same line and quintic, run on a virtual time whose rate follows the base coupling of the self-motion.
+
+    With kappa the coupling index of :func:`flexbase.nullspace.self_motion_coupling`
+    (0 at det J_vs = 0), the rate of the virtual time tau relaxes to
+
+        f(kappa) = f_min + (1 - f_min) kappa^2 / (kappa^2 + rho^2),
+        f_eff = f + (1 - f) min(1, (t - tau) / B)^2,
+        tau'' = omega (f_eff - tau'),
+
+    so the tip is on the geometric path at every instant, slows down where the
+    self-motion cannot act on the base, and the reference acceleration is the
+    exact derivative of the reference velocity (tau'' is known at the sample).
+    The lag t - tau is held below the budget B (the rate returns to 1 as the
+    lag approaches it), so the end point is reached by about T + B.
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    z : ndarray, shape (2,)
+        (tau [s], tau' [-]); tau, tau' are integrated exactly over the sample with tau'' held.
+    terms : tuple
+        The model terms at the sample (M, nle, Jt, ...).
+    k : int
+        Number of base directions.
+    params : tuple
+        ``(p0 (m,), displacement (m,), T [s], dt [s], rho [-], f_min [-], omega [1/s], B [s])``.
+
+    Returns
+    -------
+    p, v, a : ndarray, shape (m,)
+        [m], [m/s], [m/s^2].
+    z_next : ndarray, shape (2,)
+    """
+    p0, d, T, dt, rho, f_min, omega, budget = params
+    M, Jt = terms[0], terms[2]
+    _, _, kappa = self_motion_coupling(np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]))
+    f = f_min + (1.0 - f_min) * kappa * kappa / (kappa * kappa + rho * rho)
+    tau, tau_dot = z[0], z[1]
+    lag = min(1.0, max(0.0, (t - tau) / budget))
+    tau_ddot = omega * (f + (1.0 - f) * lag * lag - tau_dot)
+    p, v, a = _on_line(p0, d, T, tau, tau_dot, tau_ddot)
+    z_next = np.array([tau + tau_dot * dt + 0.5 * tau_ddot * dt * dt, tau_dot + tau_ddot * dt])
+    return p, v, a, z_next
+
+
+def line(p0, displacement, duration, dt) -> tuple:
+    """``(line_reference, params)``: the paper's quintic straight line from ``p0`` [m] over ``duration`` [s]."""
+    return line_reference, (np.asarray(p0, dtype=float).copy(), np.asarray(displacement, dtype=float).copy(), float(duration))
+
+
+#: Coupling-warped timing (see :func:`warped_line_reference`): rho [-], f_min [-], omega [1/s], lag budget B [s];
+#: chosen by the rule in README "Beyond the paper".
+WARP = (0.2, 0.5, 5.0, 0.8)
+
+
+def warped_line(p0, displacement, duration, dt, warp=WARP) -> tuple:
+    """``(warped_line_reference, params)``: the line of :func:`line` on the coupling-warped virtual time."""
+    _, (p, d, T) = line(p0, displacement, duration, dt)
+    return warped_line_reference, (p, d, T, float(dt), *map(float, warp))

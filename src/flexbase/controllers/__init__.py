@@ -3,11 +3,11 @@
 from types import ModuleType
 
 from ..errors import FlexbaseError
-from . import extended_jacobian, pinv, pinv_vs, rns, singularity_consistent
+from . import extended_jacobian, pinv, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan, pinv_vs, rns, singularity_consistent
 from .base import controller_params
 
 CONTROLLERS: dict[str, ModuleType] = {
-    mod.NAME: mod for mod in (pinv_vs, pinv, extended_jacobian, singularity_consistent, rns)
+    mod.NAME: mod for mod in (pinv_vs, pinv, extended_jacobian, singularity_consistent, rns, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan)
 }
 
 
