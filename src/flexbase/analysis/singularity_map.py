@@ -1,0 +1,301 @@
+"""Singularity maps: where det J_vs = 0 lies in joint space and over the workspace, with a run's path on top.
+
+``flexbase singularity-map`` writes, for the arm on its undeflected base:
+
+``joint_space.png`` / ``joint_space.csv``
+    det J_vs over the last two joints (q2, q3 for a 3R arm) with the earlier
+    joints held at the run's values where it crosses det J_vs = 0 (one panel
+    per crossing; the start configuration if it never crosses).  Colour:
+    sign and magnitude (symmetric log, linear inside |det J_vs| <
+    1/b_b_threshold, the band in which ``pinv-vs`` switches its vibration
+    suppression off).  Black line: det J_vs = 0 (algorithmic singularity);
+    crosses: det(J J^T) = 0 (kinematic singularity).  The run's path q(t) is
+    drawn over it: in the panel of a crossing the path meets the black line
+    exactly at the crossing (elsewhere it is a projection, q1 differs).
+``workspace.png`` / ``workspace.csv``
+    For every tip position on a grid, its self-motion manifold
+    (:func:`flexbase.analysis.self_motion.self_motion`): how many connected
+    loops it has, how many algorithmic singularities lie on it, the share of
+    it (by joint-space arc length) where |det J_vs| >= 1/b_b_threshold, and
+    whether one of its loops is free of algorithmic singularities.  The
+    kinematic boundary (outer and inner reach) is drawn, and the run's tip
+    path with its crossings.
+``self_motion.png``
+    det J_vs along the self-motion manifold of the tip position where the
+    run crosses, with the run's configuration marked: it sits on a zero.
+``path.csv``, ``summary.json``
+    The run's q(t), tip(t), logged det J_vs and the map's det J_vs at q(t);
+    the crossing times, configurations and tip positions.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..io import prepare_dir, write_summary
+from ..metrics import sign_changes
+from ..model import Robot
+from ..scenario import Scenario
+from ..simulate import simulate
+from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
+
+
+def joint_space_map(robot: Robot, q_fixed, resolution: int = 361) -> pd.DataFrame:
+    """det J_vs and det(J J^T) over the last two joints on [-pi, pi]^2, earlier joints at ``q_fixed``.
+
+    Parameters
+    ----------
+    robot : Robot
+        A planar chain with k = n - 2.
+    q_fixed : array_like, shape (n,)
+        Configuration whose first n - 2 joint angles are held [rad].
+    resolution : int
+        Grid points per axis (odd values include 0 and +-pi, where the
+        kinematic singularities of a planar chain lie).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``q_1..q_n`` [rad], ``det_jvs``, ``det_jjt``; resolution^2 rows,
+        the last joint varying fastest.
+    """
+    n = robot.n
+    axis = np.linspace(-np.pi, np.pi, resolution)
+    a, b = np.meshgrid(axis, axis, indexing="ij")
+    Q = np.tile(np.asarray(q_fixed, dtype=float), (a.size, 1))
+    Q[:, n - 2], Q[:, n - 1] = a.ravel(), b.ravel()
+    det_jvs, det_jjt = singularity_measures(robot, Q)
+    frame = pd.DataFrame(Q, columns=[f"q_{j + 1}" for j in range(n)])
+    frame["det_jvs"], frame["det_jjt"] = det_jvs, det_jjt
+    return frame
+
+
+def _arc_weights(loop: np.ndarray) -> np.ndarray:
+    """Joint-space arc length [rad] that each point of a closed loop (M, n) stands for."""
+    seg = np.linalg.norm(wrap(np.roll(loop, -1, axis=0) - loop), axis=1)
+    return 0.5 * (seg + np.roll(seg, 1))
+
+
+def manifold_stats(robot: Robot, tip, q_ref, b_b_threshold: float = 1.0e4, samples: int = 181) -> dict:
+    """Where the algorithmic singularities lie on the self-motion manifold of one tip position.
+
+    Parameters
+    ----------
+    robot : Robot
+        A planar 3R arm (n = 3, k = 1).
+    tip : array_like, shape (2,)
+        Tip position [m].
+    q_ref : array_like, shape (3,)
+        Reference of the start-configuration rule [rad].
+    b_b_threshold : float
+        |det J_vs| < 1/b_b_threshold counts as near-singular [kg m^3].
+    samples : int
+        Points per elbow branch of each loop.
+
+    Returns
+    -------
+    dict
+        ``components`` (0 outside the workspace, 1 or 2 loops);
+        ``algorithmic_singularities``: sign changes of det J_vs around the loops;
+        ``regular_share``: share of the manifold's arc length with
+        |det J_vs| >= 1/b_b_threshold (NaN outside);
+        ``singular_free_loop``: a loop without a sign change exists;
+        ``det_jvs_nearest``: det J_vs at the configuration nearest ``q_ref``
+        (:func:`~flexbase.analysis.self_motion.nearest_configuration`; NaN outside).
+    """
+    loops = self_motion(robot, tip, samples)
+    if not loops:
+        return {"components": 0, "algorithmic_singularities": 0, "regular_share": np.nan, "singular_free_loop": False,
+                "det_jvs_nearest": np.nan}
+    changes, regular, total, free = 0, 0.0, 0.0, False
+    for loop in loops:
+        det = singularity_measures(robot, loop)[0]
+        c = int(np.count_nonzero(np.sign(det) != np.sign(np.roll(det, -1))))
+        w = _arc_weights(loop)
+        changes += c
+        free |= c == 0
+        regular += float(w[np.abs(det) >= 1.0 / b_b_threshold].sum())
+        total += float(w.sum())
+    nearest = singularity_measures(robot, nearest_configuration(robot, tip, q_ref))[0][0]
+    return {"components": len(loops), "algorithmic_singularities": changes, "regular_share": regular / total,
+            "singular_free_loop": free, "det_jvs_nearest": float(nearest)}
+
+
+def workspace_map(robot: Robot, q_ref, resolution: int = 61, b_b_threshold: float = 1.0e4, samples: int = 181) -> pd.DataFrame:
+    """:func:`manifold_stats` for every tip position of a square grid over the outer reach.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``x``, ``y`` [m] and the keys of :func:`manifold_stats`; x varies fastest.
+    """
+    require_planar(robot, "the workspace map", n=3)
+    _, outer = robot.reach()
+    axis = np.linspace(-outer, outer, resolution)
+    rows = [{"x": x, "y": y, **manifold_stats(robot, (x, y), q_ref, b_b_threshold, samples)} for y in axis for x in axis]
+    return pd.DataFrame(rows)
+
+
+def _crossings(result) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """(t [s], q (n,), tip (2,)) at every sign change of the run's det J_vs, linearly interpolated."""
+    at = lambda t_c, a: np.array([np.interp(t_c, result.t, col) for col in a.T])  # noqa: E731
+    return [(t_c, at(t_c, result.q), at(t_c, result.tip)) for t_c in sign_changes(result.t, result.det_jvs)]
+
+
+def _broken(values: np.ndarray) -> np.ndarray:
+    """Wrapped angles with NaN inserted where they jump by more than pi (no lines across the wrap)."""
+    values = wrap(values)
+    jump = np.flatnonzero(np.abs(np.diff(values)) > np.pi)
+    return np.insert(values, jump + 1, np.nan)
+
+
+def _joint_figure(robot, frames, q_fixed, result, crossings, threshold, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import SymLogNorm
+
+    n = robot.n
+    fig, axes = plt.subplots(1, len(frames), figsize=(6.2 * len(frames), 5.4), constrained_layout=True, squeeze=False)
+    vmax = max(float(np.abs(f["det_jvs"]).max()) for f in frames)
+    norm = SymLogNorm(linthresh=1.0 / threshold, vmin=-vmax, vmax=vmax)
+    for ax, frame, qf, cross in zip(axes[0], frames, q_fixed, crossings):
+        res = int(round(np.sqrt(len(frame))))
+        a = frame[f"q_{n - 1}"].to_numpy().reshape(res, res)
+        b = frame[f"q_{n}"].to_numpy().reshape(res, res)
+        d = frame["det_jvs"].to_numpy().reshape(res, res)
+        jjt = frame["det_jjt"].to_numpy()
+        mesh = ax.pcolormesh(a, b, d, norm=norm, cmap="RdBu_r", shading="auto")
+        ax.contour(a, b, d, levels=[0.0], colors="k", linewidths=1.2)
+        kin = jjt <= 1e-9 * jjt.max()
+        ax.plot(frame[f"q_{n - 1}"][kin], frame[f"q_{n}"][kin], "kx", ms=8, mew=2, label="det J J$^T$ = 0 (kinematic)")
+        ax.plot([], [], "k-", label="det J$_{vs}$ = 0 (algorithmic)")
+        ax.plot(_broken(result.q[:, n - 2]), _broken(result.q[:, n - 1]), color="tab:green", lw=2, label=f"{result.scenario} q(t)")
+        ax.plot(*wrap(result.q[0, n - 2 :]), "o", color="tab:green", ms=7, label="start")
+        if cross is not None:
+            t_c, q_c, _ = cross
+            ax.plot(*wrap(q_c[n - 2 :]), "*", color="gold", mec="k", ms=16, label=f"crossing t = {t_c:.3f} s")
+        fixed = ", ".join(f"q{j + 1} = {qf[j]:.3f}" for j in range(n - 2))
+        ax.set(xlabel=f"q{n - 1} [rad]", ylabel=f"q{n} [rad]", title=f"det J$_{{vs}}$ at {fixed} rad", aspect="equal")
+        ax.legend(fontsize=8, loc="lower left")
+    fig.colorbar(mesh, ax=axes[0, -1], label="det J$_{vs}$ (symmetric log)")
+    fig.suptitle(f"{robot.name}: joint-space singularity map, base undeflected")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _workspace_figure(robot, ws, result, crossings, threshold, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import SymLogNorm
+
+    res = int(round(np.sqrt(len(ws))))
+    x = ws["x"].to_numpy().reshape(res, res)
+    y = ws["y"].to_numpy().reshape(res, res)
+    outside = ws["components"].to_numpy().reshape(res, res) == 0
+    panels = [
+        ("components", "loops of the self-motion manifold", "viridis", (0, 2)),
+        ("algorithmic_singularities", "algorithmic singularities on the manifold", "magma_r", None),
+        ("regular_share", "share of the manifold with |det J$_{vs}$| >= 1/b$_b$ threshold", "viridis", None),
+        ("det_jvs_nearest", "det J$_{vs}$ at the configuration nearest q$_{ref}$", "RdBu_r", "symlog"),
+    ]
+    inner, outer = robot.reach()
+    fig, axes = plt.subplots(2, 2, figsize=(12, 11), constrained_layout=True)
+    for ax, (key, title, cmap, lim) in zip(axes.flat, panels):
+        z = np.ma.masked_where(outside, ws[key].to_numpy(dtype=float).reshape(res, res))
+        if lim == "symlog":
+            vmax = float(np.abs(z).max())
+            scale = {"norm": SymLogNorm(linthresh=1.0 / threshold, vmin=-vmax, vmax=vmax)}
+        else:
+            scale = {"vmin": lim and lim[0], "vmax": lim and lim[1]}
+        mesh = ax.pcolormesh(x, y, z, cmap=cmap, shading="auto", **scale)
+        fig.colorbar(mesh, ax=ax, shrink=0.8)
+        for r in (inner, outer):
+            if r > 0:
+                ax.add_patch(plt.Circle((0, 0), r, fill=False, color="k", lw=1.5))
+        ax.plot(result.tip_des[:, 0], result.tip_des[:, 1], color="tab:green", lw=2, label=f"{result.scenario} tip path")
+        ax.plot(*result.tip[0], "o", color="tab:green", ms=7)
+        for t_c, _, tip_c in crossings:
+            ax.plot(*tip_c, "*", color="gold", mec="k", ms=16, label=f"crossing t = {t_c:.3f} s")
+        ax.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
+        ax.legend(fontsize=8, loc="lower left")
+    fig.suptitle(f"{robot.name}: self-motion manifolds over the workspace (white: out of reach; black circle: kinematic boundary)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _self_motion_figure(robot, crossings, threshold, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(crossings), 1, figsize=(9, 3.2 * len(crossings)), constrained_layout=True, squeeze=False)
+    for ax, (t_c, q_c, tip_c) in zip(axes[:, 0], crossings):
+        loops = self_motion(robot, tip_c, 721)
+        for j, loop in enumerate(loops):
+            det = singularity_measures(robot, loop)[0]
+            s = np.cumsum(_arc_weights(loop))
+            ax.plot(s, det, lw=1.5, label=f"loop {j + 1}")
+            near = np.linalg.norm(wrap(loop - q_c), axis=1)
+            i = int(np.argmin(near))
+            if near[i] < 0.05:
+                ax.plot(s[i], det[i], "*", color="gold", mec="k", ms=14, label=f"run at t = {t_c:.3f} s")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.axhspan(-1.0 / threshold, 1.0 / threshold, color="tab:red", alpha=0.2, lw=0, label="pinv-vs suppression off")
+        ax.set(xlabel="arc length along the self-motion manifold [rad]", ylabel="det J$_{vs}$",
+               title=f"self-motion manifold of tip ({tip_c[0]:.3f}, {tip_c[1]:.3f}) m")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361, workspace_resolution: int = 61) -> dict:
+    """Run ``scenario`` on ``robot`` and write the joint-space and workspace maps with its path (module docstring).
+
+    Parameters
+    ----------
+    robot : Robot
+        A planar 3R arm (n = 3, k = 1).
+    scenario : Scenario
+        The run whose path is drawn (simulated on ``robot``).
+    out : str or Path
+        Output folder.
+    resolution, workspace_resolution : int
+        Grid points per axis of the joint-space and the workspace map.
+
+    Returns
+    -------
+    dict
+        What ``summary.json`` holds: the run's status and its det J_vs crossings.
+    """
+    require_planar(robot, "the singularity map", n=3)
+    root = prepare_dir(out)
+    if scenario.robot is not robot:
+        scenario = scenario.replace(robot=robot)
+    result = simulate(scenario)
+    crossings = _crossings(result)
+    threshold = scenario.b_b_threshold
+    q_fixed = [q for _, q, _ in crossings[:3]] or [result.q[0]]
+    frames = [joint_space_map(robot, q, resolution) for q in q_fixed]
+    pd.concat([f.assign(panel=i) for i, f in enumerate(frames)]).to_csv(root / "joint_space.csv", index=False)
+    _joint_figure(robot, frames, q_fixed, result, crossings[:3] or [None], threshold, root / "joint_space.png")
+    ws = workspace_map(robot, scenario.q0, workspace_resolution, threshold)
+    ws.to_csv(root / "workspace.csv", index=False)
+    _workspace_figure(robot, ws, result, crossings, threshold, root / "workspace.png")
+    if crossings:
+        _self_motion_figure(robot, crossings[:3], threshold, root / "self_motion.png")
+    cols = {"t": result.t, **{f"q_{j + 1}": result.q[:, j] for j in range(robot.n)},
+            "tip_x": result.tip[:, 0], "tip_y": result.tip[:, 1], "det_jvs": result.det_jvs,
+            "det_jvs_map": singularity_measures(robot, result.q)[0]}
+    pd.DataFrame(cols).to_csv(root / "path.csv", index=False)
+    summary = {
+        "robot": robot.name,
+        "scenario": scenario.name,
+        "controller": scenario.controller,
+        "status": result.status,
+        "crossings": [{"t_s": t, "q_rad": q.tolist(), "tip_m": tip.tolist()} for t, q, tip in crossings],
+        "q_ref_rad": scenario.q0.tolist(),
+        "workspace_points_inside": int((ws["components"] > 0).sum()),
+        "workspace_points_with_a_singular_free_loop": int(ws["singular_free_loop"].sum()),
+    }
+    write_summary(summary, root / "summary.json")
+    return summary

@@ -1,0 +1,492 @@
+"""Workspace sweeps: many closed-loop runs over start positions, paths and controllers, with no lost work.
+
+A sweep file (TOML) names a robot, the controllers, a set of start tip
+positions with the rule that picks each start configuration, the paths
+(directions, lengths, durations) and the success criteria::
+
+    # first line: a description
+    robot = "paper-3r"                       # preset or robot TOML path (relative to this file)
+    controllers = ["pinv-vs", "extended-jacobian"]
+    settle = 3.0                             # optional scenario keys: settle, control_rate, plant
+    [start]
+    x = [-0.9, 0.9, 40]                      # min, max, count [m]: a grid (points outside the
+    y = [-0.9, 0.9, 40]                      #   workspace are recorded as outside) ...
+    # points = [[0.77, 0.31], [0.6, 0.2]]    # ... or explicit points [m], each must be reachable
+    rule = "nearest"                         # configuration on the point's self-motion manifold nearest q_ref
+    q_ref = [0.0, 0.5, 0.5]                  # rad
+    [path]
+    directions = [[-1.0, 0.0]]               # normalised
+    lengths = [1.0]                          # m
+    durations = [9.0, 3.0]                   # s
+    [success]                                # a case succeeds when it completed and stays within these
+    max_tip_error_m = 1.0e-3
+    peak_base_deflection_m = 0.02
+    residual_base_deflection_m = 1.0e-3
+    # [gains] and [simulation]: as in a scenario file, applied to every case
+
+A *case* is one start point, path and controller.  A start point whose whole
+path is not inside the reachable workspace (:func:`flexbase.simulate.check_path`)
+is *outside* for that path: it is not run and not counted in the shares.
+Every finished case is stored at once as ``OUT/cases/<case_id>.json``
+(``case_id``: a hash of the case's parameters, so re-running the same sweep
+into the same folder skips what is done, and a case is never stored twice);
+a case that raised is stored with its error and run again next time.  At the
+end ``OUT/table.parquet`` and ``OUT/table.csv`` (one row per case: its
+parameters, ``success`` and every summary metric of SPEC section 5; lists as
+JSON text) are assembled from the stored cases, with ``OUT/summary.json``
+(the share of the reachable start points where each controller succeeds),
+``OUT/success.png`` and ``OUT/peak_deflection.png``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..errors import FlexbaseError
+from ..io import prepare_dir, write_summary
+from ..model import as_float_array, load_robot
+from ..scenario import scenario_from_dict
+from ..simulate import check_path, simulate
+from .execute import Progress, run_tasks
+from .self_motion import nearest_configuration, require_planar
+
+PAPER_Q = (0.0, 0.5, 0.5)
+RULES = ("nearest",)
+SCENARIO_KEYS = ("settle", "control_rate", "plant", "gains", "simulation")
+KEYS = {
+    None: ("robot", "controllers", "start", "path", "success", *SCENARIO_KEYS),
+    "start": ("x", "y", "points", "rule", "q_ref"),
+    "path": ("directions", "lengths", "durations"),
+    "success": ("max_tip_error_m", "peak_base_deflection_m", "residual_base_deflection_m"),
+}
+#: Summary metrics written as JSON text in the table (lists).
+LIST_METRICS = ("singularity_crossings_s", "vs_off_intervals_s")
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """A validated sweep file.
+
+    Attributes
+    ----------
+    name : str
+    robot : str
+        Preset name or robot TOML path as written; ``relative_to`` its folder.
+    controllers : tuple of str
+    points : ndarray, shape (P, 2)
+        Start tip positions [m]; ``grid`` is (nx, ny) for a grid (x fastest), else None.
+    q_ref : ndarray, shape (n,)
+        Reference of the start-configuration rule [rad].
+    displacements : ndarray, shape (D, 2)
+        Path displacements [m] (direction times length).
+    durations : tuple of float
+        Path durations [s].
+    scenario : dict
+        Scenario-file keys shared by every case (settle, gains, ...).
+    criteria : dict
+        Upper bounds of the success criteria, metric name -> value.
+    """
+
+    name: str
+    robot: str
+    relative_to: str | None
+    controllers: tuple
+    points: np.ndarray
+    grid: tuple | None
+    q_ref: np.ndarray
+    displacements: np.ndarray
+    durations: tuple
+    scenario: dict
+    criteria: dict
+
+
+def _check_keys(table: dict, section) -> None:
+    allowed = KEYS[section]
+    for key in table:
+        if key not in allowed:
+            name = f"{section}.{key}" if section else key
+            raise FlexbaseError(f"{name}: unknown key; allowed: {', '.join(allowed)}")
+
+
+def _nonempty(name: str, value) -> list:
+    if not isinstance(value, list) or not value:
+        raise FlexbaseError(f"{name}: must be a non-empty list")
+    return value
+
+
+def _axis(name: str, value) -> np.ndarray:
+    lo, hi, count = as_float_array(name, value, 3)
+    if count != int(count) or count < 1 or hi < lo or (count == 1 and hi != lo):
+        raise FlexbaseError(f"{name}: must be [min, max, count] with min <= max and a whole count >= 1 (count 1 needs min = max), got {value!r}")
+    return np.linspace(lo, hi, int(count))
+
+
+def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None) -> Sweep:
+    """A validated :class:`Sweep` from a parsed sweep file (module docstring), before anything runs.
+
+    Raises
+    ------
+    FlexbaseError
+        For unknown or missing keys, empty grids or lists, non-positive
+        durations or lengths, bad controller names, scenario settings out of
+        range, explicit start points out of reach, or a grid with no start
+        point whose path stays in the workspace.
+    """
+    _check_keys(data, None)
+    for key in ("robot", "controllers", "start", "path"):
+        if key not in data:
+            raise FlexbaseError(f"{key}: required key is missing")
+    for key in ("start", "path", "success"):
+        if not isinstance(data.get(key, {}), dict):
+            raise FlexbaseError(f"{key}: must be a table")
+        _check_keys(data.get(key, {}), key)
+    start, path = data["start"], data["path"]
+    if not isinstance(data["robot"], str):
+        raise FlexbaseError("robot: must be a preset name or a path to a robot TOML")
+    robot = load_robot(data["robot"], Path(relative_to) if relative_to else None)
+    require_planar(robot, "a sweep with the start-configuration rule", n=3)
+    controllers = tuple(_nonempty("controllers", data["controllers"]))
+    if "points" in start:
+        if "x" in start or "y" in start:
+            raise FlexbaseError("start: give either points or the grid x and y, not both")
+        points = np.array([as_float_array(f"start.points[{i}]", p, 2) for i, p in enumerate(_nonempty("start.points", start["points"]))])
+        grid = None
+    else:
+        for key in ("x", "y"):
+            if key not in start:
+                raise FlexbaseError(f"start.{key}: required key is missing (or give start.points)")
+        xs, ys = _axis("start.x", start["x"]), _axis("start.y", start["y"])
+        points = np.array([(x, y) for y in ys for x in xs])
+        grid = (len(xs), len(ys))
+    rule = start.get("rule", "nearest")
+    if rule not in RULES:
+        raise FlexbaseError(f"start.rule: unknown {rule!r}; allowed: {', '.join(RULES)}")
+    q_ref = as_float_array("start.q_ref", start.get("q_ref", list(PAPER_Q)), robot.n)
+    for key in ("directions", "lengths", "durations"):
+        if key not in path:
+            raise FlexbaseError(f"path.{key}: required key is missing")
+    directions = [as_float_array(f"path.directions[{i}]", d, robot.m) for i, d in enumerate(_nonempty("path.directions", path["directions"]))]
+    if any(np.linalg.norm(d) == 0 for d in directions):
+        raise FlexbaseError("path.directions: a direction has zero length")
+    lengths = as_float_array("path.lengths", _nonempty("path.lengths", path["lengths"]))
+    durations = as_float_array("path.durations", _nonempty("path.durations", path["durations"]))
+    for label, values in (("path.lengths", lengths), ("path.durations", durations)):
+        if np.any(values <= 0):
+            raise FlexbaseError(f"{label}: must be > 0, got {values.tolist()}")
+    displacements = np.array([length * d / np.linalg.norm(d) for d in directions for length in lengths])
+    criteria = {}
+    for key, value in data.get("success", {}).items():
+        bound = float(as_float_array(f"success.{key}", value))
+        if bound <= 0:
+            raise FlexbaseError(f"success.{key}: must be > 0, got {bound}")
+        criteria[key] = bound
+    sweep = Sweep(name=name, robot=data["robot"], relative_to=None if relative_to is None else str(relative_to),
+                  controllers=controllers, points=points, grid=grid, q_ref=q_ref, displacements=displacements,
+                  durations=tuple(float(d) for d in durations), scenario={k: data[k] for k in SCENARIO_KEYS if k in data},
+                  criteria=criteria)
+    for c in controllers:  # every scenario setting, controller and duration checked once, before any case runs
+        for T in sweep.durations:
+            _scenario(sweep, c, q_ref, displacements[0], T)
+    inside = reachable(sweep)
+    if grid is None and not inside.all():
+        i, j = np.argwhere(~inside)[0]
+        raise FlexbaseError(f"start.points[{j}]: the path {displacements[i].tolist()} m from {points[j].tolist()} m "
+                            f"leaves the reachable workspace of {robot.name}")
+    if not inside.any():
+        raise FlexbaseError(f"start: no grid point has its whole path inside the reachable workspace of {robot.name}")
+    return sweep
+
+
+def _layout(sweep: Sweep, controller: str, q0, displacement, duration) -> dict:
+    """The scenario-file layout (SPEC section 6) of one case."""
+    return {"robot": sweep.robot, "controller": controller, **sweep.scenario,
+            "initial": {"q": [float(v) for v in q0]},
+            "path": {"type": "line", "displacement": [float(v) for v in displacement], "duration": float(duration)}}
+
+
+def _scenario(sweep: Sweep, controller, q0, displacement, duration):
+    return scenario_from_dict(_layout(sweep, controller, q0, displacement, duration), sweep.name,
+                              Path(sweep.relative_to) if sweep.relative_to else None)
+
+
+def reachable(sweep: Sweep) -> np.ndarray:
+    """(D, P) bool: the path of displacement d from start point p stays inside the workspace."""
+    base = _scenario(sweep, sweep.controllers[0], sweep.q_ref, sweep.displacements[0], sweep.durations[0])
+    out = np.zeros((len(sweep.displacements), len(sweep.points)), dtype=bool)
+    for i, d in enumerate(sweep.displacements):
+        s = base.replace(displacement=d)
+        for j, p in enumerate(sweep.points):
+            try:
+                check_path(s, p)
+                out[i, j] = True
+            except FlexbaseError:
+                pass
+    return out
+
+
+def load_sweep(spec: str | Path) -> Sweep:
+    """A sweep by shipped name (``flexbase sweep --list`` shows them) or TOML path."""
+    shipped = builtin_sweeps()
+    path = shipped.get(str(spec), Path(spec))
+    if path.suffix != ".toml":
+        raise FlexbaseError(f"sweep: unknown {str(spec)!r}; allowed: {', '.join(sorted(shipped))} or a path to a .toml file")
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise FlexbaseError(f"sweep: file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise FlexbaseError(f"sweep: {path} is not valid TOML: {exc}") from None
+    return sweep_from_dict(data, path.stem, path.parent)
+
+
+def builtin_sweeps() -> dict[str, Path]:
+    """Shipped sweep files by name."""
+    folder = resources.files("flexbase") / "data" / "sweeps"
+    return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".toml")}
+
+
+def plan(sweep: Sweep, inside: np.ndarray) -> dict[str, dict]:
+    """Every case of the sweep, case_id -> case, in a fixed order (start point, path, duration, controller).
+
+    A case holds its parameters (``controller``, ``x0``, ``y0`` [m],
+    ``dx``, ``dy`` [m], ``duration`` [s], ``q0`` [rad]) and the scenario
+    layout it runs.  ``case_id`` hashes the layout (robot, controller,
+    start configuration, path and every scenario setting) and the start
+    point, so it does not depend on the order or on the rest of the sweep.
+    ``inside`` is :func:`reachable`'s answer.
+    """
+    robot = load_robot(sweep.robot, Path(sweep.relative_to) if sweep.relative_to else None)
+    cases = {}
+    for j, p in enumerate(sweep.points):
+        if not inside[:, j].any():
+            continue
+        q0 = nearest_configuration(robot, p, sweep.q_ref)
+        for i, d in enumerate(sweep.displacements):
+            if not inside[i, j]:
+                continue
+            for T in sweep.durations:
+                for c in sweep.controllers:
+                    layout = _layout(sweep, c, q0, d, T)
+                    key = json.dumps({"start": [float(p[0]), float(p[1])], "layout": layout}, sort_keys=True)
+                    case_id = hashlib.sha1(key.encode()).hexdigest()[:16]
+                    cases[case_id] = {"case_id": case_id, "controller": c, "x0": float(p[0]), "y0": float(p[1]),
+                                      "dx": float(d[0]), "dy": float(d[1]), "duration": float(T),
+                                      "q0": layout["initial"]["q"], "layout": layout, "relative_to": sweep.relative_to,
+                                      "name": sweep.name}
+    return cases
+
+
+def run_case(case: dict) -> dict:
+    """Simulate one case (no plots, no time series); the record that is stored for it.
+
+    Returns
+    -------
+    dict
+        ``case_id``, ``summary`` (SPEC section 5, or None) and ``error``
+        (None, or the one-line error of a case that raised).
+    """
+    try:
+        scenario = scenario_from_dict(case["layout"], case["name"], Path(case["relative_to"]) if case["relative_to"] else None)
+        return {"case_id": case["case_id"], "summary": simulate(scenario).summary(), "error": None}
+    except Exception as exc:  # recorded with the case; the sweep goes on
+        return {"case_id": case["case_id"], "summary": None, "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
+
+
+def _store(folder: Path, record: dict) -> None:
+    """Write a case record atomically (a reader never sees half a file)."""
+    tmp = folder / f".{record['case_id']}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(record) + "\n")
+    os.replace(tmp, folder / f"{record['case_id']}.json")
+
+
+def stored_records(folder: Path, cases: dict) -> dict[str, dict]:
+    """The stored records of ``cases`` (case_id -> record); unreadable files count as not stored."""
+    out = {}
+    for case_id in cases:
+        try:
+            out[case_id] = json.loads((folder / f"{case_id}.json").read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            pass
+    return out
+
+
+def succeeded(summary: dict | None, criteria: dict) -> bool:
+    """Completed, and every criterion's metric within its bound."""
+    return bool(summary and summary["completed"] and all(summary[k] <= v for k, v in criteria.items()))
+
+
+def table(cases: dict, records: dict, criteria: dict) -> pd.DataFrame:
+    """One row per case, in plan order: parameters, ``success``, ``error`` and the SPEC section 5 metrics."""
+    rows = []
+    for case_id, case in cases.items():
+        record = records.get(case_id)
+        if record is None:
+            continue
+        summary = dict(record["summary"] or {})
+        for key in LIST_METRICS:
+            if key in summary:
+                summary[key] = json.dumps(summary[key])
+        row = {k: case[k] for k in ("case_id", "controller", "x0", "y0", "dx", "dy", "duration")}
+        row.update({f"q0_{j + 1}": v for j, v in enumerate(case["q0"])})
+        row["success"] = succeeded(record["summary"], criteria)
+        row["error"] = record["error"] or ""
+        row.update({k: v for k, v in summary.items() if k != "controller"})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _group(frame: pd.DataFrame, controller: str, displacement, duration) -> pd.DataFrame:
+    """The rows of one controller, displacement and duration."""
+    return frame[(frame.controller == controller) & (frame.duration == duration)
+                 & np.isclose(frame.dx, displacement[0]) & np.isclose(frame.dy, displacement[1])]
+
+
+def shares(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray) -> list[dict]:
+    """Per controller, path and duration: reachable start points (``inside`` from :func:`reachable`), successes, share."""
+    out = []
+    for i, d in enumerate(sweep.displacements):
+        for T in sweep.durations:
+            for c in sweep.controllers:
+                group = _group(frame, c, d, T)
+                n_in = int(inside[i].sum())
+                ok = int(group.success.sum())
+                out.append({"controller": c, "displacement_m": d.tolist(), "duration_s": T, "reachable_start_points": n_in,
+                            "succeeded": ok, "errors": int((group.error != "").sum()), "share": ok / n_in})
+    return out
+
+
+def _categories(sweep, frame, inside, i, T, c):
+    """Per start point: 0 outside, 1 succeeded, 2 completed but missed a criterion, 3 diverged, 4 error or not run."""
+    group = _group(frame, c, sweep.displacements[i], T)
+    by_point = {(x, y): row for x, y, row in zip(group.x0, group.y0, group.itertuples())}
+    cat = np.where(inside[i], 4, 0)
+    peak = np.full(len(sweep.points), np.nan)
+    for j, p in enumerate(sweep.points):
+        row = by_point.get((float(p[0]), float(p[1])))
+        if row is None or row.error:
+            continue
+        cat[j] = 1 if row.success else (2 if row.completed else 3)
+        peak[j] = row.peak_base_deflection_m
+    return cat, peak
+
+
+def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_list: list[dict], out: Path) -> None:
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap, LogNorm
+
+    robot = load_robot(sweep.robot, Path(sweep.relative_to) if sweep.relative_to else None)
+    inner, outer = robot.reach()
+    combos = [(i, T) for i in range(len(sweep.displacements)) for T in sweep.durations]
+    ncol, nrow = len(sweep.controllers), len(combos)
+    side = int(np.ceil(np.sqrt(len(sweep.points)))) if sweep.grid is None else max(sweep.grid)
+    share_of = {(s["controller"], tuple(s["displacement_m"]), s["duration_s"]): s for s in share_list}
+    colors = ListedColormap(["0.88", "tab:green", "tab:orange", "tab:red", "k"])
+    labels = ["outside the workspace", "succeeded", "missed a criterion", "diverged", "error"]
+    for kind in ("success", "peak_deflection"):
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.4 * nrow), constrained_layout=True, squeeze=False)
+        size = (4.6 * 72 * 0.62 / side) ** 2
+        for r, (i, T) in enumerate(combos):
+            for col, c in enumerate(sweep.controllers):
+                ax = axes[r, col]
+                cat, peak = _categories(sweep, frame, inside, i, T, c)
+                x, y = sweep.points[:, 0], sweep.points[:, 1]
+                if kind == "success":
+                    ax.scatter(x, y, c=cat, cmap=colors, vmin=-0.5, vmax=4.5, marker="s", s=size, lw=0)
+                else:
+                    ax.scatter(x[cat == 0], y[cat == 0], c="0.88", marker="s", s=size, lw=0)
+                    ok = np.isfinite(peak)
+                    mesh = ax.scatter(x[ok], y[ok], c=peak[ok] * 1e3, norm=LogNorm(), cmap="viridis", marker="s", s=size, lw=0)
+                    ax.scatter(x[cat == 3], y[cat == 3], c="r", marker="x", s=size / 3, lw=1)
+                    fig.colorbar(mesh, ax=ax, shrink=0.8, label="peak base deflection [mm]")
+                for rad in (inner, outer):
+                    if rad > 0:
+                        ax.add_patch(plt.Circle((0, 0), rad, fill=False, color="k", lw=1))
+                d = sweep.displacements[i]
+                s = share_of[(c, tuple(d.tolist()), T)]
+                ax.set(xlabel="start x [m]", ylabel="start y [m]", aspect="equal",
+                       title=f"{c}, T = {T:g} s, d = ({d[0]:g}, {d[1]:g}) m\nsucceeds on {100 * s['share']:.1f}% of {s['reachable_start_points']} reachable starts")
+        if kind == "success":
+            handles = [plt.Line2D([], [], marker="s", ls="", color=colors(k), ms=10) for k in range(5)]
+            fig.legend(handles, labels, loc="outside lower center", ncol=5)
+        else:
+            axes[0, 0].scatter([], [], c="r", marker="x", label="diverged")
+            axes[0, 0].legend(loc="lower left", fontsize=8)
+        fig.suptitle(f"sweep {sweep.name} ({robot.name}): " + ("success over the start positions" if kind == "success" else "peak base deflection"))
+        fig.savefig(out / f"{kind}.png", dpi=100)
+        plt.close(fig)
+
+
+def run_sweep(sweep: Sweep, out, workers: int | None = None, scheduler: str | None = None, progress: bool = True,
+              plots: bool = True) -> dict:
+    """Run every case not yet stored under ``out``, then write the table, summary and maps.
+
+    Parameters
+    ----------
+    sweep : Sweep
+    out : str or Path
+        Output folder; ``out/cases`` holds one record per finished case.
+    workers : int, optional
+        Local worker processes (default: all cores).
+    scheduler : str, optional
+        ``dask.distributed`` scheduler address; the cases run on that cluster.
+    progress : bool
+        Write a progress line (cases done, failed, estimated time left) to stderr.
+    plots : bool
+        Write ``success.png`` and ``peak_deflection.png``.
+
+    Returns
+    -------
+    dict
+        What ``summary.json`` holds: counts and the success shares.
+    """
+    root = prepare_dir(out)
+    folder = prepare_dir(root / "cases")
+    inside = reachable(sweep)
+    cases = plan(sweep, inside)
+    records = stored_records(folder, cases)
+    done = {k for k, r in records.items() if r["error"] is None}
+    todo = {k: c for k, c in cases.items() if k not in done}
+    bar = Progress(f"sweep {sweep.name}", len(todo)) if progress and todo else None
+    for case_id, record, lost in run_tasks(run_case, todo, workers, scheduler):
+        if lost is not None:
+            record = {"case_id": case_id, "summary": None, "error": lost}
+        _store(folder, record)
+        records[case_id] = record
+        if bar:
+            bar.update(record["error"] is not None)
+    frame = table(cases, records, sweep.criteria)
+    frame.to_parquet(root / "table.parquet", index=False)
+    frame.to_csv(root / "table.csv", index=False)
+    share_list = shares(sweep, frame, inside)
+    totals = {}
+    for s in share_list:
+        t = totals.setdefault(s["controller"], [0, 0])
+        t[0] += s["succeeded"]
+        t[1] += s["reachable_start_points"]
+    summary = {
+        "sweep": sweep.name,
+        "robot": sweep.robot,
+        "controllers": list(sweep.controllers),
+        "start_points": len(sweep.points),
+        "cases": len(cases),
+        "run_now": len(todo),
+        "skipped_already_stored": len(done),
+        "errors": int((frame.error != "").sum()),
+        "criteria": {"completed": True, **sweep.criteria},
+        "share_by_controller": {c: ok / n for c, (ok, n) in totals.items()},
+        "shares": share_list,
+    }
+    write_summary(summary, root / "summary.json")
+    if plots:
+        _map_figures(sweep, frame, inside, share_list, root)
+    return summary
