@@ -159,7 +159,7 @@ def _error(tmp_path, capsys, **kw) -> str:
     ({}, {"base": [('"elbow"', "800.0", "1.0")]}, "base.joint: the base joints must be the first joints from the URDF root"),
     ({}, {"tip_frame": '"pen"'}, "tip_frame: 'pen' is not a link"),
     ({}, {"tip_frame": '"forearm"'}, "tip_frame: 'forearm' is not beyond the last arm joint"),
-    ({"extra": _joint("loop", "fixed", "hand", "upper_arm")}, {}, "closed chain"),
+    ({"extra": _joint("loop", "fixed", "hand", "upper_arm")}, {}, "^flexbase: error: urdf: link 'upper_arm' is the child of joints .* closed chain"),
     ({"extra": _link("camera") + _joint("pan", "revolute", "upper_arm", "camera")}, {}, "not a serial chain"),
     ({"drop_inertia": "forearm"}, {}, "zero or missing inertia"),
     ({}, {"task": '"position-3d"'}, "task: position-3d needs the tip to move in 3 directions"),

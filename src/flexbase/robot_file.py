@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FlexbaseError
-from .model import TASKS, Robot
+from .model import TASKS, Robot, as_float_array
 
 _KEYS = ("urdf", "tip_frame", "task", "joint_damping", "gravity", "base")
 _BASE_KEYS = ("joint", "stiffness", "damping")
@@ -119,8 +119,9 @@ def _build(path: Path, base_joints: tuple, tip_frame: str):
     """
     import pinocchio as pin
 
+    text = _urdf_text(path)
     try:
-        model = pin.buildModelFromXML(_urdf_text(path))
+        model = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError) as exc:
         raise FlexbaseError(f"urdf: Pinocchio cannot read {path}: {str(exc).splitlines()[0]}") from None
     names = list(model.names)[1:]
@@ -182,13 +183,14 @@ def _matrix_rows(label: str, rows: list, k: int) -> np.ndarray:
     """K_b or D_b from one entry per base joint: a number (diagonal) or a list of k numbers (a row)."""
     out = np.zeros((k, k))
     for i, row in enumerate(rows):
-        arr = np.array(row, dtype=float) if isinstance(row, (int, float, list)) and not isinstance(row, bool) else None
-        if arr is None or (arr.ndim == 1 and arr.shape != (k,)) or arr.ndim > 1:
-            raise FlexbaseError(f"base[{i}].{label}: must be a number or a list of {k} numbers (row {i + 1} of the matrix), got {row!r}")
+        name = f"base[{i}].{label}"
+        arr = as_float_array(name, row)
         if arr.ndim == 0:
             out[i, i] = arr
-        else:
+        elif arr.shape == (k,):
             out[i] = arr
+        else:
+            raise FlexbaseError(f"{name}: must be a number or a list of {k} numbers (row {i + 1} of the matrix), got {row!r}")
     return out
 
 
