@@ -1,0 +1,158 @@
+"""Beyond the paper: pinv-bvs, pinv-bvs-sd, pinv-bvs-sd-replan (README "Beyond the paper").
+
+References: the damped least squares solved independently (numpy lstsq on the
+stacked system), the null-space projector I - J^+ J, an analytic distance to a
+line, finite differences of the warped reference, and the issue's targets
+measured against the paper's method pinv-vs in the same closed loop.
+"""
+
+import types
+
+import numpy as np
+import pytest
+
+from flexbase.controllers import CONTROLLERS, controller_params
+from flexbase.controllers import pinv_bvs, pinv_bvs_sd
+from flexbase.controllers.pinv_bvs import bounded_vs
+from flexbase.dynamics import build_pinocchio, pinocchio_terms
+from flexbase.metrics import path_deviation
+from flexbase.model import paper_3r
+from flexbase.scenario import load_scenario
+from flexbase.simulate import simulate
+from flexbase.trajectory import WARP, warped_line
+
+from conftest import random_states
+
+G = 30.0
+NEW = ("pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
+
+
+def _blocks(robot, x):
+    M, nle, Jt, Jtdv, tip, com, Jc, Jcdv = pinocchio_terms(x, build_pinocchio(robot))
+    k = robot.k
+    return (np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]), np.ascontiguousarray(M[k:, k:]),
+            x[robot.nv:robot.nv + k], x[robot.nv + k:])
+
+
+def _lstsq_reference(J, H_bm, vb, dq, G_b, rho, k_s):
+    """The damped least squares by numpy lstsq on [H_n; lambda I] beta = [G_b vb; lambda beta_0], U from the SVD."""
+    m, n = J.shape
+    U = np.linalg.svd(J)[2][m:].T
+    Hn = H_bm @ U
+    lam = rho * np.linalg.norm(H_bm)
+    beta0 = -k_s * U.T @ dq
+    A = np.vstack([Hn, lam * np.eye(n - m)])
+    b = np.concatenate([G_b @ vb, lam * beta0])
+    return U @ np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_tip_term_is_the_pseudoinverse_and_the_null_term_leaves_the_tip_alone(planar_robot, name):
+    params = controller_params(G * np.eye(planar_robot.k), 1e4)
+    rng = np.random.default_rng(51)
+    for x in random_states(planar_robot, 10, seed=52):
+        J, H_bm, H_m, vb, dq = _blocks(planar_robot, x)
+        L, r, det, b_b, on = CONTROLLERS[name].resolve(J, H_bm, H_m, vb, dq, params)
+        w = rng.normal(size=planar_robot.m)
+        np.testing.assert_allclose(L, np.linalg.pinv(J), atol=1e-10)
+        np.testing.assert_allclose(J @ (L @ w + r), w, atol=1e-9)
+        assert on and np.isfinite(b_b)
+
+
+@pytest.mark.parametrize("k_s", [0.0, 3.0])
+def test_bounded_term_is_the_damped_least_squares(planar_robot, k_s):
+    G_b = G * np.eye(planar_robot.k)
+    for x in random_states(planar_robot, 10, seed=53):
+        J, H_bm, H_m, vb, dq = _blocks(planar_robot, x)
+        _, r, _, _ = bounded_vs(J, H_bm, vb, dq, G_b, 0.2, k_s)
+        np.testing.assert_allclose(r, _lstsq_reference(J, H_bm, vb, dq, G_b, 0.2, k_s), atol=1e-9)
+
+
+def test_small_damping_gives_the_papers_constraint_away_from_singularities():
+    robot = paper_3r()
+    G_b = G * np.eye(1)
+    for x in random_states(robot, 10, seed=54):
+        J, H_bm, H_m, vb, dq = _blocks(robot, x)
+        if abs(np.linalg.det(np.vstack([J, H_bm]))) < 1e-2:
+            continue
+        _, r, det, b_b = bounded_vs(J, H_bm, vb, dq, G_b, 1e-6, 0.0)
+        np.testing.assert_allclose(H_bm @ r, G_b @ vb, rtol=1e-6)  # eq. (5) met, as pinv-vs does
+        assert b_b == pytest.approx(1.0 / det, rel=1e-6)
+
+
+def test_at_the_singularity_the_term_is_bounded_and_damps_the_self_motion():
+    robot = paper_3r()
+    rng = np.random.default_rng(55)
+    J, H_bm, H_m, vb, dq = _blocks(robot, random_states(robot, 1, seed=56)[0])
+    H_sing = (rng.normal(size=2) @ J)[None, :]  # H_bm in the row space of J: det J_vs = 0
+    _, r, det, b_b = bounded_vs(J, H_sing, vb, dq, G * np.eye(1), 0.2, 3.0)
+    assert det == pytest.approx(0.0, abs=1e-12)
+    N = np.eye(3) - np.linalg.pinv(J) @ J
+    np.testing.assert_allclose(r, -3.0 * N @ dq, atol=1e-9)  # nothing left to suppress: pure self-motion damping
+    assert abs(b_b) < 1e-9  # share ~ h^2 / lambda^2 goes to 0 faster than det
+
+
+def test_path_deviation_is_the_distance_to_the_segment():
+    t = np.arange(4) * 0.5
+    tip = np.array([[0.0, 0.0], [0.5, 0.3], [1.0, -0.2], [1.5, 0.0]])
+    tip_des = np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0], [1.0, 0.0]])
+    res = types.SimpleNamespace(t=t, tip=tip, tip_des=tip_des, params={"path_start": [0.0, 0.0], "path_displacement": [1.0, 0.0]})
+    dist, arrival = path_deviation(res)
+    np.testing.assert_allclose(dist, [0.0, 0.3, 0.2, 0.5])  # beyond the end: distance to the end point
+    assert arrival == 0.5 * 2
+
+
+def test_warped_reference_stays_on_the_line_and_its_acceleration_is_the_derivative():
+    """Drive the reference with fake model terms whose coupling dips to zero: v and a match finite differences."""
+    robot = paper_3r()
+    x0 = np.concatenate([[0.0], [0.0, 0.5, 0.5], [0.0], [0.0, 0.0, 0.0]])
+    M, nle, Jt, *rest = pinocchio_terms(x0, build_pinocchio(robot))
+    J = Jt[:, 1:]
+    dt, T = 1e-3, 3.0
+    p0, d = np.array([0.2, 0.3]), np.array([-1.0, 0.0])
+    ref, params = warped_line(p0, d, T, dt)
+    z = np.array([0.0, 1.0])
+    P, V, A = [], [], []
+    for i in range(int(5.0 / dt)):
+        c = np.cos(np.pi * i * dt / 3.0)  # coupling: 1 -> 0 (det J_vs = 0 at 1.5 s) -> -1
+        Mi = M.copy()
+        Mi[0, 1:] = c * M[0, 1:] + (1 - abs(c)) * (np.array([1.0, 0.0]) @ J)  # singular at c = 0
+        p, v, a, z = ref(i * dt, z, (Mi, nle, Jt), 1, params)
+        P.append(p), V.append(v), A.append(a)
+    P, V, A = map(np.array, (P, V, A))
+    dist, _ = path_deviation(types.SimpleNamespace(t=np.arange(len(P)) * dt, tip=P, tip_des=P,
+                                                   params={"path_start": p0, "path_displacement": d}))
+    assert dist.max() < 1e-12
+    assert np.all(np.diff(P[:, 0]) <= 0.0)  # never runs backwards along the line
+    np.testing.assert_allclose(np.gradient(P[:, 0], dt)[1:-1], V[1:-1, 0], atol=1e-3)
+    np.testing.assert_allclose(np.gradient(V[:, 0], dt)[1:-1], A[1:-1, 0], atol=2e-2)
+    arrival = np.flatnonzero(np.all(P == p0 + d, axis=1))[0] * dt
+    assert T < arrival <= T + WARP[3] + 0.1  # slowed, within the lag budget
+
+
+def _summaries(scenario):
+    base = load_scenario(scenario)
+    return {c: simulate(base.replace(controller=c)).summary() for c in ("pinv-vs", *NEW)}
+
+
+KEYS = ("peak_base_deflection_m", "residual_base_deflection_m", "max_tip_error_m", "rms_tip_error_m", "max_path_error_m", "max_joint_speed_rad_s")
+
+
+def test_issue_targets_on_paper_fast():
+    s = _summaries("paper-fast")
+    best, ref = s["pinv-bvs-sd-replan"], s["pinv-vs"]
+    assert all(v["completed"] for v in s.values())
+    assert best["peak_base_deflection_m"] <= 0.6 * ref["peak_base_deflection_m"]
+    assert best["residual_base_deflection_m"] <= 0.5 * ref["residual_base_deflection_m"]
+    assert best["max_path_error_m"] < 1e-3 and best["path_end_time_s"] <= 3.0 + 1.0
+    # self-motion damping is what removes the residual drift: it beats the same controller without it
+    assert s["pinv-bvs-sd"]["residual_base_deflection_m"] < 0.2 * s["pinv-bvs"]["residual_base_deflection_m"]
+
+
+def test_paper_slow_is_not_worse():
+    s = _summaries("paper-slow")
+    ref = s["pinv-vs"]
+    for name in ("pinv-bvs-sd", "pinv-bvs-sd-replan"):
+        for key in KEYS:
+            assert s[name][key] <= 1.1 * ref[key], (name, key)
+    assert s["pinv-bvs-sd-replan"]["path_end_time_s"] <= 9.0 + 1.0
