@@ -53,6 +53,47 @@ def _reproduce(args) -> int:
     return 0
 
 
+def _singularity_map(args) -> int:
+    from .analysis.singularity_map import singularity_map
+    from .model import load_robot
+    from .scenario import load_scenario
+
+    summary = singularity_map(load_robot(args.robot), load_scenario(args.scenario), args.out,
+                              resolution=args.resolution, workspace_resolution=args.workspace_resolution)
+    crossings = ", ".join(f"{c['t_s']:.3f}" for c in summary["crossings"]) or "none"
+    print(f"{summary['scenario']} ({summary['controller']}): det J_vs changes sign at t = {crossings} s")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _sweep(args) -> int:
+    from .analysis.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.sweep)
+    out = args.out or os.path.join("results", f"sweep-{sweep.name}")
+    summary = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
+    print(f"{summary['cases']} cases ({summary['skipped_already_stored']} already stored, {summary['errors']} errors)")
+    for s in summary["shares"]:
+        print(f"  {s['controller']:<20} T = {s['duration_s']:g} s, d = {s['displacement_m']} m: succeeds on "
+              f"{s['succeeded']}/{s['reachable_start_points']} reachable start points ({100 * s['share']:.1f}%)")
+    print(f"wrote {out}")
+    return 0
+
+
+def _robustness(args) -> int:
+    from .analysis.robustness import robustness
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    out = args.out or os.path.join("results", f"robustness-{scenario.name}")
+    robustness(scenario, out, controllers=args.controllers, samples=args.samples, seed=args.seed,
+               model_error=args.model_error / 100.0, control_rates=args.control_rates, accel_noise=args.accel_noise,
+               velocity_noise=args.velocity_noise, base_acceleration=args.base_acceleration,
+               torque_limit=args.torque_limit, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
+    print(f"wrote {out}")
+    return 0
+
+
 def catalogue() -> dict:
     """Presets, scenarios and controllers, as ``flexbase list --json`` prints them."""
     from .controllers import CONTROLLERS
@@ -101,6 +142,37 @@ def parser() -> argparse.ArgumentParser:
     ani.add_argument("--out", help="FILE.gif or FILE.mp4 (default RESULT_DIR/animation.gif); FILE.png with --at")
     ani.add_argument("--at", type=float, metavar="T", help="write a PNG still of time T [s] instead")
     ani.set_defaults(func=_animate)
+    smap = sub.add_parser("singularity-map", help="det J_vs maps in joint space and over the workspace, with a run's path")
+    smap.add_argument("robot", nargs="?", default="paper-3r", help="preset or robot TOML (a planar 3R arm; default paper-3r)")
+    smap.add_argument("--scenario", default="paper-slow", help="the run drawn over the maps (default paper-slow)")
+    smap.add_argument("--out", default=os.path.join("results", "singularity-map"), help="output folder")
+    smap.add_argument("--resolution", type=int, default=361, help="joint-space grid points per axis (default 361)")
+    smap.add_argument("--workspace-resolution", type=int, default=61, help="workspace grid points per axis (default 61)")
+    smap.set_defaults(func=_singularity_map)
+    swp = sub.add_parser("sweep", help="closed-loop runs over start positions, paths and controllers (local or Dask)")
+    swp.add_argument("sweep", metavar="SPEC.toml", help="a sweep file, or a shipped one: paper-3r-workspace")
+    swp.add_argument("--out", help="output folder (default results/sweep-NAME); finished cases there are skipped")
+    swp.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    swp.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786")
+    swp.add_argument("--no-plots", action="store_true", help="skip the map figures")
+    swp.set_defaults(func=_sweep)
+    rob = sub.add_parser("robustness", help="seeded Monte Carlo: model error, sensor noise, control rate, torque limits")
+    rob.add_argument("scenario", help="scenario name (flexbase list) or path to a scenario .toml")
+    rob.add_argument("--samples", type=int, default=20, help="Monte Carlo samples, each run with every controller (default 20)")
+    rob.add_argument("--seed", type=int, default=0, help="seed of every draw (default 0)")
+    rob.add_argument("--controllers", nargs="+", default=["pinv-vs", "pinv", "extended-jacobian"], choices=list(CONTROLLERS))
+    rob.add_argument("--model-error", type=float, default=10.0, metavar="PCT",
+                     help="controller model masses, inertias, K_b, D_b off by up to +-PCT %% (default 10)")
+    rob.add_argument("--control-rates", type=float, nargs="+", metavar="HZ", help="control rates drawn from (default: the scenario's)")
+    rob.add_argument("--base-acceleration", choices=["model", "measured"], help="base acceleration source (default: the scenario's)")
+    rob.add_argument("--accel-noise", type=float, default=0.0, help="std of the measured base acceleration's noise [m/s^2]")
+    rob.add_argument("--velocity-noise", type=float, default=0.0, help="std of the measured base velocity's noise [m/s]")
+    rob.add_argument("--torque-limit", type=float, help="joint torque bound [N m] (default: the scenario's)")
+    rob.add_argument("--out", help="output folder (default results/robustness-SCENARIO)")
+    rob.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    rob.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler")
+    rob.add_argument("--no-plots", action="store_true", help="skip distributions.png")
+    rob.set_defaults(func=_robustness)
     lst = sub.add_parser("list", help="presets, scenarios and controllers")
     lst.add_argument("--json", action="store_true")
     lst.set_defaults(func=_list)

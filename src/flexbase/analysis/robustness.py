@@ -1,0 +1,205 @@
+"""Robustness studies: seeded Monte Carlo over what a real system gets wrong.
+
+Each sample draws, from one :class:`numpy.random.Generator` seeded by
+``seed``,
+
+* a controller model off from the plant: every link mass and inertia, the
+  base mass, K_b and D_b scaled by independent factors uniform in
+  [1 - model_error, 1 + model_error] (the plant keeps the true robot; the
+  controller computes with the perturbed one);
+* a control rate from ``control_rates`` (the plant's RK4 step stays at or
+  below 1 ms: substeps = ceil(1000 Hz / rate));
+* the seed of the run's sensor noise (``velocity_noise`` on the measured
+  base velocity, ``accel_noise`` on the measured base acceleration, which
+  needs ``base_acceleration = "measured"``).
+
+``torque_limit`` saturates the joint torques in every run.  Every
+controller runs every sample (paired comparison).  The table has one row per
+sample and controller: the draws and the SPEC section 5 metrics except
+``wall_time_s``, so the same seed gives the same table, byte for byte.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+from ..errors import FlexbaseError
+from ..io import prepare_dir, write_summary
+from ..model import Robot
+from ..scenario import Scenario
+from ..simulate import simulate
+from .execute import Progress, run_tasks
+from .sweep import LIST_METRICS
+
+CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
+#: Metrics drawn in the figure and summarised in summary.json: (key, label, scale).
+METRICS = (
+    ("peak_base_deflection_m", "peak base deflection [mm]", 1e3),
+    ("residual_base_deflection_m", "residual base deflection [mm]", 1e3),
+    ("max_tip_error_m", "max tip error [mm]", 1e3),
+    ("max_joint_speed_rad_s", "max joint speed [rad/s]", 1.0),
+)
+#: Plant step bound kept at lower control rates [Hz].
+PLANT_RATE = 1000.0
+
+
+def perturb(robot: Robot, model_error: float, rng: np.random.Generator) -> tuple[Robot, dict]:
+    """A copy of a planar ``robot`` with masses, inertias, K_b and D_b scaled by factors in 1 +- model_error.
+
+    Returns
+    -------
+    Robot, dict
+        The perturbed robot and the factors drawn, name -> value.
+    """
+    chain = robot.planar
+    n = robot.n
+    f = rng.uniform(1.0 - model_error, 1.0 + model_error, 2 * n + 3)
+    factors = {"f_base_mass": f[0], **{f"f_mass_{j + 1}": f[1 + j] for j in range(n)},
+               **{f"f_inertia_{j + 1}": f[1 + n + j] for j in range(n)}, "f_K_b": f[2 * n + 1], "f_D_b": f[2 * n + 2]}
+    new_chain = replace(chain, base_mass=chain.base_mass * f[0], link_masses=chain.link_masses * f[1 : n + 1],
+                        link_inertia=chain.link_inertia * f[n + 1 : 2 * n + 1])
+    return replace(robot, planar=new_chain, K_b=robot.K_b * f[2 * n + 1], D_b=robot.D_b * f[2 * n + 2]), {k: float(v) for k, v in factors.items()}
+
+
+def run_sample(task: dict) -> dict:
+    """Simulate one sample with one controller; ``{"summary": ..., "error": ...}`` (error: None or one line)."""
+    try:
+        return {"summary": simulate(task["scenario"], controller_robot=task["controller_robot"]).summary(), "error": None}
+    except Exception as exc:  # recorded in the table; the study goes on
+        return {"summary": None, "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
+
+
+def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error: float, control_rates,
+         accel_noise: float, velocity_noise: float, base_acceleration: str | None, torque_limit) -> tuple[dict, dict]:
+    """The tasks (key -> task) and each sample's draws (sample -> dict), all validated before anything runs."""
+    if not isinstance(samples, int) or samples < 1:
+        raise FlexbaseError(f"--samples: must be a whole number >= 1, got {samples!r}")
+    if not 0.0 <= model_error < 1.0:
+        raise FlexbaseError(f"--model-error: must be a fraction in [0, 1), got {model_error}")
+    if scenario.robot.planar is None:
+        raise FlexbaseError(f"robot: the model perturbation needs a planar chain; {scenario.robot.name} is not one")
+    base_acceleration = base_acceleration or scenario.base_acceleration
+    if accel_noise > 0 and base_acceleration != "measured":
+        raise FlexbaseError("--accel-noise: acts only on a measured base acceleration; add --base-acceleration measured")
+    rates = list(control_rates or [scenario.control_rate])
+    settings = {"base_acceleration": base_acceleration, "accel_noise": accel_noise, "velocity_noise": velocity_noise,
+                "torque_limit": torque_limit if torque_limit is not None else scenario.torque_limit}
+    variants = {}
+    for c in controllers:
+        for rate in rates:
+            substeps = max(scenario.substeps, math.ceil(PLANT_RATE / float(rate) - 1e-9)) if rate > 0 else 1
+            variants[c, rate] = scenario.replace(controller=c, control_rate=rate, substeps=substeps, **settings)
+    rng = np.random.default_rng(seed)
+    tasks, draws = {}, {}
+    for i in range(samples):
+        robot, factors = perturb(scenario.robot, model_error, rng)
+        rate = rates[int(rng.integers(len(rates)))]
+        noise_seed = int(rng.integers(2**31 - 1))
+        draws[i] = {"sample": i, "control_rate": float(rate), "noise_seed": noise_seed, **factors}
+        for c in controllers:
+            tasks[f"{i:06d}-{c}"] = {"scenario": variants[c, rate].replace(seed=noise_seed), "controller_robot": robot,
+                                     "sample": i, "controller": c}
+    return tasks, draws
+
+
+def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 20, seed: int = 0, model_error: float = 0.1,
+               control_rates=None, accel_noise: float = 0.0, velocity_noise: float = 0.0, base_acceleration: str | None = None,
+               torque_limit=None, workers: int | None = None, scheduler: str | None = None, progress: bool = True,
+               plots: bool = True) -> pd.DataFrame:
+    """Run the study (module docstring) and write ``table.parquet``, ``table.csv``, ``summary.json``, ``distributions.png``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The nominal run (a planar robot).
+    out : str or Path
+        Output folder.
+    controllers : sequence of str
+    samples : int
+        Monte Carlo samples; each runs every controller.
+    seed : int
+        Seed of every draw.
+    model_error : float
+        Relative half-width of the model parameter factors (0.1 = +-10 %).
+    control_rates : sequence of float, optional
+        Control rates drawn from [Hz] (default: the scenario's).
+    accel_noise, velocity_noise : float
+        Standard deviations of the measurement noise [m/s^2], [m/s].
+    base_acceleration : str, optional
+        ``model`` or ``measured`` (default: the scenario's).
+    torque_limit : float or sequence, optional
+        Joint torque bound [N m].
+    workers, scheduler
+        As for :func:`flexbase.analysis.execute.run_tasks`.
+
+    Returns
+    -------
+    DataFrame
+        The table: one row per sample and controller, in that order.
+    """
+    tasks, draws = plan(scenario, controllers, samples, seed, model_error, control_rates, accel_noise, velocity_noise,
+                        base_acceleration, torque_limit)
+    root = prepare_dir(out)
+    bar = Progress(f"robustness {scenario.name}", len(tasks)) if progress else None
+    results = {}
+    for key, value, lost in run_tasks(run_sample, tasks, workers, scheduler):
+        results[key] = value if lost is None else {"summary": None, "error": lost}
+        if bar:
+            bar.update(results[key]["error"] is not None)
+    rows = []
+    for key, task in tasks.items():
+        summary = dict(results[key]["summary"] or {})
+        summary.pop("wall_time_s", None)
+        summary.pop("controller", None)
+        for k in LIST_METRICS:
+            if k in summary:
+                summary[k] = json.dumps(summary[k])
+        rows.append({**draws[task["sample"]], "controller": task["controller"], "error": results[key]["error"] or "", **summary})
+    frame = pd.DataFrame(rows)
+    frame.to_parquet(root / "table.parquet", index=False)
+    frame.to_csv(root / "table.csv", index=False)
+    write_summary(_summary(scenario, frame, controllers, seed, samples, model_error), root / "summary.json")
+    if plots:
+        _figure(scenario, frame, controllers, root / "distributions.png")
+    return frame
+
+
+def _summary(scenario, frame, controllers, seed, samples, model_error) -> dict:
+    per = {}
+    for c in controllers:
+        rows = frame[frame.controller == c]
+        ok = rows[rows.completed == True]  # noqa: E712 (NaN for errors)
+        per[c] = {"completed_share": len(ok) / len(rows), "errors": int((rows.error != "").sum())}
+        for key, _, _ in METRICS:
+            values = ok[key].to_numpy(dtype=float)
+            per[c][key] = {"median": float(np.median(values)), "p90": float(np.percentile(values, 90))} if len(values) else None
+    return {"scenario": scenario.name, "seed": seed, "samples": samples, "model_error": model_error, "controllers": per}
+
+
+def _figure(scenario, frame, controllers, path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 4.6), constrained_layout=True)
+    rng = np.random.default_rng(0)  # horizontal jitter of the dots only
+    for ax, (key, label, scale) in zip(axes, METRICS):
+        data, names = [], []
+        for c in controllers:
+            rows = frame[(frame.controller == c) & (frame.completed == True)]  # noqa: E712
+            data.append(np.maximum(rows[key].to_numpy(dtype=float) * scale, 1e-12))
+            share = (frame[frame.controller == c].completed == True).mean()  # noqa: E712
+            names.append(f"{c}\n{100 * share:.0f}% completed")
+        ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=names, showfliers=False)
+        for j, d in enumerate(data):
+            ax.plot(j + 1 + rng.uniform(-0.15, 0.15, len(d)), d, ".", alpha=0.5, ms=4)
+        ax.set_yscale("log")
+        ax.set(ylabel=label, title=label.split(" [")[0] + " (completed runs)")
+        ax.tick_params(axis="x", labelsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"robustness of {scenario.name}: {len(frame.groupby('sample'))} samples")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
