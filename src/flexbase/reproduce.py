@@ -11,6 +11,8 @@ from .simulate import print_progress, simulate
 
 SCENARIOS = ("paper-slow", "paper-fast")
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
+#: The methods of README "Beyond the paper", compared with the paper's pinv-vs.
+BEYOND = ("pinv-vs", "pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
 
 #: report.md columns: (summary key, header, scale, format)
 TABLE = (
@@ -24,25 +26,35 @@ TABLE = (
     ("max_joint_speed_rad_s", "max joint speed [rad/s]", 1.0, "{:.3g}"),
     ("singularity_crossings_s", "det J_vs sign changes [s]", None, "{}"),
 )
+#: The Beyond-the-paper table adds the distance from the geometric path and the arrival at the end point.
+BEYOND_TABLE = TABLE[:6] + (
+    ("max_path_error_m", "max distance from path [mm]", 1e3, "{:.2e}"),
+    ("path_end_time_s", "end point reached [s]", 1.0, "{:.3f}"),
+) + TABLE[7:]
 
 
 def _cell(summary: dict, key: str, scale, fmt: str) -> str:
     value = summary[key]
+    if value is None:
+        return "never"
     if key == "singularity_crossings_s":
         return ", ".join(f"{v:.3f}" for v in value) or "none"
     return fmt.format(value * scale if scale is not None else value)
 
 
-def table(summaries: list[dict]) -> str:
-    """A Markdown table of summary metrics, one row per run."""
-    head = "| " + " | ".join(h for _, h, _, _ in TABLE) + " |"
-    rule = "|" + "---|" * len(TABLE)
-    rows = ["| " + " | ".join(_cell(s, k, sc, f) for k, _, sc, f in TABLE) + " |" for s in summaries]
+def table(summaries: list[dict], columns=TABLE) -> str:
+    """A Markdown table of summary metrics, one row per run; ``columns`` as :data:`TABLE`."""
+    head = "| " + " | ".join(h for _, h, _, _ in columns) + " |"
+    rule = "|" + "---|" * len(columns)
+    rows = ["| " + " | ".join(_cell(s, k, sc, f) for k, _, sc, f in columns) + " |" for s in summaries]
     return "\n".join([head, rule, *rows])
 
 
-def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, progress: bool = True) -> Path:
+def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, progress: bool = True, beyond=BEYOND) -> Path:
     """Run every scenario with every controller; write runs, comparison figures and ``report.md``.
+
+    ``beyond`` (the methods of README "Beyond the paper") get their own
+    section, table and figure per scenario; runs shared with ``controllers`` are not repeated.
 
     Returns
     -------
@@ -58,17 +70,32 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         "Residual deflection: max |base deflection| over the last 1 s of the run (2-3 s after the path ends).",
         "",
     ]
-    for name in scenarios:
-        base = load_scenario(name)
-        results, summaries = [], []
-        for ctrl in controllers:
-            scenario = base.replace(controller=ctrl)
+    runs = {}
+
+    def run(name: str, ctrl: str):
+        if (name, ctrl) not in runs:
+            scenario = load_scenario(name).replace(controller=ctrl)
             result = simulate(scenario, progress=print_progress(f"{name} {ctrl}") if progress else None)
-            summaries.append(write_run(result, root / name / ctrl))
-            results.append(result)
-        comparison_figure(results, root / name / "base_deflection.png", f"{name}: base deflection (T = {base.duration:g} s)")
-        lines += [f"## {name} (T = {base.duration:g} s)", "", table(summaries), "",
+            runs[name, ctrl] = result, write_run(result, root / name / ctrl)
+        return runs[name, ctrl]
+
+    for name in scenarios:
+        T = load_scenario(name).duration
+        results, summaries = zip(*(run(name, ctrl) for ctrl in controllers))
+        comparison_figure(results, root / name / "base_deflection.png", f"{name}: base deflection (T = {T:g} s)")
+        lines += [f"## {name} (T = {T:g} s)", "", table(summaries), "",
                   f"![base deflection]({name}/base_deflection.png)", ""]
+    if beyond:
+        lines += ["## Beyond the paper", "",
+                  "The methods of README \"Beyond the paper\" against the paper's pinv-vs, same plant, scenario and sampling.",
+                  "Distance from path: from the tip to the geometric line (the replanned timing changes when the tip is where).",
+                  ""]
+    for name in scenarios if beyond else ():
+        T = load_scenario(name).duration
+        results, summaries = zip(*(run(name, ctrl) for ctrl in beyond))
+        comparison_figure(results, root / name / "beyond_deflection.png", f"{name}: beyond the paper (T = {T:g} s)")
+        lines += [f"### {name} (T = {T:g} s)", "", table(summaries, BEYOND_TABLE), "",
+                  f"![base deflection, beyond the paper]({name}/beyond_deflection.png)", ""]
     report = root / "report.md"
     report.write_text("\n".join(lines))
     return report
