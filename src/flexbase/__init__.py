@@ -7,6 +7,7 @@ Quick start::
     result.summary()["peak_base_deflection_m"]
 """
 
+from . import _jit  # noqa: F401  (first: sets numba's cache folder before any compiled function is defined)
 from .errors import FlexbaseError
 from .model import PRESETS, PlanarChain, Robot, load_robot
 from .scenario import Scenario, load_scenario

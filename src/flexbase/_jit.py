@@ -8,15 +8,51 @@ or Pinocchio) or a numba-compiled one.  Numba cannot cache functions that
 take compiled functions as arguments or in closures (their pickled identity
 changes per process), but it caches functions that call module globals; each
 specialisation gets its own qualified name, hence its own on-disk cache entry.
+
+Numba keys a cached function by its own source file only, so a change to a
+function it calls in another module (a controller, ``linalg``) would leave a
+stale compiled caller in place.  Importing this module therefore points
+numba's cache at a folder named by a hash of every source file of the
+package: any change to flexbase's code starts a fresh cache.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 import re
+import tempfile
 import types
 from functools import cache
+from pathlib import Path
 
+import numba.core.config
 from numba import njit
+
+
+def _source_hash() -> str:
+    root = Path(__file__).parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cache_dir() -> str:
+    """``$FLEXBASE_CACHE_DIR`` (default ``~/.cache/flexbase``) / ``numba-<hash of the package's sources>``."""
+    base = os.environ.get("FLEXBASE_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "flexbase")
+    path = os.path.join(base, "numba-" + _source_hash())
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:  # no writable home: a per-user temporary folder still caches within the machine
+        path = os.path.join(tempfile.gettempdir(), f"flexbase-{os.getuid()}", "numba-" + _source_hash())
+        os.makedirs(path, exist_ok=True)
+    return path
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):  # a user's own choice wins
+    numba.core.config.CACHE_DIR = _cache_dir()
 
 
 def _label(fn) -> str:
