@@ -165,7 +165,8 @@ def self_motion(robot: Robot, tip, samples: int = 361) -> list[np.ndarray]:
             phi = np.linspace(lo, hi, samples, endpoint=False)
             loops += [arm_ik(lengths, tip, phi, 1.0), arm_ik(lengths, tip, phi, -1.0)]
         else:
-            phi = np.linspace(lo, hi, samples)
+            # denser towards the ends, where the joints move fastest per unit phi (q2 ~ sqrt(phi - lo))
+            phi = 0.5 * (lo + hi) + 0.5 * (hi - lo) * np.sin(np.linspace(-np.pi / 2, np.pi / 2, samples))
             loops.append(np.vstack([arm_ik(lengths, tip, phi, 1.0), arm_ik(lengths, tip, phi[-2:0:-1], -1.0)]))
     return loops
 

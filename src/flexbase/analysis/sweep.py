@@ -394,7 +394,7 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     labels = ["outside the workspace", "succeeded", "missed a criterion", "diverged", "error"]
     for kind in ("success", "peak_deflection"):
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.4 * nrow), constrained_layout=True, squeeze=False)
-        size = (4.6 * 72 * 0.62 / side) ** 2
+        size = (4.6 * 72 * 0.7 / side) ** 2
         for r, (i, T) in enumerate(combos):
             for col, c in enumerate(sweep.controllers):
                 ax = axes[r, col]

@@ -1,0 +1,81 @@
+"""Robustness studies: reproducible from the seed, perturbations within their bounds, the nominal case equal to a plain run."""
+
+import numpy as np
+import pytest
+
+from flexbase.analysis.robustness import perturb, plan, robustness
+from flexbase.cli import main
+from flexbase.errors import FlexbaseError
+from flexbase.model import paper_3r
+from flexbase.scenario import load_scenario
+from flexbase.simulate import simulate
+
+
+def _short():
+    """paper-slow's robot, start and gains on a 0.2 m path of 1 s, settle 0.5 s."""
+    return load_scenario("paper-slow").replace(displacement=[-0.2, 0.0], duration=1.0, settle=0.5)
+
+
+def test_same_seed_same_table_other_seed_other_draws(tmp_path):
+    kwargs = dict(controllers=["pinv-vs", "pinv"], samples=3, model_error=0.2, control_rates=[1000.0, 500.0],
+                  base_acceleration="measured", accel_noise=0.05, velocity_noise=1e-4, torque_limit=20.0, workers=2,
+                  progress=False)
+    a = robustness(_short(), tmp_path / "a", seed=7, **kwargs)
+    b = robustness(_short(), tmp_path / "b", seed=7, plots=False, **kwargs)
+    assert (tmp_path / "a" / "table.csv").read_bytes() == (tmp_path / "b" / "table.csv").read_bytes()
+    assert a.equals(b) and len(a) == 6 and (a.error == "").all()
+    assert (tmp_path / "a" / "distributions.png").stat().st_size > 0
+    args = (_short(), ["pinv"], 3, 0.2, [1000.0, 500.0], 0.0, 0.0, None, None)
+    assert plan(*args[:3], 7, *args[3:])[1] == plan(*args[:3], 7, *args[3:])[1]
+    assert plan(*args[:3], 7, *args[3:])[1] != plan(*args[:3], 8, *args[3:])[1]
+
+
+def test_perturbation_scales_each_parameter_within_the_bound():
+    robot = paper_3r()
+    new, f = perturb(robot, 0.1, np.random.default_rng(0))
+    assert all(0.9 <= v <= 1.1 for v in f.values()) and len(set(f.values())) == len(f)
+    assert new.planar.base_mass == pytest.approx(robot.planar.base_mass * f["f_base_mass"])
+    for j in range(3):
+        assert new.planar.link_masses[j] == pytest.approx(robot.planar.link_masses[j] * f[f"f_mass_{j + 1}"])
+        assert new.planar.link_inertia[j] == pytest.approx(robot.planar.link_inertia[j] * f[f"f_inertia_{j + 1}"])
+    np.testing.assert_allclose(new.K_b, robot.K_b * f["f_K_b"])
+    np.testing.assert_allclose(new.D_b, robot.D_b * f["f_D_b"])
+    np.testing.assert_array_equal(new.planar.link_lengths, robot.planar.link_lengths)  # geometry is known exactly
+
+
+def test_no_error_no_noise_is_the_nominal_run(tmp_path):
+    scenario = _short()
+    table = robustness(scenario, tmp_path, controllers=["pinv-vs"], samples=1, model_error=0.0, workers=1,
+                       progress=False, plots=False)
+    nominal = simulate(scenario).summary()
+    for key in ("peak_base_deflection_m", "residual_base_deflection_m", "max_tip_error_m", "max_joint_speed_rad_s"):
+        assert table.loc[0, key] == pytest.approx(nominal[key], rel=1e-12)
+    # sensor noise reaches the run: the same draw with a noisy measured base velocity tracks differently
+    noisy = robustness(scenario, tmp_path / "noisy", controllers=["pinv-vs"], samples=1, model_error=0.0,
+                       velocity_noise=1e-3, workers=1, progress=False, plots=False)
+    assert noisy.loc[0, "noise_seed"] == table.loc[0, "noise_seed"]
+    assert noisy.loc[0, "max_tip_error_m"] != pytest.approx(table.loc[0, "max_tip_error_m"], rel=1e-6)
+
+
+def test_lower_control_rates_keep_the_plant_at_1_ms():
+    tasks, draws = plan(_short(), ["pinv"], 6, 0, 0.1, [1000.0, 250.0], 0.0, 0.0, None, None)
+    for task in tasks.values():
+        s = task["scenario"]
+        assert s.dt / s.substeps <= 1e-3 + 1e-15
+        assert s.control_rate == draws[task["sample"]]["control_rate"]
+    assert {d["control_rate"] for d in draws.values()} == {1000.0, 250.0}
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--samples", "0"], "--samples"),
+    (["--model-error", "150"], "--model-error"),
+    (["--accel-noise", "0.1"], "--accel-noise"),
+    (["--control-rates", "0"], "control_rate"),
+    (["--velocity-noise", "-1"], "simulation.velocity_noise"),
+    (["--torque-limit", "-5"], "simulation.torque_limit"),
+])
+def test_bad_options_are_one_line_errors(tmp_path, capsys, argv, field):
+    assert main(["robustness", "paper-slow", "--out", str(tmp_path / "r"), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"flexbase: error: {field}:") and "\n" not in err
+    assert not (tmp_path / "r").exists()

@@ -1,0 +1,121 @@
+"""Singularity maps: det J_vs against Pinocchio, kinematic singularities, self-motion against forward kinematics,
+and the paper-slow run crossing det J_vs = 0 where the maps put the algorithmic singularity."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from flexbase.analysis.self_motion import nearest_configuration, self_motion, singularity_measures, wrap
+from flexbase.analysis.singularity_map import joint_space_map, manifold_stats, singularity_map
+from flexbase.cli import main
+from flexbase.dynamics import build_pinocchio, pinocchio_terms
+from flexbase.model import paper_3r
+from flexbase.scenario import load_scenario
+
+PAPER_Q = np.array([0.0, 0.5, 0.5])
+
+
+def _pinocchio_tip_and_det(robot, q):
+    """Tip (2,) and det [J; H_bm] from Pinocchio, base undeflected: the independent reference."""
+    pm = build_pinocchio(robot)
+    x = np.concatenate([np.zeros(robot.k), q, np.zeros(robot.k + robot.n)])
+    M, _, Jt, _, tip, *_ = pinocchio_terms(x, pm)
+    k = robot.k
+    return np.asarray(tip)[:2], float(np.linalg.det(np.vstack([Jt[:, k:], M[:k, k:]])))
+
+
+def test_det_jvs_matches_pinocchio(planar_robot):
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(-np.pi, np.pi, (20, planar_robot.n))
+    det, det_jjt = singularity_measures(planar_robot, Q)
+    pm = build_pinocchio(planar_robot)
+    k = planar_robot.k
+    for q, d, j in zip(Q, det, det_jjt):
+        x = np.concatenate([np.zeros(k), q, np.zeros(k + planar_robot.n)])
+        M, _, Jt, *_ = pinocchio_terms(x, pm)
+        J = Jt[:2, k:]
+        assert d == pytest.approx(np.linalg.det(np.vstack([J, M[:k, k:]])), rel=1e-9, abs=1e-14)
+        assert j == pytest.approx(np.linalg.det(J @ J.T), rel=1e-9, abs=1e-14)
+
+
+def test_kinematic_singularities_are_the_stretched_and_folded_arm():
+    robot = paper_3r()
+    frame = joint_space_map(robot, [0.3, 0.0, 0.0], resolution=37)
+    jjt = frame["det_jjt"].to_numpy()
+    singular = jjt <= 1e-12 * jjt.max()
+    analytic = np.isclose(np.abs(np.sin(frame["q_2"])), 0, atol=1e-9) & np.isclose(np.abs(np.sin(frame["q_3"])), 0, atol=1e-9)
+    assert singular.sum() == 9  # (0 or +-pi)^2 on the closed grid
+    np.testing.assert_array_equal(singular, analytic)
+
+
+@pytest.mark.parametrize("tip, loops", [((0.771, 0.312), 1), ((0.35, 0.0), 2), ((0.0, 0.05), 2), ((0.6, -0.3), 1)])
+def test_self_motion_reaches_the_tip_and_is_a_closed_curve(tip, loops):
+    robot = paper_3r()
+    found = self_motion(robot, tip, samples=181)
+    assert len(found) == loops
+    for loop in found:
+        for q in loop[::17]:
+            assert np.allclose(_pinocchio_tip_and_det(robot, q)[0], tip, atol=1e-12)
+        steps = np.linalg.norm(wrap(np.roll(loop, -1, axis=0) - loop), axis=1)
+        assert steps.max() < 0.2  # neighbours, closing back onto the first row
+
+
+def test_self_motion_is_empty_out_of_reach():
+    robot = paper_3r()
+    assert self_motion(robot, (0.95, 0.0)) == []
+    assert manifold_stats(robot, (0.95, 0.0), PAPER_Q)["components"] == 0
+
+
+def test_nearest_configuration_recovers_the_paper_start():
+    robot = paper_3r()
+    tip, _ = _pinocchio_tip_and_det(robot, PAPER_Q)
+    np.testing.assert_allclose(nearest_configuration(robot, tip, PAPER_Q), PAPER_Q, atol=1e-7)
+    # another reference picks another configuration with the same tip
+    other = nearest_configuration(robot, tip, [0.5, -0.5, -0.5])
+    assert np.linalg.norm(other - PAPER_Q) > 0.5
+    assert np.allclose(_pinocchio_tip_and_det(robot, other)[0], tip, atol=1e-12)
+
+
+def test_paper_slow_crosses_the_mapped_singularity(tmp_path):
+    robot = paper_3r()
+    summary = singularity_map(robot, load_scenario("paper-slow"), tmp_path, resolution=91, workspace_resolution=9)
+    for name in ("joint_space.png", "workspace.png", "self_motion.png", "joint_space.csv", "workspace.csv", "path.csv"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert json.loads((tmp_path / "summary.json").read_text()) == summary
+    assert len(summary["crossings"]) == 1
+    crossing = summary["crossings"][0]
+    assert crossing["t_s"] == pytest.approx(4.82, abs=0.01)  # the paper-slow run's det J_vs sign change
+    q_c = np.array(crossing["q_rad"])
+    # Pinocchio's det J_vs is ~0 there and changes sign across it along the path
+    path = pd.read_csv(tmp_path / "path.csv")
+    i = int(np.searchsorted(path["t"], crossing["t_s"]))
+    before = _pinocchio_tip_and_det(robot, path.loc[i - 20, ["q_1", "q_2", "q_3"]].to_numpy(float))[1]
+    after = _pinocchio_tip_and_det(robot, path.loc[i + 20, ["q_1", "q_2", "q_3"]].to_numpy(float))[1]
+    assert before * after < 0
+    scale = np.abs(path["det_jvs_map"]).max()
+    assert abs(_pinocchio_tip_and_det(robot, q_c)[1]) < 1e-4 * scale
+    # the map's det at the run's q(t) is the det the run logged (base deflection does not enter)
+    np.testing.assert_allclose(path["det_jvs_map"], path["det_jvs"], rtol=1e-9, atol=1e-12 * scale)
+    # in the joint-space panel (q1 held at the crossing) the zero contour runs through (q2, q3) of the crossing
+    js = pd.read_csv(tmp_path / "joint_space.csv")
+    assert np.allclose(js["q_1"], q_c[0])
+    near = np.hypot(js["q_2"] - q_c[1], js["q_3"] - q_c[2]) < 0.15
+    assert js.loc[near, "det_jvs"].min() < 0 < js.loc[near, "det_jvs"].max()
+    # on the self-motion manifold of the crossing's tip, det J_vs changes sign next to the run's configuration
+    for loop in self_motion(robot, crossing["tip_m"], 721):
+        det = singularity_measures(robot, loop)[0]
+        j = int(np.argmin(np.linalg.norm(wrap(loop - q_c), axis=1)))
+        if np.linalg.norm(wrap(loop[j] - q_c)) < 0.02:
+            window = det[max(j - 3, 0) : j + 4]
+            assert window.min() < 0 < window.max()
+            break
+    else:
+        pytest.fail("the run's configuration at the crossing is not on its tip's self-motion manifold")
+
+
+def test_cli_rejects_a_robot_without_a_3r_self_motion(tmp_path, capsys):
+    assert main(["singularity-map", "planar-4r-xy", "--out", str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "robot:" in err and "n = 3" in err

@@ -1,0 +1,217 @@
+"""Workspace sweeps: validation before anything runs, outside points, no lost or duplicated work
+(interrupted and resumed, a killed Dask worker), and the same table locally and on a Dask LocalCluster."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from flexbase.analysis.sweep import builtin_sweeps, load_sweep, plan, reachable, run_case, run_sweep, sweep_from_dict
+from flexbase.cli import main
+from flexbase.errors import FlexbaseError
+
+#: A tiny sweep: 3 x 2 start points near the paper's, a 0.3 m path in -x, T = 1 s, settle 0.5 s.
+TINY = """# tiny test sweep
+robot = "paper-3r"
+controllers = ["pinv-vs", "pinv"]
+settle = 0.5
+[start]
+x = [0.55, 0.75, 3]
+y = [0.25, 0.35, 2]
+[path]
+directions = [[-1.0, 0.0]]
+lengths = [0.3]
+durations = [1.0]
+[success]
+max_tip_error_m = 1.0e-3
+residual_base_deflection_m = 1.0e-3
+"""
+
+
+def _write(tmp_path, text, name="tiny.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _comparable(frame: pd.DataFrame) -> pd.DataFrame:
+    """The table without the one column that measures the machine (wall_time_s)."""
+    return frame.drop(columns=["wall_time_s"]).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The tiny sweep run once, uninterrupted, on the local executor."""
+    root = tmp_path_factory.mktemp("reference")
+    spec = _write(root, TINY)
+    summary = run_sweep(load_sweep(spec), root / "out", workers=2, progress=False, plots=False)
+    return spec, summary, pd.read_parquet(root / "out" / "table.parquet")
+
+
+@pytest.mark.parametrize("edit, field", [
+    (('robot = "paper-3r"', 'colour = 1\nrobot = "paper-3r"'), "colour"),
+    (("[start]\n", "[start]\nspacing = 2\n"), "start.spacing"),
+    (("x = [0.55, 0.75, 3]", "x = [0.55, 0.75, 0]"), "start.x"),
+    (("x = [0.55, 0.75, 3]", "x = [0.75, 0.55, 3]"), "start.x"),
+    (("durations = [1.0]", "durations = []"), "path.durations"),
+    (("durations = [1.0]", "durations = [1.0, 0.0]"), "path.durations"),
+    (("lengths = [0.3]", "lengths = [-0.3]"), "path.lengths"),
+    (('controllers = ["pinv-vs", "pinv"]', 'controllers = ["pinv-vs", "magic"]'), "controller"),
+    (("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", "points = [[0.7, 0.3], [0.95, 0.0]]"), "start.points[1]"),
+    (("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", "points = []"), "start.points"),
+    (("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", "x = [1.0, 1.5, 3]\ny = [1.0, 1.5, 3]"), "start"),
+    (("settle = 0.5", "settle = -1.0"), "settle"),
+    (("max_tip_error_m = 1.0e-3", "max_tip_error = 1.0e-3"), "success.max_tip_error"),
+])
+def test_bad_sweep_files_fail_before_any_case_runs(tmp_path, capsys, edit, field):
+    old, new = edit
+    assert old in TINY
+    spec = _write(tmp_path, TINY.replace(old, new))
+    with pytest.raises(FlexbaseError) as info:
+        load_sweep(spec)
+    message = str(info.value)
+    assert message.startswith(field + ":") and "\n" not in message
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"flexbase: error: {message}"
+    assert not out.exists()  # nothing ran, nothing was written
+
+
+def test_points_outside_the_workspace_are_excluded_from_the_shares():
+    data = {"robot": "paper-3r", "controllers": ["pinv-vs"],
+            "start": {"x": [-0.9, 0.9, 15], "y": [-0.9, 0.9, 15]},
+            "path": {"directions": [[-1.0, 0.0]], "lengths": [1.0], "durations": [9.0]}}
+    sweep = sweep_from_dict(data, "grid")
+    p = sweep.points
+    # analytic: the reach is a disc of 0.9 m (inner reach 0), so a straight path is inside iff both ends are
+    expected = (np.hypot(p[:, 0], p[:, 1]) < 0.9) & (np.hypot(p[:, 0] - 1.0, p[:, 1]) < 0.9)
+    np.testing.assert_array_equal(reachable(sweep)[0], expected)
+    cases = plan(sweep, reachable(sweep))
+    assert len(cases) == expected.sum()
+    assert {(c["x0"], c["y0"]) for c in cases.values()} == {tuple(q) for q in p[expected]}
+
+
+def test_case_ids_are_stable_and_unique(reference):
+    spec, summary, frame = reference
+    sweep = load_sweep(spec)
+    ids = list(plan(sweep, reachable(sweep)))
+    assert ids == list(plan(load_sweep(spec), reachable(sweep)))
+    assert len(set(ids)) == len(ids) == summary["cases"] == len(frame) == 12
+    assert list(frame.case_id) == ids
+
+
+def test_the_reference_sweep_measures_what_the_runs_did(reference):
+    _, summary, frame = reference
+    assert (frame.error == "").all() and frame.completed.all()
+    ok = frame.completed & (frame.max_tip_error_m <= 1e-3) & (frame.residual_base_deflection_m <= 1e-3)
+    np.testing.assert_array_equal(frame.success, ok)
+    for s in summary["shares"]:
+        rows = frame[frame.controller == s["controller"]]
+        assert s["reachable_start_points"] == 6 and s["succeeded"] == rows.success.sum()
+
+
+def test_a_case_that_raises_is_recorded_and_retried(reference, tmp_path):
+    spec, _, frame = reference
+    sweep = load_sweep(spec)
+    cases = plan(sweep, reachable(sweep))
+    bad = dict(next(iter(cases.values())))
+    bad["layout"] = {**bad["layout"], "robot": "no-such-robot"}
+    record = run_case(bad)
+    assert record["summary"] is None and record["error"].startswith("FlexbaseError: robot:")
+    # a stored error record is run again on the next sweep, the other cases are skipped
+    out = tmp_path / "out"
+    (out / "cases").mkdir(parents=True)
+    for case_id in cases:
+        (out / "cases" / f"{case_id}.json").write_text(json.dumps({"case_id": case_id, "summary": None, "error": "boom"}))
+    kept = frame.iloc[1:]
+    for case_id, row in zip(kept.case_id, kept.itertuples()):
+        src = Path(spec).parent / "out" / "cases" / f"{case_id}.json"
+        (out / "cases" / f"{case_id}.json").write_text(src.read_text())
+    summary = run_sweep(sweep, out, workers=1, progress=False, plots=False)
+    assert summary["run_now"] == 1 and summary["skipped_already_stored"] == 11
+    pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
+
+
+def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
+    spec, _, frame = reference
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "flexbase.cli", "sweep", str(spec), "--out", str(out), "--workers", "1", "--no-plots"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while len(list((out / "cases").glob("*.json"))) < 3 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)  # Ctrl-C
+    _, err = proc.communicate(timeout=120)
+    stored = sorted((out / "cases").glob("*.json"))
+    assert proc.returncode == 130 and "interrupted" in err
+    assert 3 <= len(stored) < len(frame)
+    before = {p.name: p.read_text() for p in stored}
+    summary = run_sweep(load_sweep(spec), out, workers=2, progress=False, plots=False)
+    assert summary["skipped_already_stored"] == len(stored) and summary["run_now"] == len(frame) - len(stored)
+    assert all((out / "cases" / name).read_text() == text for name, text in before.items())  # not run again
+    pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
+    pd.testing.assert_frame_equal(_comparable(pd.read_csv(out / "table.csv", keep_default_na=False, na_values=[""])),
+                                  _comparable(pd.read_csv(Path(spec).parent / "out" / "table.csv", keep_default_na=False, na_values=[""])))
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+        yield c
+
+
+def test_dask_local_cluster_gives_the_local_table(reference, cluster, tmp_path):
+    spec, summary, frame = reference
+    got = run_sweep(load_sweep(spec), tmp_path / "out", scheduler=cluster.scheduler_address, progress=False, plots=False)
+    pd.testing.assert_frame_equal(_comparable(pd.read_parquet(tmp_path / "out" / "table.parquet")), _comparable(frame))
+    assert got["shares"] == summary["shares"]
+
+
+def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, cluster, tmp_path):
+    from distributed import Client
+
+    _, _, frame = reference
+    spec = _write(tmp_path, TINY.replace("durations = [1.0]", "durations = [1.0, 4.0]"))  # longer cases: killed mid-sweep
+    out = tmp_path / "out"
+    with Client(cluster.scheduler_address) as client:
+        pids = list(client.run(os.getpid).values())
+    result = {}
+    runner = threading.Thread(target=lambda: result.update(run_sweep(load_sweep(spec), out, scheduler=cluster.scheduler_address,
+                                                                     progress=False, plots=False)))
+    runner.start()
+    deadline = time.time() + 120
+    while not list((out / "cases").glob("*.json")) and time.time() < deadline:
+        time.sleep(0.01)
+    done_at_kill = len(list((out / "cases").glob("*.json")))
+    os.kill(pids[0], signal.SIGKILL)
+    runner.join(timeout=300)
+    assert not runner.is_alive()
+    table = pd.read_parquet(out / "table.parquet")
+    assert 1 <= done_at_kill < len(table)  # the kill happened mid-sweep
+    assert table.case_id.is_unique and len(table) == 2 * len(frame) and result["errors"] == 0 and table.completed.all()
+    assert len(list((out / "cases").glob("*.json"))) == len(table)
+    # the T = 1 s cases are the reference's cases (same ids) with the same numbers
+    pd.testing.assert_frame_equal(_comparable(table[table.duration == 1.0]), _comparable(frame))
+
+
+def test_the_shipped_sweep_covers_the_workspace_at_20_by_20_or_finer():
+    sweep = load_sweep("paper-3r-workspace")
+    assert "paper-3r-workspace" in builtin_sweeps()
+    assert sweep.grid[0] >= 20 and sweep.grid[1] >= 20
+    assert sweep.points[:, 0].min() <= -0.9 and sweep.points[:, 0].max() >= 0.9
+    assert sweep.points[:, 1].min() <= -0.9 and sweep.points[:, 1].max() >= 0.9
+    assert set(sweep.controllers) == {"pinv-vs", "pinv", "extended-jacobian"}
+    assert set(sweep.durations) == {9.0, 3.0}
+    np.testing.assert_allclose(sweep.displacements, [[-1.0, 0.0]])
+    assert len(sweep.points) * len(sweep.durations) * len(sweep.controllers) >= 2400
