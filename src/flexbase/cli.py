@@ -75,7 +75,8 @@ def _sweep(args) -> int:
     print(f"{summary['cases']} cases ({summary['skipped_already_stored']} already stored, {summary['errors']} errors)")
     for s in summary["shares"]:
         print(f"  {s['controller']:<20} T = {s['duration_s']:g} s, d = {s['displacement_m']} m: succeeds on "
-              f"{s['succeeded']}/{s['reachable_start_points']} reachable start points ({100 * s['share']:.1f}%)")
+              f"{s['succeeded']}/{s['reachable_start_points']} reachable start points ({100 * s['share']:.1f}%); "
+              f"{s['completed']} completed, of which above a bound: {s['completed_but_above']}")
     print(f"wrote {out}")
     return 0
 

@@ -287,6 +287,7 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
             "tip_x": result.tip[:, 0], "tip_y": result.tip[:, 1], "det_jvs": result.det_jvs,
             "det_jvs_map": singularity_measures(robot, result.q)[0]}
     pd.DataFrame(cols).to_csv(root / "path.csv", index=False)
+    inside = ws["components"] > 0
     summary = {
         "robot": robot.name,
         "scenario": scenario.name,
@@ -294,8 +295,10 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
         "status": result.status,
         "crossings": [{"t_s": t, "q_rad": q.tolist(), "tip_m": tip.tolist()} for t, q, tip in crossings],
         "q_ref_rad": scenario.q0.tolist(),
-        "workspace_points_inside": int((ws["components"] > 0).sum()),
+        "workspace_points_inside": int(inside.sum()),
         "workspace_points_with_a_singular_free_loop": int(ws["singular_free_loop"].sum()),
+        "algorithmic_singularities_per_manifold_range": [int(v) for v in ws.loc[inside, "algorithmic_singularities"].agg(["min", "max"])],
+        "regular_share_range": [float(v) for v in ws.loc[inside, "regular_share"].agg(["min", "max"])],
     }
     write_summary(summary, root / "summary.json")
     return summary

@@ -360,8 +360,11 @@ def shares(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray) -> list[dict]:
                 group = _group(frame, c, d, T)
                 n_in = int(inside[i].sum())
                 ok = int(group.success.sum())
+                completed = group[group.completed == True]  # noqa: E712 (NaN for errors)
                 out.append({"controller": c, "displacement_m": d.tolist(), "duration_s": T, "reachable_start_points": n_in,
-                            "succeeded": ok, "errors": int((group.error != "").sum()), "share": ok / n_in})
+                            "succeeded": ok, "completed": len(completed), "errors": int((group.error != "").sum()),
+                            "completed_but_above": {k: int((completed[k] > v).sum()) for k, v in sweep.criteria.items()},
+                            "share": ok / n_in})
     return out
 
 

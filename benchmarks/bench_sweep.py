@@ -1,0 +1,62 @@
+"""Sweep throughput: 1,000 cases of paper-slow's length (12 s simulated at 1 kHz) with the default local executor.
+
+The cases: paper-slow's path (1 m in -x, T = 9 s, settle 3 s) from a 25 x 20 grid of start points
+around the paper's start tip position (0.771, 0.312) m, with pinv-vs and pinv (both run the whole
+12 s there; the total simulated time is printed to show it).  The sweep runs into a fresh folder
+(nothing skipped), on all cores, without map figures: the wall time covers planning (the start
+configurations), starting the worker processes (which load the compiled loops from numba's disk
+cache), every case, storing every case and assembling the table.
+
+    .venv/bin/python benchmarks/bench_sweep.py [--workers N]
+
+Target (issue 3): at most 120 s on this 2-core machine.  Record results in benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+
+import pandas as pd
+
+from flexbase.analysis.sweep import run_sweep, sweep_from_dict
+
+SPEC = {
+    "robot": "paper-3r",
+    "controllers": ["pinv-vs", "pinv"],
+    "settle": 3.0,
+    "start": {"x": [0.70, 0.80, 25], "y": [0.27, 0.35, 20], "rule": "nearest", "q_ref": [0.0, 0.5, 0.5]},
+    "path": {"directions": [[-1.0, 0.0]], "lengths": [1.0], "durations": [9.0]},
+    "success": {"max_tip_error_m": 1e-3},
+}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    args = p.parse_args()
+    sweep = sweep_from_dict(SPEC, "bench-sweep")
+    load_before = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        summary = run_sweep(sweep, tmp, workers=args.workers, plots=False)
+        wall = time.perf_counter() - start
+        table = pd.read_parquet(os.path.join(tmp, "table.parquet"))
+    print(json.dumps({
+        "cases": summary["cases"],
+        "workers": args.workers or os.cpu_count(),
+        "wall_s": round(wall, 1),
+        "cases_per_s": round(summary["cases"] / wall, 2),
+        "simulated_s_total": round(float(table.t_end.sum()), 1),
+        "completed": int(table.completed.sum()),
+        "loop_s_total": round(float(table.wall_time_s.sum()), 1),
+        "load_average_before": [round(v, 2) for v in load_before],
+        "load_average_after": [round(v, 2) for v in os.getloadavg()],
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()
