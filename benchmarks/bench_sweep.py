@@ -5,7 +5,8 @@ around the paper's start tip position (0.771, 0.312) m, with pinv-vs and pinv (b
 12 s there; the total simulated time is printed to show it).  The sweep runs into a fresh folder
 (nothing skipped), on all cores, without map figures: the wall time covers planning (the start
 configurations), starting the worker processes (which load the compiled loops from numba's disk
-cache), every case, storing every case and assembling the table.
+cache), every case, storing every case and assembling the table.  Before the clock starts, one
+short run per controller in this process compiles the loops into that cache if it is cold.
 
     .venv/bin/python benchmarks/bench_sweep.py [--workers N]
 
@@ -23,6 +24,8 @@ import time
 import pandas as pd
 
 from flexbase.analysis.sweep import run_sweep, sweep_from_dict
+from flexbase.scenario import load_scenario
+from flexbase.simulate import simulate
 
 SPEC = {
     "robot": "paper-3r",
@@ -39,6 +42,12 @@ def main() -> None:
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     args = p.parse_args()
     sweep = sweep_from_dict(SPEC, "bench-sweep")
+    # Not timed: compile the loops into numba's disk cache if this source tree has not yet (~20 s per
+    # controller); the workers then load them from the cache, as after any first run.
+    start = time.perf_counter()
+    for controller in SPEC["controllers"]:
+        simulate(load_scenario("paper-slow").replace(controller=controller, duration=0.1, settle=0.0))
+    warm_up = time.perf_counter() - start
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
@@ -46,6 +55,7 @@ def main() -> None:
         wall = time.perf_counter() - start
         table = pd.read_parquet(os.path.join(tmp, "table.parquet"))
     print(json.dumps({
+        "warm_up_s (not timed)": round(warm_up, 1),
         "cases": summary["cases"],
         "workers": args.workers or os.cpu_count(),
         "wall_s": round(wall, 1),

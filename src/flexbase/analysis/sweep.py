@@ -234,7 +234,7 @@ def reachable(sweep: Sweep) -> np.ndarray:
 
 
 def load_sweep(spec: str | Path) -> Sweep:
-    """A sweep by shipped name (``flexbase sweep --list`` shows them) or TOML path."""
+    """A sweep by shipped name (:func:`builtin_sweeps`, e.g. ``paper-3r-workspace``) or TOML path."""
     shipped = builtin_sweeps()
     path = shipped.get(str(spec), Path(spec))
     if path.suffix != ".toml":
