@@ -5,7 +5,6 @@ import pytest
 
 from flexbase.analysis.robustness import perturb, plan, robustness
 from flexbase.cli import main
-from flexbase.errors import FlexbaseError
 from flexbase.model import paper_3r
 from flexbase.scenario import load_scenario
 from flexbase.simulate import simulate

@@ -132,8 +132,7 @@ def test_a_case_that_raises_is_recorded_and_retried(reference, tmp_path):
     (out / "cases").mkdir(parents=True)
     for case_id in cases:
         (out / "cases" / f"{case_id}.json").write_text(json.dumps({"case_id": case_id, "summary": None, "error": "boom"}))
-    kept = frame.iloc[1:]
-    for case_id, row in zip(kept.case_id, kept.itertuples()):
+    for case_id in frame.case_id[1:]:
         src = Path(spec).parent / "out" / "cases" / f"{case_id}.json"
         (out / "cases" / f"{case_id}.json").write_text(src.read_text())
     summary = run_sweep(sweep, out, workers=1, progress=False, plots=False)
