@@ -52,7 +52,7 @@ def reference(tmp_path_factory):
     """The tiny sweep run once, uninterrupted, on the local executor."""
     root = tmp_path_factory.mktemp("reference")
     spec = _write(root, TINY)
-    summary = run_sweep(load_sweep(spec), root / "out", workers=2, progress=False, plots=False)
+    summary = run_sweep(load_sweep(spec), root / "out", workers=2, progress=False)
     return spec, summary, pd.read_parquet(root / "out" / "table.parquet")
 
 
@@ -110,7 +110,9 @@ def test_case_ids_are_stable_and_unique(reference):
 
 
 def test_the_reference_sweep_measures_what_the_runs_did(reference):
-    _, summary, frame = reference
+    spec, summary, frame = reference
+    for name in ("success.png", "peak_deflection.png", "table.csv", "summary.json"):
+        assert (Path(spec).parent / "out" / name).stat().st_size > 0
     assert (frame.error == "").all() and frame.completed.all()
     ok = frame.completed & (frame.max_tip_error_m <= 1e-3) & (frame.residual_base_deflection_m <= 1e-3)
     np.testing.assert_array_equal(frame.success, ok)

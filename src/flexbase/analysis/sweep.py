@@ -395,6 +395,9 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     share_of = {(s["controller"], tuple(s["displacement_m"]), s["duration_s"]): s for s in share_list}
     colors = ListedColormap(["0.88", "tab:green", "tab:orange", "tab:red", "k"])
     labels = ["outside the workspace", "succeeded", "missed a criterion", "diverged", "error"]
+    peaks = frame.loc[frame.error == "", "peak_base_deflection_m"].to_numpy(dtype=float) * 1e3 if len(frame) else np.ones(1)
+    positive = peaks[peaks > 0]
+    norm = LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size else LogNorm()
     for kind in ("success", "peak_deflection"):
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.4 * nrow), constrained_layout=True, squeeze=False)
         size = (4.6 * 72 * 0.7 / side) ** 2
@@ -408,9 +411,8 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
                 else:
                     ax.scatter(x[cat == 0], y[cat == 0], c="0.88", marker="s", s=size, lw=0)
                     ok = np.isfinite(peak)
-                    mesh = ax.scatter(x[ok], y[ok], c=peak[ok] * 1e3, norm=LogNorm(), cmap="viridis", marker="s", s=size, lw=0)
+                    mesh = ax.scatter(x[ok], y[ok], c=peak[ok] * 1e3, norm=norm, cmap="viridis", marker="s", s=size, lw=0)
                     ax.scatter(x[cat == 3], y[cat == 3], c="r", marker="x", s=size / 3, lw=1)
-                    fig.colorbar(mesh, ax=ax, shrink=0.8, label="peak base deflection [mm]")
                 for rad in (inner, outer):
                     if rad > 0:
                         ax.add_patch(plt.Circle((0, 0), rad, fill=False, color="k", lw=1))
@@ -422,6 +424,7 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
             handles = [plt.Line2D([], [], marker="s", ls="", color=colors(k), ms=10) for k in range(5)]
             fig.legend(handles, labels, loc="outside lower center", ncol=5)
         else:
+            fig.colorbar(mesh, ax=axes, shrink=0.6, label="peak base deflection [mm] (same scale in every panel)")
             axes[0, 0].scatter([], [], c="r", marker="x", label="diverged")
             axes[0, 0].legend(loc="lower left", fontsize=8)
         fig.suptitle(f"sweep {sweep.name} ({robot.name}): " + ("success over the start positions" if kind == "success" else "peak base deflection"))
