@@ -85,9 +85,13 @@ def _absolute(x, k, n):
 
 
 @njit(cache=True)
-def planar_mass_bias(x, p):
-    """Mass matrix M (nv, nv) and bias forces c (nv,) (Coriolis and centrifugal) [SI]."""
-    axes, base_mass, lengths, masses, com, inertia = p[0], p[1], p[2], p[3], p[4], p[5]
+def _chain(x, p, with_com):
+    """One pass over the links: M (nv, nv), c (nv,) and, if ``with_com``, the arm's CoM terms.
+
+    Returns ``(M, c, cos, sin, w, com (3,), Jc (3, nv), Jcdv (3,))``; the CoM
+    terms are zero when ``with_com`` is false.
+    """
+    axes, base_mass, lengths, masses, com_d, inertia = p[0], p[1], p[2], p[3], p[4], p[5]
     k = axes.shape[0]
     n = lengths.shape[0]
     nv = k + n
@@ -97,11 +101,15 @@ def planar_mass_bias(x, p):
         for b in range(k):
             M[a, b] = base_mass[0] * (axes[a, 0] * axes[b, 0] + axes[a, 1] * axes[b, 1])
     c = np.zeros(nv)
+    com = np.zeros(3)
+    Jc = np.zeros((3, nv))
+    Jcdv = np.zeros(3)
+    total = masses.sum()
     pos = np.empty(2)
     jac = np.empty((2, nv))
     jdv = np.empty(2)
     for i in range(n):
-        _point(axes, lengths, cos, sin, w, x, i, com[i], pos, jac, jdv)
+        _point(axes, lengths, cos, sin, w, x, i, com_d[i], pos, jac, jdv)
         mi = masses[i]
         cols = k + i + 1  # columns beyond it are zero
         for a in range(cols):
@@ -111,9 +119,23 @@ def planar_mass_bias(x, p):
         for a in range(i + 1):
             for b in range(a, i + 1):
                 M[k + a, k + b] += inertia[i]
+        if with_com:
+            f = mi / total
+            for r in range(2):
+                com[r] += f * pos[r]
+                Jcdv[r] += f * jdv[r]
+                for a in range(cols):
+                    Jc[r, a] += f * jac[r, a]
     for a in range(nv):
         for b in range(a):
             M[a, b] = M[b, a]
+    return M, c, cos, sin, w, com, Jc, Jcdv
+
+
+@njit(cache=True)
+def planar_mass_bias(x, p):
+    """Mass matrix M (nv, nv) and bias forces c (nv,) (Coriolis and centrifugal) [SI]."""
+    M, c = _chain(x, p, False)[:2]
     return M, c
 
 
@@ -140,29 +162,14 @@ def planar_terms(x, p):
     Jcdv : ndarray, shape (3,)
         Its velocity-product acceleration [m/s^2].
     """
-    axes, lengths, masses, com_d = p[0], p[2], p[3], p[4]
-    k = axes.shape[0]
+    axes, lengths = p[0], p[2]
     n = lengths.shape[0]
-    nv = k + n
-    M, nle = planar_mass_bias(x, p)
-    cos, sin, w = _absolute(x, k, n)
+    nv = axes.shape[0] + n
+    M, nle, cos, sin, w, com, Jc, Jcdv = _chain(x, p, True)
     tip = np.empty(2)
     Jt = np.empty((2, nv))
     Jtdv = np.empty(2)
     _point(axes, lengths, cos, sin, w, x, n - 1, lengths[n - 1], tip, Jt, Jtdv)
-    com = np.zeros(3)
-    Jc = np.zeros((3, nv))
-    Jcdv = np.zeros(3)
-    pos = np.empty(2)
-    jac = np.empty((2, nv))
-    jdv = np.empty(2)
-    total = masses.sum()
-    for i in range(n):
-        _point(axes, lengths, cos, sin, w, x, i, com_d[i], pos, jac, jdv)
-        f = masses[i] / total
-        com[:2] += f * pos
-        Jc[:2] += f * jac
-        Jcdv[:2] += f * jdv
     return M, nle, Jt, Jtdv, tip, com, Jc, Jcdv
 
 
