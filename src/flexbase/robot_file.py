@@ -32,13 +32,13 @@ a one-line :class:`~flexbase.errors.FlexbaseError` naming what is wrong.
 
 from __future__ import annotations
 
-import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
 from .errors import FlexbaseError
+from .io import read_toml
 from .model import TASKS, Robot, as_float_array
 
 _KEYS = ("urdf", "tip_frame", "task", "joint_damping", "gravity", "base")
@@ -203,13 +203,7 @@ def load_robot_toml(path: Path) -> Robot:
         For unknown, missing or out-of-range keys, and for URDFs that do not fit.
     """
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise FlexbaseError(f"robot: file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise FlexbaseError(f"robot: {path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "robot")
     for key in data:
         if key not in _KEYS:
             raise FlexbaseError(f"{key}: unknown key in robot file {path.name}; allowed: {', '.join(_KEYS)}")

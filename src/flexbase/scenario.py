@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from .controllers import get_controller
 from .errors import FlexbaseError
+from .io import named_or_path, read_toml, shipped_files
 from .model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, square_matrix
 
 PLANTS = ("pinocchio", "mujoco")
@@ -194,20 +193,9 @@ def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -
     return Scenario(robot=load_robot(data["robot"], relative_to), **kwargs)
 
 
-def _read_toml(path: Path) -> dict:
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise FlexbaseError(f"scenario: file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise FlexbaseError(f"scenario: {path} is not valid TOML: {exc}") from None
-
-
 def builtin_scenarios() -> dict[str, Path]:
     """Shipped scenario files by name."""
-    folder = resources.files("flexbase") / "data" / "scenarios"
-    return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".toml")}
+    return shipped_files("scenarios")
 
 
 def scenario_description(path: Path) -> str:
@@ -218,11 +206,5 @@ def scenario_description(path: Path) -> str:
 
 def load_scenario(spec: str | Path) -> Scenario:
     """A scenario by shipped name (``paper-slow``, ``paper-fast``, ...) or TOML path."""
-    shipped = builtin_scenarios()
-    if str(spec) in shipped:
-        path = shipped[str(spec)]
-        return scenario_from_dict(_read_toml(path), str(spec), path.parent)
-    path = Path(spec)
-    if path.suffix != ".toml":
-        raise FlexbaseError(f"scenario: unknown {str(spec)!r}; allowed: {', '.join(sorted(shipped))} or a path to a .toml file")
-    return scenario_from_dict(_read_toml(path), path.stem, path.parent)
+    path = named_or_path(spec, "scenario", "scenarios")
+    return scenario_from_dict(read_toml(path, "scenario"), path.stem, path.parent)

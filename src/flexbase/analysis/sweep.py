@@ -43,16 +43,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
-from ..io import prepare_dir, write_summary
+from ..io import named_or_path, prepare_dir, read_toml, shipped_files, write_summary
 from ..model import as_float_array, load_robot
 from ..scenario import scenario_from_dict
 from ..simulate import check_path, simulate
@@ -235,24 +233,13 @@ def reachable(sweep: Sweep) -> np.ndarray:
 
 def load_sweep(spec: str | Path) -> Sweep:
     """A sweep by shipped name (:func:`builtin_sweeps`, e.g. ``paper-3r-workspace``) or TOML path."""
-    shipped = builtin_sweeps()
-    path = shipped.get(str(spec), Path(spec))
-    if path.suffix != ".toml":
-        raise FlexbaseError(f"sweep: unknown {str(spec)!r}; allowed: {', '.join(sorted(shipped))} or a path to a .toml file")
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise FlexbaseError(f"sweep: file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise FlexbaseError(f"sweep: {path} is not valid TOML: {exc}") from None
-    return sweep_from_dict(data, path.stem, path.parent)
+    path = named_or_path(spec, "sweep", "sweeps")
+    return sweep_from_dict(read_toml(path, "sweep"), path.stem, path.parent)
 
 
 def builtin_sweeps() -> dict[str, Path]:
     """Shipped sweep files by name."""
-    folder = resources.files("flexbase") / "data" / "sweeps"
-    return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".toml")}
+    return shipped_files("sweeps")
 
 
 def plan(sweep: Sweep, inside: np.ndarray) -> dict[str, dict]:
