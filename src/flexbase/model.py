@@ -64,6 +64,22 @@ def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
     return arr
 
 
+def scalar(name: str, value) -> float:
+    """A single finite number (not a list, not a bool).
+
+    Raises
+    ------
+    FlexbaseError
+        Naming ``name`` otherwise.
+    """
+    if isinstance(value, bool):
+        raise FlexbaseError(f"{name}: must be a number, got {value!r}")
+    arr = as_float_array(name, value)
+    if arr.ndim != 0:
+        raise FlexbaseError(f"{name}: must be a single number, got {np.asarray(value).tolist()!r}")
+    return float(arr)
+
+
 def per_axis(name: str, value, length: int) -> np.ndarray:
     """A scalar broadcast to ``length`` values, or a list of exactly ``length`` values."""
     arr = as_float_array(name, value)
@@ -121,7 +137,7 @@ class PlanarChain:
         if axes.shape[0] == 2 and abs(np.linalg.det(axes)) < 1e-6:
             raise FlexbaseError("base.axes: the two directions are parallel")
         object.__setattr__(self, "base_axes", axes)
-        object.__setattr__(self, "base_mass", float(check_finite_positive("base.mass", self.base_mass)))
+        object.__setattr__(self, "base_mass", float(check_finite_positive("base.mass", scalar("base.mass", self.base_mass))))
         lengths = check_finite_positive("links.lengths", self.link_lengths)
         n = lengths.size
         if lengths.ndim != 1 or n < 2:

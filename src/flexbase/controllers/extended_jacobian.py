@@ -10,6 +10,7 @@ vibration constraint by least squares inside the null space of J (J_vs^+
 when k < n - m), with b_b = 1 / vol(J_vs).
 """
 
+import numpy as np
 from numba import njit
 
 from ..linalg import extended_jacobian, mv
@@ -23,5 +24,5 @@ def resolve(J, H_bm, H_m, vb, dq, params):
     G_b, _ = params
     m = J.shape[0]
     _, det, adj = extended_jacobian(J, H_bm)
-    b_b = 1.0 / det
+    b_b = 1.0 / det if det != 0.0 else np.inf  # exactly singular: a non-finite torque, which ends the run as diverged
     return b_b * adj[:, :m], b_b * mv(adj[:, m:], mv(G_b, vb)), det, b_b, True
