@@ -7,7 +7,7 @@ from flexbase.controllers import CONTROLLERS, controller_params
 from flexbase.dynamics import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.linalg import adjugate, det_small
 from flexbase.model import paper_3r
-from flexbase.simulate import make_control
+from flexbase.simulate import make_control, position_error
 
 from conftest import random_states
 
@@ -131,7 +131,7 @@ def test_torque_realises_the_commanded_tip_acceleration(name):
     """
     robot = paper_3r()
     pm = build_pinocchio(robot)
-    control = make_control(CONTROLLERS[name].resolve, False)
+    control = make_control(CONTROLLERS[name].resolve, position_error, False)
     params = controller_params(G * np.eye(1), THRESHOLD)
     elastic = (robot.K_b, robot.D_b, robot.D_m)
     kp, kv = np.full(2, 2e4), np.full(2, 200.0)

@@ -1,17 +1,21 @@
 """URDF robots: Pinocchio against MuJoCo built from the same URDF, user robots that fit and ones that do not."""
 
 import json
+import os
+import re
 import textwrap
 
 import mujoco
 import numpy as np
 import pytest
 from scipy.linalg import null_space
+from scipy.spatial.transform import Rotation
 
 from flexbase import cli
 from flexbase.controllers import get_controller
 from flexbase.dynamics import build_pinocchio, pinocchio_terms
 from flexbase.errors import FlexbaseError
+from flexbase.io import shipped_files
 from flexbase.model import load_robot
 from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
 from flexbase.robot_file import load_robot_toml, reach_of
@@ -21,6 +25,17 @@ from conftest import random_states
 
 SHIPPED_URDF_ROBOTS = sorted({load_scenario(name).robot.name for name in builtin_scenarios()
                               if load_scenario(name).robot.urdf is not None})
+FLEX7_URDF = shipped_files("robots")["flex7"].with_suffix(".urdf")
+
+
+def write_flex7_pose(folder, tip_frame="tool"):
+    """The shipped flex7 arm (n = 7, its 4-direction mount: k = 4) given the 6-D pose task; returns the robot TOML."""
+    text = (f'urdf = "{FLEX7_URDF.as_posix()}"\ntip_frame = "{tip_frame}"\ntask = "pose"\n'
+            + "".join(f'[[base]]\njoint = "mount_{j}"\nstiffness = {s}\ndamping = 2.0\n'
+                      for j, s in (("x", 3000.0), ("y", 3000.0), ("rx", 4000.0), ("ry", 4000.0))))
+    path = folder / "flex7_pose.toml"
+    path.write_text(text)
+    return path
 
 
 def _link(name, mass=1.0, com=0.15, inertia=0.01):
@@ -35,7 +50,7 @@ def _joint(name, kind, parent, child, xyz="0 0 0", axis="0 0 1"):
             f'<origin xyz="{xyz}" rpy="0 0 0"/><axis xyz="{axis}"/>{limit}</joint>')
 
 
-def user_urdf(drop_inertia=None, extra=""):
+def user_urdf(drop_inertia=None, extra="", elbow_axis="0 0 1"):
     """A 4-joint planar arm nobody here wrote for: its own names, a continuous joint, a mesh that does not exist."""
     links = {"ground": '<link name="ground"/>', "sled": _link("sled", 6.0, 0.0, 0.05)}
     chain = [("shoulder_yaw", "continuous", "sled", "upper_arm", "0 0 0.1"),
@@ -47,16 +62,16 @@ def user_urdf(drop_inertia=None, extra=""):
     if drop_inertia:
         links[drop_inertia] = f'<link name="{drop_inertia}"/>'
     joints = [_joint("rail", "prismatic", "ground", "sled", axis="1 0 0")]
-    joints += [_joint(n, kind, p, c, xyz) for n, kind, p, c, xyz in chain]
+    joints += [_joint(n, kind, p, c, xyz, elbow_axis if n == "elbow" else "0 0 1") for n, kind, p, c, xyz in chain]
     joints.append(_joint("pen_mount", "fixed", "finger_link", "pen_tip", "0.15 0 0"))
     links["pen_tip"] = '<link name="pen_tip"/>'
     return f'<robot name="my_arm">{"".join(links.values())}{"".join(joints)}{extra}</robot>'
 
 
-def write_user_robot(folder, urdf=None, base=None, **keys):
+def write_user_robot(folder, urdf=None, base=None, urdf_key='"my_arm.urdf"', **keys):
     """Robot TOML + URDF + scenario TOML in ``folder``; returns the scenario path."""
     (folder / "my_arm.urdf").write_text(urdf or user_urdf())
-    top = {"urdf": '"my_arm.urdf"', "tip_frame": '"pen_tip"', "task": '"position-2d"', "joint_damping": "0.05"}
+    top = {"urdf": urdf_key, "tip_frame": '"pen_tip"', "task": '"position-2d"', "joint_damping": "0.05"}
     top.update(keys)
     base = base if base is not None else [('"rail"', "800.0", "1.5")]
     text = "".join(f"{k} = {v}\n" for k, v in top.items())
@@ -78,28 +93,69 @@ def write_user_robot(folder, urdf=None, base=None, **keys):
 
 
 def _compare_with_mujoco(robot, seed):
+    """M, bias forces, tip, its Jacobian (angular rows too for the pose task), arm CoM and passive forces vs MuJoCo."""
     pm = build_pinocchio(robot)
     mm = build_mujoco(robot, 1e-3)
     site = mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_SITE, robot.tip_frame)
+    arm_body = mm.model.jnt_bodyid[robot.k]  # the body the first arm joint moves: its subtree is the arm
     nv = robot.nv
+    c = min(robot.m, 3)
     for x in random_states(robot, 10, seed=seed):
-        M, nle, Jt, _, tip = pinocchio_terms(x, pm)[:5]
+        M, nle, Jt, _, tip, com = pinocchio_terms(x, pm)[:6]
         M_mj, bias_mj = mass_and_bias(mm, x)
-        jacp = np.zeros((3, nv))
-        mujoco.mj_jacSite(mm.model, mm.data, jacp, None, site)
+        jacp, jacr = np.zeros((3, nv)), np.zeros((3, nv))
+        mujoco.mj_jacSite(mm.model, mm.data, jacp, jacr, site)
         np.testing.assert_allclose(M, M_mj, rtol=0, atol=1e-9)
         np.testing.assert_allclose(nle, bias_mj, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(Jt[:3], jacp[: robot.m], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(tip[:3], mm.data.site_xpos[site][: robot.m], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(Jt[:c], jacp[:c], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(tip[:c], mm.data.site_xpos[site][:c], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(com, mm.data.subtree_com[arm_body], rtol=0, atol=1e-9)
+        if robot.m == 6:  # angular velocity rows; orientation relative to pm.R0 = I
+            np.testing.assert_allclose(Jt[3:], jacr, rtol=0, atol=1e-9)
+            R = Rotation.from_rotvec(tip[3:]).as_matrix()
+            np.testing.assert_allclose(R, mm.data.site_xmat[site].reshape(3, 3), rtol=0, atol=1e-9)
         # springs and dampers: MuJoCo's passive force is the robot's -K_b xi - D_b vb, -D_m dq
         k = robot.k
         passive = -np.concatenate([robot.K_b @ x[:k] + robot.D_b @ x[nv:nv + k], robot.D_m * x[nv + k:]])
         np.testing.assert_allclose(mm.data.qfrc_passive, passive, rtol=0, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", SHIPPED_URDF_ROBOTS)
-def test_shipped_urdf_dynamics_match_mujoco(name):
+@pytest.mark.parametrize("name", SHIPPED_URDF_ROBOTS + ["planar-4r-xy"])
+def test_shipped_robot_dynamics_match_mujoco(name):
     _compare_with_mujoco(load_robot(name), seed=11)
+
+
+@pytest.mark.parametrize("tip_frame", ["tool", "joint_7", "tool_joint"])
+def test_pose_task_terms_match_mujoco_for_a_link_and_for_joint_frames(tmp_path, tip_frame):
+    """The tip may be a link or a frame Pinocchio makes of the URDF (a moving or a fixed joint)."""
+    _compare_with_mujoco(load_robot_toml(write_flex7_pose(tmp_path, tip_frame)), seed=13)
+
+
+def _terms_along(pm, x, a, h):
+    """pinocchio_terms at q + h v + h^2 a / 2, v + h a: the state after h [s] of constant acceleration a."""
+    nv = len(a)
+    q, v = x[:nv], x[nv:]
+    return pinocchio_terms(np.concatenate([q + h * v + 0.5 * h * h * a, v + h * a]), pm)
+
+
+@pytest.mark.parametrize("robot_of", [lambda tmp: load_robot(SHIPPED_URDF_ROBOTS[0]),
+                                      lambda tmp: load_robot_toml(write_flex7_pose(tmp))], ids=["flex7", "flex7-pose"])
+def test_arm_com_and_tip_rates_match_finite_differences(tmp_path, robot_of):
+    """Jc v = d com/dt and Jc a + Jcdv = d^2 com/dt^2; Jt v = d tip/dt and Jt a + Jtdv = d(Jt v)/dt (angular rows too)."""
+    robot = robot_of(tmp_path)
+    pm = build_pinocchio(robot)
+    rng = np.random.default_rng(14)
+    h = 1e-4
+    for x in random_states(robot, 4, seed=15):
+        a = rng.normal(0.0, 2.0, robot.nv)
+        before, now, after = (_terms_along(pm, x, a, s * h) for s in (-1.0, 0.0, 1.0))
+        M, nle, Jt, Jtdv, tip, com, Jc, Jcdv = now
+        v = x[robot.nv:]
+        np.testing.assert_allclose(Jc @ v, (after[5] - before[5]) / (2 * h), rtol=0, atol=1e-7)
+        np.testing.assert_allclose(Jc @ a + Jcdv, (after[5] - 2 * com + before[5]) / h**2, rtol=0, atol=1e-5)
+        np.testing.assert_allclose(Jt[:3] @ v, (after[4][:3] - before[4][:3]) / (2 * h), rtol=0, atol=1e-7)
+        tip_rate = lambda terms, s: terms[2] @ (v + s * h * a)  # noqa: E731
+        np.testing.assert_allclose(Jt @ a + Jtdv, (tip_rate(after, 1.0) - tip_rate(before, -1.0)) / (2 * h), rtol=0, atol=1e-6)
 
 
 def test_user_urdf_dynamics_match_mujoco(tmp_path):
@@ -157,11 +213,14 @@ def _error(tmp_path, capsys, **kw) -> str:
 @pytest.mark.parametrize("urdf_kw, kw, expected", [
     ({}, {"base": [('"rail_z"', "800.0", "1.0")]}, "base.joint: 'rail_z' is not a moving joint"),
     ({}, {"base": [('"elbow"', "800.0", "1.0")]}, "base.joint: the base joints must be the first joints from the URDF root"),
-    ({}, {"tip_frame": '"pen"'}, "tip_frame: 'pen' is not a link"),
+    ({}, {"tip_frame": '"pen"'}, "tip_frame: 'pen' is not a link or frame of my_arm.urdf; allowed .*: finger, finger_link, pen_mount, pen_tip$"),
     ({}, {"tip_frame": '"forearm"'}, "tip_frame: 'forearm' is not beyond the last arm joint"),
     ({"extra": _joint("loop", "fixed", "hand", "upper_arm")}, {}, "^flexbase: error: urdf: link 'upper_arm' is the child of joints .* closed chain"),
     ({"extra": _link("camera") + _joint("pan", "revolute", "upper_arm", "camera")}, {}, "not a serial chain"),
     ({"drop_inertia": "forearm"}, {}, "zero or missing inertia"),
+    ({"extra": _link("camera") + _joint("float", "floating", "pen_tip", "camera")}, {}, "urdf: joint 'float' has type 'floating'; allowed: revolute, continuous, prismatic, fixed"),
+    ({"extra": _link("camera") + _joint("slide", "planar", "pen_tip", "camera")}, {}, "urdf: joint 'slide' has type 'planar'; allowed: "),
+    ({"elbow_axis": "0 0 0"}, {}, "urdf: joint 'elbow' has axis xyz='0 0 0'; allowed: three finite numbers, not all zero"),
     ({}, {"task": '"position-3d"'}, "task: position-3d needs the tip to move in 3 directions"),
     ({}, {"task": '"pose"'}, "task: pose needs more than 6 arm joints"),
     ({}, {"base": [('"rail"', "[800.0, 1.0]", "1.0")]}, r"base\[0\].stiffness: must be a number or a list of 1 numbers"),
@@ -169,10 +228,33 @@ def _error(tmp_path, capsys, **kw) -> str:
     ({}, {"color": '"red"'}, "color: unknown key in robot file"),
 ])
 def test_robots_that_do_not_fit_fail_with_one_line(tmp_path, capsys, urdf_kw, kw, expected):
-    import re
-
     err = _error(tmp_path, capsys, urdf=user_urdf(**urdf_kw), **kw)
     assert re.search(expected, err), err
+
+
+def test_urdf_that_is_a_folder_is_a_one_line_error(tmp_path, capsys):
+    err = _error(tmp_path, capsys, urdf_key='"."')
+    assert re.search("^flexbase: error: urdf: cannot read .*: Is a directory; allowed: a readable URDF file$", err), err
+
+
+def test_unreadable_urdf_is_a_one_line_error(tmp_path, capsys):
+    if os.geteuid() == 0:
+        pytest.skip("root reads files without read permission")
+    scenario = write_user_robot(tmp_path)
+    (tmp_path / "my_arm.urdf").chmod(0)
+    assert cli.main(["run", str(scenario), "--no-plots", "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and re.search("urdf: cannot read .*my_arm.urdf: Permission denied", err), err
+
+
+def test_joint_damping_defaults_to_the_spec_value(tmp_path):
+    """SPEC section 6: joint_damping = 0.05 N m s/rad when the robot TOML leaves it out."""
+    write_user_robot(tmp_path)
+    toml = tmp_path / "my_robot.toml"
+    toml.write_text("".join(line + "\n" for line in toml.read_text().splitlines() if not line.startswith("joint_damping")))
+    np.testing.assert_array_equal(load_robot_toml(toml).D_m, np.full(4, 0.05))
+    mm = build_mujoco(load_robot_toml(toml), 1e-3)
+    np.testing.assert_array_equal(mm.model.dof_damping[1:], np.full(4, 0.05))
 
 
 def test_path_beyond_the_urdf_arm_reach_is_refused(tmp_path, capsys):

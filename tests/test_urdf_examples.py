@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from flexbase.io import write_run
 from flexbase.metrics import translational
 from flexbase.scenario import load_scenario
 from flexbase.simulate import simulate
@@ -46,3 +47,18 @@ def test_deflection_metric_counts_only_translations(runs):
     expected = {"planar-4r-xy": [True, True], "flex7-line": [True, True, False, False]}[scenario.name]
     np.testing.assert_array_equal(prismatic, expected)
     np.testing.assert_allclose(translational(result), np.linalg.norm(result.xi[:, :2], axis=1))
+
+
+def test_csv_header_has_the_spec_columns_first_and_in_order(runs, tmp_path):
+    """SPEC section 5: its columns first and in its order; a 3-D task adds tip_z / tip_des_z after tip_y / tip_des_y and
+    its arm CoM's z and z acceleration only after arm_com_ay."""
+    scenario, results = runs
+    write_run(results["pinocchio"], tmp_path, plots=False)
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
+    k, n = scenario.robot.k, scenario.robot.n
+    axes = "xyz" if scenario.robot.m == 3 else "xy"
+    spec = (["t"] + [f"{c}_{j}" for c, count in (("xi", k), ("vb", k), ("ab", k), ("q", n), ("dq", n), ("tau", n))
+                     for j in range(1, count + 1)]
+            + [f"tip_{a}" for a in axes] + [f"tip_des_{a}" for a in axes]
+            + ["tip_err", "det_jvs", "b_b", "vs_active", "arm_com_x", "arm_com_y", "arm_com_ax", "arm_com_ay"])
+    assert header == spec + (["arm_com_z", "arm_com_az"] if axes == "xyz" else [])

@@ -11,7 +11,7 @@ coordinate; URDF continuous joints are read as revolute ones).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -43,6 +43,9 @@ class PinocchioModel:
         Base directions, arm joints, task dimension.
     K_b, D_b : ndarray, shape (k, k)
     D_m : ndarray, shape (n,)
+    R0 : ndarray, shape (3, 3)
+        Tip orientation the pose task's rotation vector is measured from
+        (see :func:`set_orientation_origin`; identity until set).
     """
 
     model: pin.Model
@@ -55,6 +58,7 @@ class PinocchioModel:
     K_b: np.ndarray
     D_b: np.ndarray
     D_m: np.ndarray
+    R0: np.ndarray = field(default_factory=lambda: np.eye(3))
 
 
 def planar_bodies(robot: Robot):
@@ -130,9 +134,11 @@ def pinocchio_terms(x: np.ndarray, pm: PinocchioModel):
     -------
     tuple
         ``(M (nv, nv), nle (nv,), Jt (m, nv), Jtdv (m,), tip (m,), com (3,),
-        Jc (3, nv), Jcdv (3,))`` as in :func:`flexbase.planar.planar_terms`;
-        for the ``pose`` task the last three rows of ``Jt`` and ``Jtdv`` are
-        angular and ``tip`` holds the position and a rotation vector.
+        Jc (3, nv), Jcdv (3,))`` as in :func:`flexbase.planar.planar_terms`.
+        For the ``pose`` task the last three rows of ``Jt`` and ``Jtdv`` are
+        the tip's angular velocity and acceleration (world frame) and ``tip``
+        holds the position [m] and the rotation vector psi = log3(R R0^T)
+        [rad] of the tip orientation R relative to ``pm.R0`` (world frame).
     """
     model, data = pm.model, pm.data
     nv = model.nv
@@ -150,7 +156,7 @@ def pinocchio_terms(x: np.ndarray, pm: PinocchioModel):
     if pm.m == 6:
         rows = slice(0, 6)
         drift = np.concatenate([a6.linear, a6.angular])
-        tip = np.concatenate([placement.translation, pin.log3(placement.rotation)])
+        tip = np.concatenate([placement.translation, pin.log3(placement.rotation @ pm.R0.T)])
     else:
         rows = slice(0, pm.m)
         drift = a6.linear[: pm.m]
@@ -162,6 +168,13 @@ def pinocchio_terms(x: np.ndarray, pm: PinocchioModel):
     com = root.act(data.com[pm.arm_root])
     Jcdv = root.rotation @ data.acom[pm.arm_root]
     return M, nle, np.ascontiguousarray(J6[rows]), drift, tip, com, Jc, Jcdv
+
+
+def set_orientation_origin(pm: PinocchioModel, x: np.ndarray) -> None:
+    """Measure the pose task's rotation vector from the tip orientation at state ``x`` (2 nv,): sets ``pm.R0``."""
+    nv = pm.model.nv
+    pin.framesForwardKinematics(pm.model, pm.data, x[:nv])
+    pm.R0 = pm.data.oMf[pm.tip_id].rotation.copy()
 
 
 def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel) -> np.ndarray:

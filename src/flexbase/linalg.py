@@ -169,3 +169,47 @@ def mv(A, x):
             s += A[i, j] * x[j]
         y[i] = s
     return y
+
+
+#: Below this rotation angle [rad] exp3 and log3 use their Taylor series (the closed forms divide by it).
+SMALL_ANGLE = 1e-6
+
+
+@njit(cache=True)
+def exp3(w):
+    """Rotation matrix (3, 3) of the rotation vector w (3,) [rad] (Rodrigues' formula).
+
+    ``exp3(w) = I + sin(t)/t [w]x + (1 - cos(t))/t^2 [w]x^2`` with t = |w|.
+    """
+    t = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if t < SMALL_ANGLE:
+        a, b = 1.0 - t * t / 6.0, 0.5 - t * t / 24.0
+    else:
+        a, b = np.sin(t) / t, (1.0 - np.cos(t)) / (t * t)
+    W = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    return np.eye(3) + a * W + b * mm(W, W)
+
+
+@njit(cache=True)
+def log3(R):
+    """Rotation vector (3,) [rad] of a rotation matrix R (3, 3), angle in [0, pi]; the inverse of :func:`exp3`.
+
+    Near pi, where ``R - R^T`` vanishes, the axis comes from the symmetric
+    part ``(R + R^T)/2 - cos(t) I = (1 - cos(t)) u u^T`` and its sign from
+    ``R - R^T``.
+    """
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)  # cos(t)
+    v = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])  # sin(t) u
+    s = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    t = np.arctan2(s, c)
+    if t < SMALL_ANGLE:
+        return (1.0 + t * t / 6.0) * v
+    if t < np.pi - 1e-3:
+        return (t / s) * v
+    c = max(-1.0, c)
+    S = 0.5 * (R + R.T) - c * np.eye(3)
+    i = np.argmax(np.array([S[0, 0], S[1, 1], S[2, 2]]))
+    u = S[:, i] / np.sqrt(S[i, i] * (1.0 - c))
+    if u[0] * v[0] + u[1] * v[1] + u[2] * v[2] < 0.0:
+        u = -u
+    return t * u

@@ -4,9 +4,9 @@ A robot TOML names a URDF file, the URDF joints that are the base's elastic
 deflection (``[[base]]`` tables, in order), the tip link and the task::
 
     urdf = "arm.urdf"            # relative to the TOML file
-    tip_frame = "tool"           # a link of the URDF
+    tip_frame = "tool"           # a link, or a frame Pinocchio makes of the URDF (a joint's name)
     task = "position-3d"         # position-2d | position-3d | pose
-    joint_damping = 0.05         # N m s/rad, a scalar or one value per arm joint
+    joint_damping = 0.05         # N m s/rad, a scalar or one value per arm joint (default 0.05)
     gravity = [0.0, 0.0, -9.81]  # optional, m/s^2 (default: none)
 
     [[base]]
@@ -22,11 +22,12 @@ symmetric.  The MuJoCo plant takes only diagonal ones (joint springs).
 What fits: a serial chain (one joint per link, no branches with moving
 joints, no closed loops) whose first k joints from the URDF root are the
 base joints, in the ``[[base]]`` order, followed by the n arm joints in URDF
-order; the tip link lies beyond the last arm joint.  ``continuous`` joints
-are read as unlimited ``revolute`` ones (one coordinate per joint); joint
-limits are ignored.  Every link moved by a joint needs a positive mass and a
-positive-definite inertia (after fixed links are merged into it), and the
-arm must be able to move the tip in every task direction.  Anything else is
+order; the tip (a link, or a frame Pinocchio makes of the URDF such as a
+joint's) lies beyond the last arm joint.  Moving joints need a non-zero
+axis.  ``continuous`` joints are read as unlimited ``revolute`` ones (one
+coordinate per joint); joint limits are ignored.  Every link moved by a
+joint needs a positive mass and a positive-definite inertia (after fixed
+links are merged into it), and the arm must be able to move the tip in every task direction.  Anything else is
 a one-line :class:`~flexbase.errors.FlexbaseError` naming what is wrong.
 """
 
@@ -42,6 +43,8 @@ from .io import read_toml
 from .model import TASKS, Robot, as_float_array
 
 _KEYS = ("urdf", "tip_frame", "task", "joint_damping", "gravity", "base")
+#: Arm joint damping when the robot TOML gives none [N m s/rad] (SPEC section 6).
+JOINT_DAMPING = 0.05
 _BASE_KEYS = ("joint", "stiffness", "damping")
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 #: Random arm configurations at which the task rank is checked.
@@ -60,6 +63,8 @@ def _urdf_text(path: Path, mujoco_compiler: bool = False) -> str:
         root = ET.parse(path).getroot()
     except FileNotFoundError:
         raise FlexbaseError(f"urdf: file not found: {path}") from None
+    except OSError as exc:  # a folder, no permission
+        raise FlexbaseError(f"urdf: cannot read {path}: {exc.strerror or exc}; allowed: a readable URDF file") from None
     except ET.ParseError as exc:
         raise FlexbaseError(f"urdf: {path} is not valid XML: {exc}") from None
     if root.tag != "robot":
@@ -70,6 +75,8 @@ def _urdf_text(path: Path, mujoco_compiler: bool = False) -> str:
         name, kind = joint.get("name"), joint.get("type")
         if kind not in _JOINT_TYPES:
             raise FlexbaseError(f"urdf: joint {name!r} has type {kind!r}; allowed: {', '.join(_JOINT_TYPES)}")
+        if kind != "fixed":
+            _check_axis(joint)
         parent, child = joint.find("parent"), joint.find("child")
         if parent is None or child is None or parent.get("link") not in links or child.get("link") not in links:
             raise FlexbaseError(f"urdf: joint {name!r} must name an existing parent and child link")
@@ -99,6 +106,18 @@ def _urdf_text(path: Path, mujoco_compiler: bool = False) -> str:
         ET.SubElement(extra, "compiler", discardvisual="true", fusestatic="false", balanceinertia="false",
                       inertiafromgeom="false", angle="radian")
     return ET.tostring(root, encoding="unicode")
+
+
+def _check_axis(joint) -> None:
+    """Raise unless a moving URDF joint's ``<axis xyz>`` (default 1 0 0) is three finite numbers, not all zero."""
+    axis = joint.find("axis")
+    xyz = "1 0 0" if axis is None else axis.get("xyz", "1 0 0")
+    try:
+        vec = np.array(xyz.split(), dtype=float)
+    except ValueError:
+        vec = np.zeros(0)
+    if vec.shape != (3,) or not np.all(np.isfinite(vec)) or not np.linalg.norm(vec) > 0:
+        raise FlexbaseError(f"urdf: joint {joint.get('name')!r} has axis xyz={xyz!r}; allowed: three finite numbers, not all zero")
 
 
 def _joint_kind(model, j: int) -> str:
@@ -147,11 +166,13 @@ def _build(path: Path, base_joints: tuple, tip_frame: str):
                 f"urdf: the link moved by joint {model.names[j]!r} has zero or missing inertia "
                 f"(mass {inertia.mass:g} kg); every moving link needs mass > 0 and a positive-definite inertia"
             )
-    if not model.existFrame(tip_frame, pin.FrameType.BODY):
-        links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-        raise FlexbaseError(f"tip_frame: {tip_frame!r} is not a link of {path.name}; allowed: {', '.join(links)}")
-    tip = model.getFrameId(tip_frame, pin.FrameType.BODY)
     last = model.njoints - 1
+    named = [i for i, f in enumerate(model.frames) if f.name == tip_frame]
+    if not named:
+        beyond = [f.name for f in model.frames if f.parentJoint == last and last > k]
+        raise FlexbaseError(f"tip_frame: {tip_frame!r} is not a link or frame of {path.name}; "
+                            f"allowed (the links and frames beyond the last arm joint): {', '.join(beyond) or 'none'}")
+    tip = min(named, key=lambda i: model.frames[i].type != pin.FrameType.BODY)  # the link if a joint shares its name
     if model.frames[tip].parentJoint != last or last <= k:
         raise FlexbaseError(
             f"tip_frame: {tip_frame!r} is not beyond the last arm joint {model.names[last]!r}; "
@@ -240,7 +261,7 @@ def load_robot_toml(path: Path) -> Robot:
         task=data["task"],
         K_b=_matrix_rows("stiffness", [b["stiffness"] for b in base], k),
         D_b=_matrix_rows("damping", [b["damping"] for b in base], k),
-        D_m=data.get("joint_damping", 0.0),
+        D_m=data.get("joint_damping", JOINT_DAMPING),
         gravity=data.get("gravity", np.zeros(3)),
         urdf=urdf,
         base_joints=joints,
@@ -269,19 +290,20 @@ def urdf_mujoco(robot: Robot, timestep: float):
     Built from the same (normalised) URDF; the base joints get their
     springs (``stiffness``, ``springref = 0``) and dampers, the arm joints
     their damping, joint limits, friction, armature and contacts are off, and
-    a site named like the tip link marks the tip.
+    a site named like the tip frame marks the tip (on the link that carries
+    it, at the frame's placement).  K_b and D_b must be diagonal (checked by
+    :func:`flexbase.plants.mujoco_plant.build_mujoco`).
     """
     import mujoco
+    import pinocchio as pin
 
-    if np.any(robot.K_b != np.diag(np.diag(robot.K_b))) or np.any(robot.D_b != np.diag(np.diag(robot.D_b))):
-        raise FlexbaseError("plant: mujoco takes only diagonal base stiffness and damping (joint springs); "
-                            "use plant = pinocchio for coupled K_b or D_b")
+    model, tip, _ = urdf_model(robot)
     spec = mujoco.MjSpec.from_string(_urdf_text(robot.urdf, mujoco_compiler=True))
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.option.gravity = robot.gravity
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    pin_names = [j for j in urdf_model(robot)[0].names[1:]]
+    pin_names = list(model.names[1:])
     names = [j.name for j in spec.joints]
     if names != pin_names:
         raise FlexbaseError(f"urdf: MuJoCo orders the joints {names}, Pinocchio {pin_names}; cannot pair them")
@@ -294,7 +316,11 @@ def urdf_mujoco(robot: Robot, timestep: float):
         # linear coefficient first (MuJoCo 4 takes up to three polynomial coefficients)
         joint.stiffness = [robot.K_b[i, i] if base else 0.0, 0.0, 0.0]
         joint.damping = [robot.D_b[i, i] if base else robot.D_m[i - robot.k], 0.0, 0.0]
-    spec.body(robot.tip_frame).add_site(name=robot.tip_frame)
+    frame = model.frames[tip]
+    link = next(f for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == frame.parentJoint)
+    offset = link.placement.actInv(frame.placement)
+    quat = pin.Quaternion(offset.rotation)
+    spec.body(link.name).add_site(name=robot.tip_frame, pos=offset.translation, quat=[quat.w, quat.x, quat.y, quat.z])
     return spec.compile()
 
 

@@ -34,7 +34,8 @@ class Scenario:
     xi0, vb0 : ndarray, shape (k,)
         Initial base deflection [m or rad] and velocity [m/s or rad/s].
     displacement : ndarray, shape (m,)
-        Straight-line tip displacement, inertial frame [m].
+        Straight-line tip displacement, inertial frame [m]; for the pose
+        task 3 values [m] then a rotation vector [rad] (see :func:`_displacement`).
     duration : float
         Path duration T [s] (quintic rest-to-rest).
     settle : float
@@ -101,7 +102,7 @@ class Scenario:
         set_("q0", as_float_array("initial.q", self.q0, r.n))
         set_("xi0", np.zeros(r.k) if self.xi0 is None else as_float_array("initial.xi", self.xi0, r.k))
         set_("vb0", np.zeros(r.k) if self.vb0 is None else as_float_array("initial.vb", self.vb0, r.k))
-        set_("displacement", as_float_array("path.displacement", self.displacement, r.m))
+        set_("displacement", _displacement(self.displacement, r.m))
         for name, label in (("duration", "path.duration"), ("control_rate", "control_rate"), ("b_b_threshold", "gains.b_b_threshold"), ("max_joint_speed", "simulation.max_joint_speed")):
             value = float(as_float_array(label, getattr(self, name)))
             if value <= 0:
@@ -141,6 +142,25 @@ class Scenario:
     def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+
+def _displacement(value, m: int) -> np.ndarray:
+    """``path.displacement`` (m,) checked; the pose task takes 3 values (orientation held) or 6.
+
+    For the pose task the last three values are a rotation vector Phi [rad]
+    (world frame, |Phi| < pi): the desired orientation is
+    ``R_d = exp3(sigma Phi) R0`` along the path, R0 the start orientation.
+    """
+    if m != 6:
+        return as_float_array("path.displacement", value, m)
+    d = as_float_array("path.displacement", value)
+    if d.shape == (3,):
+        d = np.concatenate([d, np.zeros(3)])
+    if d.shape != (6,):
+        raise FlexbaseError(f"path.displacement: the pose task takes 3 values (m) or 6 (m, then a rotation vector in rad), got {d.size}")
+    if np.linalg.norm(d[3:]) >= np.pi:
+        raise FlexbaseError(f"path.displacement: the rotation vector (values 4 to 6) must be shorter than pi rad, got {np.linalg.norm(d[3:]):.4g}")
+    return d
 
 
 # TOML layout: table -> {key: Scenario field}

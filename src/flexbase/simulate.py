@@ -19,12 +19,13 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from ._jit import specialize
 from .controllers import controller_params, get_controller
-from .dynamics import build_pinocchio, pinocchio_terms
+from .dynamics import build_pinocchio, pinocchio_terms, set_orientation_origin
 from .errors import FlexbaseError
-from .linalg import inv_small, mm, mv
+from .linalg import exp3, inv_small, log3, mm, mv
 from .planar import planar_params, planar_terms
 from .plants.mujoco_plant import make_mujoco_plant
 from .plants.pinocchio_plant import make_plant
@@ -36,8 +37,32 @@ STATUS = {0: "ok", 1: "diverged", 2: "diverged", 3: "diverged"}
 REASON = {1: "non-finite state", 2: "joint speed above the bound", 3: "non-finite torque from the controller"}
 
 
+@njit(cache=True)
+def position_error(pd, tip):
+    """Task error (m,) of a position task: desired minus actual tip position [m]."""
+    return pd - tip
+
+
+@njit(cache=True)
+def pose_error(pd, tip):
+    """Task error (6,) of the pose task: position error [m], then the orientation error log3(R_d R^T) [rad].
+
+    ``pd`` and ``tip`` hold the position and the rotation vector of the tip
+    orientation relative to its start, psi = log3(R R0^T) (world frame; see
+    :func:`flexbase.dynamics.pinocchio_terms`).
+    """
+    e = pd - tip
+    e[3:] = log3(mm(exp3(pd[3:]), exp3(tip[3:]).T))
+    return e
+
+
+def task_error_of(m: int):
+    """The task error function of a task of dimension ``m``: :func:`pose_error` for 6, else :func:`position_error`."""
+    return pose_error if m == 6 else position_error
+
+
 def _control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured, vb_noise):
-    """Torque (n,) [N m], desired tip (m,), det J_vs, b_b and vs_on at state ``x``; ``resolve`` is bound."""
+    """Torque (n,) [N m], desired tip (m,), det J_vs, b_b and vs_on at state ``x``; ``resolve``, ``task_error`` are bound."""
     K_b, D_b, D_m = elastic
     M, nle, Jt, Jtdv, tip, com, Jc, Jcdv = terms
     nv = M.shape[0]
@@ -51,7 +76,7 @@ def _control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured, vb_no
     J_b = Jt[:, :k]
     J = np.ascontiguousarray(Jt[:, k:])
     pd, vd, ad = ref
-    a_ref = ad + kv * (vd - mv(Jt, v)) + kp * (pd - tip)
+    a_ref = ad + kv * (vd - mv(Jt, v)) + kp * task_error(pd, tip)  # noqa: F821 (bound by specialize)
     L, r, det, b_b, on = resolve(J, H_bm, H_m, vb, dq, ctrl_p)  # noqa: F821 (bound by specialize)
     A = mv(L, a_ref - Jtdv) + r
     B = mm(L, J_b)
@@ -100,17 +125,19 @@ def _loop(i0, i1, dt, x, ab_meas, z, k, model_p, elastic, plant_p, ctrl_p, ref_p
     return i1, 0, x, ab_meas, z
 
 
-def make_control(resolve, compiled: bool):
-    """The sampled control law around one controller's ``resolve`` (compiled or Python).
+def make_control(resolve, task_error, compiled: bool):
+    """The sampled control law around one controller's ``resolve`` and a task's error (compiled or Python).
 
+    ``task_error(p_des, tip) -> (m,)`` is :func:`position_error` or
+    :func:`pose_error` (see :func:`task_error_of`).
     ``control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured,
     vb_noise) -> (tau (n,), p_des (m,), det_jvs, b_b, vs_on)``.
     """
-    return specialize(_control, compiled, resolve=resolve)
+    return specialize(_control, compiled, resolve=resolve, task_error=task_error)
 
 
-def make_loop(terms_fn, plant_fn, resolve, ref_fn, compiled: bool):
-    """The closed loop over given model, plant, controller and reference functions.
+def make_loop(terms_fn, plant_fn, resolve, task_error, ref_fn, compiled: bool):
+    """The closed loop over given model, plant, controller, task error and reference functions.
 
     ``compiled`` makes it machine code (numba, cached on disk per
     combination); otherwise the same body runs as Python, e.g. around
@@ -121,7 +148,7 @@ def make_loop(terms_fn, plant_fn, resolve, ref_fn, compiled: bool):
     non-finite torque.  ``noise`` (N, 2 k) holds the base-acceleration then
     base-velocity noise per sample.
     """
-    control = make_control(resolve, compiled)
+    control = make_control(resolve, task_error, compiled)
     return specialize(_loop, compiled, terms_fn=terms_fn, plant_fn=plant_fn, control=control, ref_fn=ref_fn)
 
 
@@ -174,7 +201,15 @@ class SimulationResult:
         return self.status == "ok"
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The columns of ``timeseries.csv`` in SPEC section 5 order, name -> (N,) array."""
+        """The columns of ``timeseries.csv``, name -> (N,) array.
+
+        SPEC section 5's columns first and in its order (a 3-D or pose task
+        adds ``tip_z`` after ``tip_y`` and ``tip_des_z`` after
+        ``tip_des_y``), then the extra ones, after ``arm_com_ay``: for 3-D
+        and pose tasks ``arm_com_z, arm_com_az``; for the pose task then
+        ``tip_r1..tip_r3, tip_des_r1..tip_des_r3``, the rotation vector of
+        the tip orientation relative to its start (world frame) [rad].
+        """
         cols = {"t": self.t}
         for label, arr in (("xi", self.xi), ("vb", self.vb), ("ab", self.ab), ("q", self.q), ("dq", self.dq), ("tau", self.tau)):
             for j in range(arr.shape[1]):
@@ -184,19 +219,19 @@ class SimulationResult:
             cols[f"tip_{a}"] = self.tip[:, j]
         for j, a in enumerate(axes):
             cols[f"tip_des_{a}"] = self.tip_des[:, j]
-        for j in range(3, self.tip.shape[1]):  # pose task: rotation vector
-            cols[f"tip_r{j - 2}"] = self.tip[:, j]
-        for j in range(3, self.tip.shape[1]):
-            cols[f"tip_des_r{j - 2}"] = self.tip_des[:, j]
         cols["tip_err"] = self.tip_err
         cols["det_jvs"] = self.det_jvs
         cols["b_b"] = self.b_b
         cols["vs_active"] = self.vs_active
-        com_axes = "xy" if self.tip.shape[1] == 2 else "xyz"
-        for j, a in enumerate(com_axes):
-            cols[f"arm_com_{a}"] = self.arm_com[:, j]
-        for j, a in enumerate(com_axes):
-            cols[f"arm_com_a{a}"] = self.arm_com_acc[:, j]
+        for label, arr in (("arm_com_", self.arm_com), ("arm_com_a", self.arm_com_acc)):
+            for j, a in enumerate("xy"):
+                cols[label + a] = arr[:, j]
+        if len(axes) == 3:
+            cols["arm_com_z"] = self.arm_com[:, 2]
+            cols["arm_com_az"] = self.arm_com_acc[:, 2]
+        for label, arr in (("tip_r", self.tip), ("tip_des_r", self.tip_des)):
+            for j in range(3, arr.shape[1]):  # pose task
+                cols[f"{label}{j - 2}"] = arr[:, j]
         return cols
 
     def to_pandas(self):
@@ -273,6 +308,8 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     k, n, m = robot.k, robot.n, robot.m
     nv = k + n
     x = np.concatenate([scenario.xi0, scenario.q0, scenario.vb0, np.zeros(n)])
+    if m == 6:  # the pose task's rotation vector is measured from the start orientation
+        set_orientation_origin(model_p, x)
     p0 = np.asarray(terms_fn(x, model_p)[4], dtype=float)
     check_path(scenario, p0)
     steps = int(round(scenario.t_total / dt))
@@ -293,7 +330,7 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     COM = np.zeros((N, 3))
     COMA = np.zeros((N, 3))
     ref_fn, ref_p = getattr(controller, "reference", line)(p0, scenario.displacement, scenario.duration, dt)
-    loop = make_loop(terms_fn, plant_fn, controller.resolve, ref_fn, model_compiled and plant_compiled)
+    loop = make_loop(terms_fn, plant_fn, controller.resolve, task_error_of(m), ref_fn, model_compiled and plant_compiled)
     elastic = (np.ascontiguousarray(ctrl_robot.K_b), np.ascontiguousarray(ctrl_robot.D_b), ctrl_robot.D_m.copy())
     ctrl_p = controller_params(scenario.G_b, scenario.b_b_threshold)
     measured = scenario.base_acceleration == "measured"

@@ -28,8 +28,6 @@ def _vec(v) -> str:
 
 def planar_mjcf(robot: Robot, timestep: float) -> str:
     """MJCF text of a planar chain robot."""
-    if np.any(robot.K_b != np.diag(np.diag(robot.K_b))) or np.any(robot.D_b != np.diag(np.diag(robot.D_b))):
-        raise FlexbaseError("plant: mujoco takes only diagonal base stiffness and damping for a planar chain")
     chain = robot.planar
     bodies = planar_bodies(robot)
     base_joints = "".join(
@@ -69,7 +67,16 @@ class MujocoModel:
 
 
 def build_mujoco(robot: Robot, timestep: float, substeps: int = 1) -> MujocoModel:
-    """The MuJoCo model of ``robot``, integrating at ``timestep / substeps`` [s]."""
+    """The MuJoCo model of ``robot``, integrating at ``timestep / substeps`` [s].
+
+    Raises
+    ------
+    FlexbaseError
+        For coupled (non-diagonal) K_b or D_b: MuJoCo's joint springs and dampers are per joint.
+    """
+    if np.any(robot.K_b != np.diag(np.diag(robot.K_b))) or np.any(robot.D_b != np.diag(np.diag(robot.D_b))):
+        raise FlexbaseError("plant: mujoco takes only diagonal base stiffness and damping (joint springs); "
+                            "use plant = pinocchio for coupled K_b or D_b")
     if robot.planar is not None:
         xml = planar_mjcf(robot, timestep / substeps)
         model = mujoco.MjModel.from_xml_string(xml)
