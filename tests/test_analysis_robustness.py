@@ -5,6 +5,7 @@ import pytest
 
 from flexbase.analysis.robustness import perturb, plan, robustness
 from flexbase.cli import main
+from flexbase.errors import FlexbaseError
 from flexbase.model import paper_3r
 from flexbase.scenario import load_scenario
 from flexbase.simulate import simulate
@@ -16,7 +17,7 @@ def _short():
 
 
 def test_same_seed_same_table_other_seed_other_draws(tmp_path):
-    kwargs = dict(controllers=["pinv-vs", "pinv"], samples=3, model_error=0.2, control_rates=[1000.0, 500.0],
+    kwargs = dict(controllers=["pinv-vs", "pinv"], samples=3, model_error_pct=20.0, control_rates=[1000.0, 500.0],
                   base_acceleration="measured", accel_noise=0.05, velocity_noise=1e-4, torque_limit=20.0, workers=2,
                   progress=False)
     a = robustness(_short(), tmp_path / "a", seed=7, **kwargs)
@@ -24,7 +25,9 @@ def test_same_seed_same_table_other_seed_other_draws(tmp_path):
     assert (tmp_path / "a" / "table.csv").read_bytes() == (tmp_path / "b" / "table.csv").read_bytes()
     assert a.equals(b) and len(a) == 6 and (a.error == "").all()
     assert (tmp_path / "a" / "distributions.png").stat().st_size > 0
-    args = (_short(), ["pinv"], 3, 0.2, [1000.0, 500.0], 0.0, 0.0, None, None)
+    factors = a.filter(regex="^f_").to_numpy()  # +-20 %, as given in percent
+    assert factors.min() >= 0.8 and factors.max() <= 1.2 and np.ptp(factors) > 0.2
+    args = (_short(), ["pinv"], 3, 20.0, [1000.0, 500.0], 0.0, 0.0, None, None)
     assert plan(*args[:3], 7, *args[3:])[1] == plan(*args[:3], 7, *args[3:])[1]
     assert plan(*args[:3], 7, *args[3:])[1] != plan(*args[:3], 8, *args[3:])[1]
 
@@ -44,20 +47,20 @@ def test_perturbation_scales_each_parameter_within_the_bound():
 
 def test_no_error_no_noise_is_the_nominal_run(tmp_path):
     scenario = _short()
-    table = robustness(scenario, tmp_path, controllers=["pinv-vs"], samples=1, model_error=0.0, workers=1,
+    table = robustness(scenario, tmp_path, controllers=["pinv-vs"], samples=1, model_error_pct=0.0, workers=1,
                        progress=False, plots=False)
     nominal = simulate(scenario).summary()
     for key in ("peak_base_deflection_m", "residual_base_deflection_m", "max_tip_error_m", "max_joint_speed_rad_s"):
         assert table.loc[0, key] == pytest.approx(nominal[key], rel=1e-12)
     # sensor noise reaches the run: the same draw with a noisy measured base velocity tracks differently
-    noisy = robustness(scenario, tmp_path / "noisy", controllers=["pinv-vs"], samples=1, model_error=0.0,
+    noisy = robustness(scenario, tmp_path / "noisy", controllers=["pinv-vs"], samples=1, model_error_pct=0.0,
                        velocity_noise=1e-3, workers=1, progress=False, plots=False)
     assert noisy.loc[0, "noise_seed"] == table.loc[0, "noise_seed"]
     assert noisy.loc[0, "max_tip_error_m"] != pytest.approx(table.loc[0, "max_tip_error_m"], rel=1e-6)
 
 
 def test_lower_control_rates_keep_the_plant_at_1_ms():
-    tasks, draws = plan(_short(), ["pinv"], 6, 0, 0.1, [1000.0, 250.0], 0.0, 0.0, None, None)
+    tasks, draws = plan(_short(), ["pinv"], 6, 0, 10.0, [1000.0, 250.0], 0.0, 0.0, None, None)
     for task in tasks.values():
         s = task["scenario"]
         assert s.dt / s.substeps <= 1e-3 + 1e-15
@@ -78,3 +81,10 @@ def test_bad_options_are_one_line_errors(tmp_path, capsys, argv, field):
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"flexbase: error: {field}:") and "\n" not in err
     assert not (tmp_path / "r").exists()
+
+
+def test_model_error_is_reported_in_percent_as_typed(tmp_path, capsys):
+    assert main(["robustness", "paper-slow", "--out", str(tmp_path / "r"), "--model-error", "200"]) == 2
+    assert capsys.readouterr().err.strip() == "flexbase: error: --model-error: must be a percentage in [0, 100), got 200"
+    with pytest.raises(FlexbaseError, match=r"^--model-error: must be a single number"):
+        plan(_short(), ["pinv"], 1, 0, [5.0, 10.0], None, 0.0, 0.0, None, None)

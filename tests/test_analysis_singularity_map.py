@@ -13,6 +13,7 @@ from flexbase.cli import main
 from flexbase.dynamics import build_pinocchio, pinocchio_terms
 from flexbase.model import paper_3r
 from flexbase.scenario import load_scenario
+from flexbase.simulate import simulate
 
 PAPER_Q = np.array([0.0, 0.5, 0.5])
 
@@ -86,7 +87,9 @@ def test_paper_slow_crosses_the_mapped_singularity(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
     assert len(summary["crossings"]) == 1
     crossing = summary["crossings"][0]
-    assert crossing["t_s"] == pytest.approx(4.82, abs=0.01)  # the paper-slow run's det J_vs sign change
+    # the map's det J_vs = 0 along q(t) is where the run's own logged det J_vs changed sign (one 1 ms sample)
+    run = simulate(load_scenario("paper-slow")).summary()["singularity_crossings_s"]
+    assert len(run) == 1 and crossing["t_s"] == pytest.approx(run[0], abs=1e-3)
     q_c = np.array(crossing["q_rad"])
     # Pinocchio's det J_vs is ~0 there and changes sign across it along the path
     path = pd.read_csv(tmp_path / "path.csv")
@@ -113,6 +116,14 @@ def test_paper_slow_crosses_the_mapped_singularity(tmp_path):
             break
     else:
         pytest.fail("the run's configuration at the crossing is not on its tip's self-motion manifold")
+
+
+@pytest.mark.parametrize("option, value", [("--resolution", "0"), ("--resolution", "1"), ("--workspace-resolution", "1")])
+def test_cli_rejects_grids_of_fewer_than_two_points(tmp_path, capsys, option, value):
+    assert main(["singularity-map", option, value, "--out", str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"flexbase: error: {option}: must be a whole number of grid points per axis >= 2, got {value}"
+    assert not (tmp_path / "m").exists()
 
 
 def test_cli_rejects_a_robot_without_a_3r_self_motion(tmp_path, capsys):

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from flexbase._jit import source_hash
 from flexbase.analysis.sweep import builtin_sweeps, load_sweep, plan, reachable, run_case, run_sweep, sweep_from_dict
 from flexbase.cli import main
 from flexbase.errors import FlexbaseError
@@ -70,6 +71,8 @@ def reference(tmp_path_factory):
     (("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", "x = [1.0, 1.5, 3]\ny = [1.0, 1.5, 3]"), "start"),
     (("settle = 0.5", "settle = -1.0"), "settle"),
     (("max_tip_error_m = 1.0e-3", "max_tip_error = 1.0e-3"), "success.max_tip_error"),
+    (("max_tip_error_m = 1.0e-3", "max_tip_error_m = [1.0e-3]"), "success.max_tip_error_m"),
+    (("max_tip_error_m = 1.0e-3", "max_tip_error_m = true"), "success.max_tip_error_m"),
 ])
 def test_bad_sweep_files_fail_before_any_case_runs(tmp_path, capsys, edit, field):
     old, new = edit
@@ -121,6 +124,15 @@ def test_the_reference_sweep_measures_what_the_runs_did(reference):
         assert s["reachable_start_points"] == 6 and s["succeeded"] == rows.success.sum()
 
 
+def _copy_cases(reference, out) -> list[str]:
+    """The reference's stored cases copied into ``out/cases``; their ids in plan order."""
+    spec, _, frame = reference
+    (out / "cases").mkdir(parents=True)
+    for case_id in frame.case_id:
+        (out / "cases" / f"{case_id}.json").write_text((Path(spec).parent / "out" / "cases" / f"{case_id}.json").read_text())
+    return list(frame.case_id)
+
+
 def test_a_case_that_raises_is_recorded_and_retried(reference, tmp_path):
     spec, _, frame = reference
     sweep = load_sweep(spec)
@@ -131,15 +143,43 @@ def test_a_case_that_raises_is_recorded_and_retried(reference, tmp_path):
     assert record["summary"] is None and record["error"].startswith("FlexbaseError: robot:")
     # a stored error record is run again on the next sweep, the other cases are skipped
     out = tmp_path / "out"
-    (out / "cases").mkdir(parents=True)
-    for case_id in cases:
-        (out / "cases" / f"{case_id}.json").write_text(json.dumps({"case_id": case_id, "summary": None, "error": "boom"}))
-    for case_id in frame.case_id[1:]:
-        src = Path(spec).parent / "out" / "cases" / f"{case_id}.json"
-        (out / "cases" / f"{case_id}.json").write_text(src.read_text())
+    first = _copy_cases(reference, out)[0]
+    (out / "cases" / f"{first}.json").write_text(json.dumps({"case_id": first, "summary": None, "error": "boom",
+                                                             "source": source_hash()}))
     summary = run_sweep(sweep, out, workers=1, progress=False, plots=False)
     assert summary["run_now"] == 1 and summary["skipped_already_stored"] == 11
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
+
+
+def test_cases_stored_by_other_code_are_run_again(reference, tmp_path):
+    spec, _, frame = reference
+    out = tmp_path / "out"
+    ids = _copy_cases(reference, out)
+    assert all(json.loads((out / "cases" / f"{i}.json").read_text())["source"] == source_hash() for i in ids)
+    old = json.loads((out / "cases" / f"{ids[0]}.json").read_text())
+    (out / "cases" / f"{ids[0]}.json").write_text(json.dumps({**old, "source": "0123456789abcdef"}))  # edited code since
+    del old["source"]
+    (out / "cases" / f"{ids[1]}.json").write_text(json.dumps(old))  # a record from before versions were stored
+    summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)
+    assert summary["rerun_stored_by_other_source"] == 2 and summary["run_now"] == 2
+    assert summary["skipped_already_stored"] == len(ids) - 2 and summary["source"] == source_hash()
+    assert all(json.loads((out / "cases" / f"{i}.json").read_text())["source"] == source_hash() for i in ids[:2])
+    pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
+
+
+def test_results_from_workers_running_other_code_are_not_mixed_in(reference, tmp_path, monkeypatch):
+    import flexbase.analysis.sweep as sweep_module
+
+    spec, _, frame = reference
+    out = tmp_path / "out"
+    _copy_cases(reference, out)
+    # this process now has "other" code; the spawned workers still run the files on disk
+    monkeypatch.setattr(sweep_module, "source_hash", lambda: "ffffffffffffffff")
+    summary = run_sweep(load_sweep(spec), out, workers=2, progress=False, plots=True)
+    assert summary["rerun_stored_by_other_source"] == summary["run_now"] == len(frame) == summary["errors"]
+    table = pd.read_parquet(out / "table.parquet")
+    assert (~table.success).all() and table.completed.isna().all()
+    assert (table.error == f"the worker ran flexbase source {source_hash()}, this machine has ffffffffffffffff").all()
 
 
 def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
@@ -204,6 +244,18 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, clust
     assert len(list((out / "cases").glob("*.json"))) == len(table)
     # the T = 1 s cases are the reference's cases (same ids) with the same numbers
     pd.testing.assert_frame_equal(_comparable(table[table.duration == 1.0]), _comparable(frame))
+
+
+def test_pinv_vs_succeeds_on_a_clearly_larger_share_than_extended_jacobian(tmp_path):
+    """The issue's claim on a coarse grid over the start points of the paper's 1 m path (T = 9 s, short settle)."""
+    data = {"robot": "paper-3r", "controllers": ["pinv-vs", "extended-jacobian"], "settle": 0.5,
+            "start": {"x": [0.15, 0.85, 6], "y": [-0.4, 0.4, 6]},
+            "path": {"directions": [[-1.0, 0.0]], "lengths": [1.0], "durations": [9.0]},
+            "success": {"max_tip_error_m": 1.0e-3, "peak_base_deflection_m": 0.02}}
+    summary = run_sweep(sweep_from_dict(data, "coarse"), tmp_path, workers=2, progress=False, plots=False)
+    share = summary["share_by_controller"]
+    assert summary["errors"] == 0 and summary["shares"][0]["reachable_start_points"] >= 20
+    assert share["pinv-vs"] >= share["extended-jacobian"] + 0.4
 
 
 def test_the_shipped_sweep_covers_the_workspace_at_20_by_20_or_finer():

@@ -30,7 +30,9 @@ import numba.core.config
 from numba import njit
 
 
-def _source_hash() -> str:
+@cache
+def source_hash() -> str:
+    """16 hex digits of a hash of every source file of the package (as this process first read them)."""
     root = Path(__file__).parent
     digest = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
@@ -42,11 +44,11 @@ def _source_hash() -> str:
 def _cache_dir() -> str:
     """``$FLEXBASE_CACHE_DIR`` (default ``~/.cache/flexbase``) / ``numba-<hash of the package's sources>``."""
     base = os.environ.get("FLEXBASE_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "flexbase")
-    path = os.path.join(base, "numba-" + _source_hash())
+    path = os.path.join(base, "numba-" + source_hash())
     try:
         os.makedirs(path, exist_ok=True)
     except OSError:  # no writable home: a per-user temporary folder still caches within the machine
-        path = os.path.join(tempfile.gettempdir(), f"flexbase-{os.getuid()}", "numba-" + _source_hash())
+        path = os.path.join(tempfile.gettempdir(), f"flexbase-{os.getuid()}", "numba-" + source_hash())
         os.makedirs(path, exist_ok=True)
     return path
 

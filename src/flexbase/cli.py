@@ -72,7 +72,8 @@ def _sweep(args) -> int:
     sweep = load_sweep(args.sweep)
     out = args.out or os.path.join("results", f"sweep-{sweep.name}")
     summary = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
-    print(f"{summary['cases']} cases ({summary['skipped_already_stored']} already stored, {summary['errors']} errors)")
+    print(f"{summary['cases']} cases ({summary['skipped_already_stored']} already stored, "
+          f"{summary['rerun_stored_by_other_source']} stored by other flexbase code and run again, {summary['errors']} errors)")
     for s in summary["shares"]:
         print(f"  {s['controller']:<20} T = {s['duration_s']:g} s, d = {s['displacement_m']} m: succeeds on "
               f"{s['succeeded']}/{s['reachable_start_points']} reachable start points ({100 * s['share']:.1f}%); "
@@ -88,7 +89,7 @@ def _robustness(args) -> int:
     scenario = load_scenario(args.scenario)
     out = args.out or os.path.join("results", f"robustness-{scenario.name}")
     robustness(scenario, out, controllers=args.controllers, samples=args.samples, seed=args.seed,
-               model_error=args.model_error / 100.0, control_rates=args.control_rates, accel_noise=args.accel_noise,
+               model_error_pct=args.model_error, control_rates=args.control_rates, accel_noise=args.accel_noise,
                velocity_noise=args.velocity_noise, base_acceleration=args.base_acceleration,
                torque_limit=args.torque_limit, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
     print(f"wrote {out}")
@@ -118,6 +119,12 @@ def _list(args) -> int:
         for item in items:
             print(f"  {item['name']:<26} {item['description']}")
     return 0
+
+
+def _add_executor_options(subparser: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--scheduler``: where the cases of a sweep or study run."""
+    subparser.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    subparser.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -153,8 +160,7 @@ def parser() -> argparse.ArgumentParser:
     swp = sub.add_parser("sweep", help="closed-loop runs over start positions, paths and controllers (local or Dask)")
     swp.add_argument("sweep", metavar="SPEC.toml", help="a sweep file, or a shipped one: paper-3r-workspace")
     swp.add_argument("--out", help="output folder (default results/sweep-NAME); finished cases there are skipped")
-    swp.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    swp.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786")
+    _add_executor_options(swp)
     swp.add_argument("--no-plots", action="store_true", help="skip the map figures")
     swp.set_defaults(func=_sweep)
     rob = sub.add_parser("robustness", help="seeded Monte Carlo: model error, sensor noise, control rate, torque limits")
@@ -170,8 +176,7 @@ def parser() -> argparse.ArgumentParser:
     rob.add_argument("--velocity-noise", type=float, default=0.0, help="std of the measured base velocity's noise [m/s]")
     rob.add_argument("--torque-limit", type=float, help="joint torque bound [N m] (default: the scenario's)")
     rob.add_argument("--out", help="output folder (default results/robustness-SCENARIO)")
-    rob.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    rob.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler")
+    _add_executor_options(rob)
     rob.add_argument("--no-plots", action="store_true", help="skip distributions.png")
     rob.set_defaults(func=_robustness)
     lst = sub.add_parser("list", help="presets, scenarios and controllers")

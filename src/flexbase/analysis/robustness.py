@@ -5,7 +5,7 @@ Each sample draws, from one :class:`numpy.random.Generator` seeded by
 
 * a controller model off from the plant: every link mass and inertia, the
   base mass, K_b and D_b scaled by independent factors uniform in
-  [1 - model_error, 1 + model_error] (the plant keeps the true robot; the
+  [1 - e, 1 + e], e = model_error_pct / 100 (the plant keeps the true robot; the
   controller computes with the perturbed one);
 * a control rate from ``control_rates`` (the plant's RK4 step stays at or
   below 1 ms: substeps = ceil(1000 Hz / rate));
@@ -30,7 +30,7 @@ import pandas as pd
 
 from ..errors import FlexbaseError
 from ..io import prepare_dir, write_summary
-from ..model import Robot
+from ..model import Robot, scalar
 from ..scenario import Scenario
 from ..simulate import simulate
 from .execute import Progress, run_tasks
@@ -48,8 +48,8 @@ METRICS = (
 PLANT_RATE = 1000.0
 
 
-def perturb(robot: Robot, model_error: float, rng: np.random.Generator) -> tuple[Robot, dict]:
-    """A copy of a planar ``robot`` with masses, inertias, K_b and D_b scaled by factors in 1 +- model_error.
+def perturb(robot: Robot, fraction: float, rng: np.random.Generator) -> tuple[Robot, dict]:
+    """A copy of a planar ``robot`` with masses, inertias, K_b and D_b scaled by factors in 1 +- ``fraction``.
 
     Returns
     -------
@@ -58,7 +58,7 @@ def perturb(robot: Robot, model_error: float, rng: np.random.Generator) -> tuple
     """
     chain = robot.planar
     n = robot.n
-    f = rng.uniform(1.0 - model_error, 1.0 + model_error, 2 * n + 3)
+    f = rng.uniform(1.0 - fraction, 1.0 + fraction, 2 * n + 3)
     factors = {"f_base_mass": f[0], **{f"f_mass_{j + 1}": f[1 + j] for j in range(n)},
                **{f"f_inertia_{j + 1}": f[1 + n + j] for j in range(n)}, "f_K_b": f[2 * n + 1], "f_D_b": f[2 * n + 2]}
     new_chain = replace(chain, base_mass=chain.base_mass * f[0], link_masses=chain.link_masses * f[1 : n + 1],
@@ -74,13 +74,14 @@ def run_sample(task: dict) -> dict:
         return {"summary": None, "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
 
 
-def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error: float, control_rates,
+def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_pct: float, control_rates,
          accel_noise: float, velocity_noise: float, base_acceleration: str | None, torque_limit) -> tuple[dict, dict]:
     """The tasks (key -> task) and each sample's draws (sample -> dict), all validated before anything runs."""
     if not isinstance(samples, int) or samples < 1:
         raise FlexbaseError(f"--samples: must be a whole number >= 1, got {samples!r}")
-    if not 0.0 <= model_error < 1.0:
-        raise FlexbaseError(f"--model-error: must be a fraction in [0, 1), got {model_error}")
+    model_error_pct = scalar("--model-error", model_error_pct)
+    if not 0.0 <= model_error_pct < 100.0:
+        raise FlexbaseError(f"--model-error: must be a percentage in [0, 100), got {model_error_pct:g}")
     if scenario.robot.planar is None:
         raise FlexbaseError(f"robot: the model perturbation needs a planar chain; {scenario.robot.name} is not one")
     base_acceleration = base_acceleration or scenario.base_acceleration
@@ -97,7 +98,7 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error: 
     rng = np.random.default_rng(seed)
     tasks, draws = {}, {}
     for i in range(samples):
-        robot, factors = perturb(scenario.robot, model_error, rng)
+        robot, factors = perturb(scenario.robot, model_error_pct / 100.0, rng)
         rate = rates[int(rng.integers(len(rates)))]
         noise_seed = int(rng.integers(2**31 - 1))
         draws[i] = {"sample": i, "control_rate": float(rate), "noise_seed": noise_seed, **factors}
@@ -107,7 +108,7 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error: 
     return tasks, draws
 
 
-def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 20, seed: int = 0, model_error: float = 0.1,
+def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 20, seed: int = 0, model_error_pct: float = 10.0,
                control_rates=None, accel_noise: float = 0.0, velocity_noise: float = 0.0, base_acceleration: str | None = None,
                torque_limit=None, workers: int | None = None, scheduler: str | None = None, progress: bool = True,
                plots: bool = True) -> pd.DataFrame:
@@ -124,8 +125,8 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
         Monte Carlo samples; each runs every controller.
     seed : int
         Seed of every draw.
-    model_error : float
-        Relative half-width of the model parameter factors (0.1 = +-10 %).
+    model_error_pct : float
+        Half-width of the model parameter factors [%] (10 = factors in 0.9 .. 1.1), in [0, 100).
     control_rates : sequence of float, optional
         Control rates drawn from [Hz] (default: the scenario's).
     accel_noise, velocity_noise : float
@@ -142,7 +143,7 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
     DataFrame
         The table: one row per sample and controller, in that order.
     """
-    tasks, draws = plan(scenario, controllers, samples, seed, model_error, control_rates, accel_noise, velocity_noise,
+    tasks, draws = plan(scenario, controllers, samples, seed, model_error_pct, control_rates, accel_noise, velocity_noise,
                         base_acceleration, torque_limit)
     root = prepare_dir(out)
     bar = Progress(f"robustness {scenario.name}", len(tasks)) if progress else None
@@ -163,13 +164,13 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
     frame = pd.DataFrame(rows)
     frame.to_parquet(root / "table.parquet", index=False)
     frame.to_csv(root / "table.csv", index=False)
-    write_summary(_summary(scenario, frame, controllers, seed, samples, model_error), root / "summary.json")
+    write_summary(_summary(scenario, frame, controllers, seed, samples, model_error_pct), root / "summary.json")
     if plots:
         _figure(scenario, frame, controllers, root / "distributions.png")
     return frame
 
 
-def _summary(scenario, frame, controllers, seed, samples, model_error) -> dict:
+def _summary(scenario, frame, controllers, seed, samples, model_error_pct) -> dict:
     per = {}
     for c in controllers:
         rows = frame[frame.controller == c]
@@ -178,7 +179,7 @@ def _summary(scenario, frame, controllers, seed, samples, model_error) -> dict:
         for key, _, _ in METRICS:
             values = ok[key].to_numpy(dtype=float)
             per[c][key] = {"median": float(np.median(values)), "p90": float(np.percentile(values, 90))} if len(values) else None
-    return {"scenario": scenario.name, "seed": seed, "samples": samples, "model_error": model_error, "controllers": per}
+    return {"scenario": scenario.name, "seed": seed, "samples": samples, "model_error_pct": float(model_error_pct), "controllers": per}
 
 
 def _figure(scenario, frame, controllers, path) -> None:

@@ -25,7 +25,8 @@
     run crosses, with the run's configuration marked: it sits on a zero.
 ``path.csv``, ``summary.json``
     The run's q(t), tip(t), logged det J_vs and the map's det J_vs at q(t);
-    the crossing times, configurations and tip positions.
+    the crossings (times, configurations and tip positions where the map's
+    det J_vs changes sign along q(t)).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..errors import FlexbaseError
 from ..io import prepare_dir, write_summary
 from ..metrics import sign_changes
 from ..model import Robot
@@ -139,10 +141,17 @@ def workspace_map(robot: Robot, q_ref, resolution: int = 61, b_b_threshold: floa
     return pd.DataFrame(rows)
 
 
-def _crossings(result) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """(t [s], q (n,), tip (2,)) at every sign change of the run's det J_vs, linearly interpolated."""
+def _crossings(result, det_jvs) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """(t [s], q (n,), tip (2,)) at every sign change of ``det_jvs`` (N,) along the run, linearly interpolated."""
     at = lambda t_c, a: np.array([np.interp(t_c, result.t, col) for col in a.T])  # noqa: E731
-    return [(t_c, at(t_c, result.q), at(t_c, result.tip)) for t_c in sign_changes(result.t, result.det_jvs)]
+    return [(t_c, at(t_c, result.q), at(t_c, result.tip)) for t_c in sign_changes(result.t, det_jvs)]
+
+
+def _grid_count(name: str, value) -> int:
+    """A whole number of grid points per axis, at least 2."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 2:
+        raise FlexbaseError(f"{name}: must be a whole number of grid points per axis >= 2, got {value!r}")
+    return int(value)
 
 
 def _broken(values: np.ndarray) -> np.ndarray:
@@ -265,14 +274,18 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
     Returns
     -------
     dict
-        What ``summary.json`` holds: the run's status and its det J_vs crossings.
+        What ``summary.json`` holds: the run's status and the crossings of
+        the map's det J_vs = 0 along the run's q(t).
     """
     require_planar(robot, "the singularity map", n=3)
+    resolution = _grid_count("--resolution", resolution)
+    workspace_resolution = _grid_count("--workspace-resolution", workspace_resolution)
     root = prepare_dir(out)
     if scenario.robot is not robot:
         scenario = scenario.replace(robot=robot)
     result = simulate(scenario)
-    crossings = _crossings(result)
+    det_jvs_map = singularity_measures(robot, result.q)[0]
+    crossings = _crossings(result, det_jvs_map)
     threshold = scenario.b_b_threshold
     q_fixed = [q for _, q, _ in crossings[:3]] or [result.q[0]]
     frames = [joint_space_map(robot, q, resolution) for q in q_fixed]
@@ -285,7 +298,7 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
         _self_motion_figure(robot, crossings[:3], threshold, root / "self_motion.png")
     cols = {"t": result.t, **{f"q_{j + 1}": result.q[:, j] for j in range(robot.n)},
             "tip_x": result.tip[:, 0], "tip_y": result.tip[:, 1], "det_jvs": result.det_jvs,
-            "det_jvs_map": singularity_measures(robot, result.q)[0]}
+            "det_jvs_map": det_jvs_map}
     pd.DataFrame(cols).to_csv(root / "path.csv", index=False)
     inside = ws["components"] > 0
     summary = {

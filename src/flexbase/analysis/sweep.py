@@ -30,7 +30,12 @@ is *outside* for that path: it is not run and not counted in the shares.
 Every finished case is stored at once as ``OUT/cases/<case_id>.json``
 (``case_id``: a hash of the case's parameters, so re-running the same sweep
 into the same folder skips what is done, and a case is never stored twice);
-a case that raised is stored with its error and run again next time.  At the
+a case that raised is stored with its error and run again next time.  Each
+record holds ``source``, the :func:`flexbase._jit.source_hash` of the code
+that ran it: a case stored by other code (flexbase edited or upgraded since)
+counts as not done and is run again, so one table never mixes versions; a
+result from a Dask worker running other code than this machine is stored as
+an error (and so run again next time).  At the
 end ``OUT/table.parquet`` and ``OUT/table.csv`` (one row per case: its
 parameters, ``success`` and every summary metric of SPEC section 5; lists as
 JSON text) are assembled from the stored cases, with ``OUT/summary.json``
@@ -49,9 +54,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .._jit import source_hash
 from ..errors import FlexbaseError
 from ..io import named_or_path, prepare_dir, read_toml, shipped_files, write_summary
-from ..model import as_float_array, load_robot
+from ..model import as_float_array, load_robot, scalar
 from ..scenario import scenario_from_dict
 from ..simulate import check_path, simulate
 from .execute import Progress, run_tasks
@@ -183,7 +189,7 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
     displacements = np.array([length * d / np.linalg.norm(d) for d in directions for length in lengths])
     criteria = {}
     for key, value in data.get("success", {}).items():
-        bound = float(as_float_array(f"success.{key}", value))
+        bound = scalar(f"success.{key}", value)
         if bound <= 0:
             raise FlexbaseError(f"success.{key}: must be > 0, got {bound}")
         criteria[key] = bound
@@ -279,14 +285,17 @@ def run_case(case: dict) -> dict:
     Returns
     -------
     dict
-        ``case_id``, ``summary`` (SPEC section 5, or None) and ``error``
-        (None, or the one-line error of a case that raised).
+        ``case_id``, ``summary`` (SPEC section 5, or None), ``error``
+        (None, or the one-line error of a case that raised) and ``source``
+        (:func:`flexbase._jit.source_hash` of the code that ran it).
     """
+    record = {"case_id": case["case_id"], "summary": None, "error": None, "source": source_hash()}
     try:
         scenario = scenario_from_dict(case["layout"], case["name"], Path(case["relative_to"]) if case["relative_to"] else None)
-        return {"case_id": case["case_id"], "summary": simulate(scenario).summary(), "error": None}
+        record["summary"] = simulate(scenario).summary()
     except Exception as exc:  # recorded with the case; the sweep goes on
-        return {"case_id": case["case_id"], "summary": None, "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
+        record["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+    return record
 
 
 def _store(folder: Path, record: dict) -> None:
@@ -296,15 +305,23 @@ def _store(folder: Path, record: dict) -> None:
     os.replace(tmp, folder / f"{record['case_id']}.json")
 
 
-def stored_records(folder: Path, cases: dict) -> dict[str, dict]:
-    """The stored records of ``cases`` (case_id -> record); unreadable files count as not stored."""
-    out = {}
+def stored_records(folder: Path, cases: dict) -> tuple[dict[str, dict], int]:
+    """The stored records of ``cases`` made by this code (case_id -> record), and how many other code made.
+
+    Unreadable files, and records whose ``source`` is not this process's
+    :func:`flexbase._jit.source_hash` (or that have none), count as not stored.
+    """
+    out, other = {}, 0
     for case_id in cases:
         try:
-            out[case_id] = json.loads((folder / f"{case_id}.json").read_text())
+            record = json.loads((folder / f"{case_id}.json").read_text())
         except (FileNotFoundError, json.JSONDecodeError):
-            pass
-    return out
+            continue
+        if record.get("source") == source_hash():
+            out[case_id] = record
+        else:
+            other += 1
+    return out, other
 
 
 def succeeded(summary: dict | None, criteria: dict) -> bool:
@@ -329,7 +346,11 @@ def table(cases: dict, records: dict, criteria: dict) -> pd.DataFrame:
         row["error"] = record["error"] or ""
         row.update({k: v for k, v in summary.items() if k != "controller"})
         rows.append(row)
-    return pd.DataFrame(rows)
+    frame = pd.DataFrame(rows)
+    for key in ("completed", "peak_base_deflection_m", *criteria):  # read by the shares and maps: NaN if no case has a summary
+        if key not in frame:
+            frame[key] = np.nan
+    return frame
 
 
 def _group(frame: pd.DataFrame, controller: str, displacement, duration) -> pd.DataFrame:
@@ -382,9 +403,9 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     share_of = {(s["controller"], tuple(s["displacement_m"]), s["duration_s"]): s for s in share_list}
     colors = ListedColormap(["0.88", "tab:green", "tab:orange", "tab:red", "k"])
     labels = ["outside the workspace", "succeeded", "missed a criterion", "diverged", "error"]
-    peaks = frame.loc[frame.error == "", "peak_base_deflection_m"].to_numpy(dtype=float) * 1e3 if len(frame) else np.ones(1)
+    peaks = frame.loc[frame.error == "", "peak_base_deflection_m"].to_numpy(dtype=float) * 1e3
     positive = peaks[peaks > 0]
-    norm = LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size else LogNorm()
+    norm = LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size else LogNorm(1.0, 10.0)  # no run: any scale
     for kind in ("success", "peak_deflection"):
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.4 * nrow), constrained_layout=True, squeeze=False)
         size = (4.6 * 72 * 0.7 / side) ** 2
@@ -446,13 +467,17 @@ def run_sweep(sweep: Sweep, out, workers: int | None = None, scheduler: str | No
     folder = prepare_dir(root / "cases")
     inside = reachable(sweep)
     cases = plan(sweep, inside)
-    records = stored_records(folder, cases)
+    records, other_source = stored_records(folder, cases)
     done = {k for k, r in records.items() if r["error"] is None}
     todo = {k: c for k, c in cases.items() if k not in done}
+    here = source_hash()
     bar = Progress(f"sweep {sweep.name}", len(todo)) if progress and todo else None
     for case_id, record, lost in run_tasks(run_case, todo, workers, scheduler):
         if lost is not None:
-            record = {"case_id": case_id, "summary": None, "error": lost}
+            record = {"case_id": case_id, "summary": None, "error": lost, "source": here}
+        elif record["source"] != here:
+            record = {"case_id": case_id, "summary": None, "source": here,
+                      "error": f"the worker ran flexbase source {record['source']}, this machine has {here}"}
         _store(folder, record)
         records[case_id] = record
         if bar:
@@ -474,6 +499,8 @@ def run_sweep(sweep: Sweep, out, workers: int | None = None, scheduler: str | No
         "cases": len(cases),
         "run_now": len(todo),
         "skipped_already_stored": len(done),
+        "rerun_stored_by_other_source": other_source,
+        "source": here,
         "errors": int((frame.error != "").sum()),
         "criteria": {"completed": True, **sweep.criteria},
         "share_by_controller": {c: ok / n for c, (ok, n) in totals.items()},
