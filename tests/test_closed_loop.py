@@ -40,6 +40,8 @@ def test_extended_jacobian_does_not_get_through(runs):
     if not s["completed"]:
         assert s["status"] == "diverged" and s["message"]
         assert s["t_end"] < 12.0
+        # it blows up at an algorithmic singularity of its own path
+        assert min(abs(s["t_end"] - c) for c in s["singularity_crossings_s"]) < 0.05
 
 
 def test_fast_motion_deflects_more_and_pinv_vs_leaves_less_residual_than_pinv(runs):
@@ -77,7 +79,19 @@ def test_measured_base_acceleration_still_tracks():
     assert s["completed"] and s["max_tip_error_m"] < 1e-3
 
 
-def test_zero_order_hold_rate_is_the_scenario_rate():
-    r = simulate(load_scenario("paper-fast").replace(control_rate=500.0, settle=0.0))
-    assert np.allclose(np.diff(r.t), 2e-3)
-    assert len(r.t) == 1501
+def test_plant_holds_each_torque_over_its_step():
+    """Re-integrate single steps independently (scipy's adaptive RK45 at tight tolerance, Pinocchio's ABA) from the
+    logged state with the logged torque held: the next logged state must follow, at a 500 Hz control rate."""
+    from scipy.integrate import solve_ivp
+
+    from flexbase.dynamics import build_pinocchio, pinocchio_forward
+
+    scenario = load_scenario("paper-fast").replace(control_rate=500.0, settle=0.0)
+    r = simulate(scenario)
+    assert np.allclose(np.diff(r.t), 2e-3) and len(r.t) == 1501
+    pm = build_pinocchio(scenario.robot)
+    states = np.hstack([r.xi, r.q, r.vb, r.dq])
+    for i in (0, 400, 700, 1200):
+        rhs = lambda t, x, tau=r.tau[i]: np.concatenate([x[4:], pinocchio_forward(x, tau, pm)])  # noqa: E731
+        sol = solve_ivp(rhs, (0.0, 2e-3), states[i], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(sol.y[:, -1], states[i + 1], rtol=0, atol=1e-9)

@@ -11,7 +11,7 @@ import numpy as np
 from .controllers import get_controller
 from .errors import FlexbaseError
 from .io import named_or_path, read_toml, shipped_files
-from .model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, square_matrix
+from .model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, scalar, square_matrix
 
 PLANTS = ("pinocchio", "mujoco")
 BASE_ACCELERATION = ("model", "measured")
@@ -104,12 +104,12 @@ class Scenario:
         set_("vb0", np.zeros(r.k) if self.vb0 is None else as_float_array("initial.vb", self.vb0, r.k))
         set_("displacement", _displacement(self.displacement, r.m))
         for name, label in (("duration", "path.duration"), ("control_rate", "control_rate"), ("b_b_threshold", "gains.b_b_threshold"), ("max_joint_speed", "simulation.max_joint_speed")):
-            value = float(as_float_array(label, getattr(self, name)))
+            value = scalar(label, getattr(self, name))
             if value <= 0:
                 raise FlexbaseError(f"{label}: must be > 0, got {value}")
             set_(name, value)
         for name, label in (("settle", "settle"), ("accel_noise", "simulation.accel_noise"), ("velocity_noise", "simulation.velocity_noise")):
-            value = float(as_float_array(label, getattr(self, name)))
+            value = scalar(label, getattr(self, name))
             if value < 0:
                 raise FlexbaseError(f"{label}: must be >= 0, got {value}")
             set_(name, value)
@@ -124,10 +124,15 @@ class Scenario:
         set_("G_b", G_b)
         if self.torque_limit is not None:
             set_("torque_limit", check_finite_positive("simulation.torque_limit", per_axis("simulation.torque_limit", self.torque_limit, r.n)))
-        if not isinstance(self.substeps, int) or self.substeps < 1:
+        if not _whole(self.substeps) or self.substeps < 1:
             raise FlexbaseError(f"simulation.substeps: must be a whole number >= 1, got {self.substeps!r}")
-        if not isinstance(self.seed, int):
+        if not _whole(self.seed):
             raise FlexbaseError(f"simulation.seed: must be a whole number, got {self.seed!r}")
+        steps = self.t_total * self.control_rate
+        if self.duration * self.control_rate < 1 or abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise FlexbaseError(
+                f"control_rate: {self.control_rate:g} Hz must give at least one control step in path.duration and a whole "
+                f"number of steps in path.duration + settle = {self.t_total:g} s")
 
     @property
     def dt(self) -> float:
@@ -161,6 +166,10 @@ def _displacement(value, m: int) -> np.ndarray:
     if np.linalg.norm(d[3:]) >= np.pi:
         raise FlexbaseError(f"path.displacement: the rotation vector (values 4 to 6) must be shorter than pi rad, got {np.linalg.norm(d[3:]):.4g}")
     return d
+
+
+def _whole(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 # TOML layout: table -> {key: Scenario field}

@@ -83,7 +83,7 @@ def _control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured, vb_no
     if measured:
         ab = ab_meas
     else:
-        ab = mv(inv_small(H_b - mm(H_bm, B)), -nle[:k] - mv(D_b, v[:k]) - mv(K_b, xi) - mv(H_bm, A))
+        ab = mv(inv_small(H_b - mm(H_bm, B)), -nle[:k] - mv(D_b, vb) - mv(K_b, xi) - mv(H_bm, A))
     ddq = A - mv(B, ab)
     tau = mv(H_m, ddq) + mv(H_bm.T, ab) + D_m * dq + nle[k:]
     return tau, pd, det, b_b, on
