@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from flexbase.dynamics import build_pinocchio, pinocchio_terms
 from flexbase.model import paper_3r, planar_4r_xy
 
 
@@ -15,3 +16,11 @@ def random_states(robot, count, seed):
     k, n = robot.k, robot.n
     return [np.concatenate([rng.uniform(-0.05, 0.05, k), rng.uniform(-np.pi, np.pi, n),
                             rng.uniform(-0.5, 0.5, k), rng.uniform(-2, 2, n)]) for _ in range(count)]
+
+
+def blocks(robot, x):
+    """The arguments of a controller's resolve at state ``x``, from Pinocchio: (J, H_bm, H_m, vb, dq)."""
+    M, nle, Jt, *_ = pinocchio_terms(x, build_pinocchio(robot))
+    k = robot.k
+    return (np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]), np.ascontiguousarray(M[k:, k:]),
+            x[robot.nv:robot.nv + k], x[robot.nv + k:])

@@ -9,23 +9,16 @@ from flexbase.linalg import adjugate, det_small
 from flexbase.model import paper_3r
 from flexbase.simulate import make_control, position_error
 
-from conftest import random_states
+from conftest import blocks, random_states
 
 THRESHOLD = 1e4
 G = 30.0
 
 
-def _blocks(robot, x):
-    M, nle, Jt, Jtdv, tip, com, Jc, Jcdv = pinocchio_terms(x, build_pinocchio(robot))
-    k = robot.k
-    return (np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]), np.ascontiguousarray(M[k:, k:]),
-            x[robot.nv:robot.nv + k], x[robot.nv + k:])
-
-
 def _nonsingular_states(robot, count, seed, min_det=10.0 / THRESHOLD):
     """The ``count`` random states farthest from det J_vs = 0 among 20 x count draws (all beyond ``min_det``)."""
     states = random_states(robot, 20 * count, seed)
-    dets = [abs(np.linalg.det(np.vstack(_blocks(robot, x)[:2]))) for x in states]
+    dets = [abs(np.linalg.det(np.vstack(blocks(robot, x)[:2]))) for x in states]
     order = np.argsort(dets)[::-1][:count]
     assert dets[order[-1]] > min_det
     return [states[i] for i in order]
@@ -50,7 +43,7 @@ def test_task_acceleration_is_met(planar_robot, name):
     params = controller_params(G * np.eye(planar_robot.k), THRESHOLD)
     rng = np.random.default_rng(21)
     for x in _nonsingular_states(planar_robot, 10, seed=22):
-        J, H_bm, H_m, vb, dq = _blocks(planar_robot, x)
+        J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
         L, r, det, b_b, on = CONTROLLERS[name].resolve(J, H_bm, H_m, vb, dq, params)
         w = rng.normal(size=planar_robot.m)
         np.testing.assert_allclose(J @ (L @ w + r), w, atol=1e-9)
@@ -63,7 +56,7 @@ def test_vibration_suppression_term(planar_robot, name):
     G_b = G * np.eye(planar_robot.k)
     params = controller_params(G_b, THRESHOLD)
     for x in _nonsingular_states(planar_robot, 10, seed=23):
-        J, H_bm, H_m, vb, dq = _blocks(planar_robot, x)
+        J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
         L, r, det, b_b, on = CONTROLLERS[name].resolve(J, H_bm, H_m, vb, dq, params)
         assert on
         if name == "pinv-vs":
@@ -79,7 +72,7 @@ def test_pinv_vs_switches_off_inside_threshold():
     # find a configuration with |det J_vs| just below 1/threshold along q3 by bisection on the sign change
     q = np.array([0.0, 0.5, 0.5])
     x = lambda q3: np.concatenate([[0.0], [q[0], q[1], q3], [0.01], [0.0, 0.0, 0.0]])  # noqa: E731
-    det = lambda q3: np.linalg.det(np.vstack(_blocks(robot, x(q3))[:2]))  # noqa: E731
+    det = lambda q3: np.linalg.det(np.vstack(blocks(robot, x(q3))[:2]))  # noqa: E731
     grid = np.linspace(-3, 3, 601)
     signs = np.sign([det(g) for g in grid])
     i = int(np.flatnonzero(signs[:-1] * signs[1:] < 0)[0])
@@ -88,7 +81,7 @@ def test_pinv_vs_switches_off_inside_threshold():
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if np.sign(det(mid)) != np.sign(det(lo)) else (mid, hi)
     params = controller_params(G * np.eye(1), THRESHOLD)
-    J, H_bm, H_m, vb, dq = _blocks(robot, x(lo))
+    J, H_bm, H_m, vb, dq = blocks(robot, x(lo))
     L, r, d, b_b, on = CONTROLLERS["pinv-vs"].resolve(J, H_bm, H_m, vb, dq, params)
     assert abs(d) < 1.0 / THRESHOLD
     assert not on and b_b == 0.0
@@ -100,7 +93,7 @@ def test_extended_jacobian_and_singularity_consistent_agree_away_from_singularit
     params = controller_params(G * np.eye(planar_robot.k), THRESHOLD)
     eps = 1.0 / THRESHOLD
     for x in _nonsingular_states(planar_robot, 10, seed=24):
-        J, H_bm, H_m, vb, dq = _blocks(planar_robot, x)
+        J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
         ext = CONTROLLERS["extended-jacobian"].resolve(J, H_bm, H_m, vb, dq, params)
         sc = CONTROLLERS["singularity-consistent"].resolve(J, H_bm, H_m, vb, dq, params)
         bound = 2 * eps**2 / ext[2] ** 2
@@ -112,7 +105,7 @@ def test_singularity_consistent_stays_bounded_at_the_singularity():
     robot = paper_3r()
     params = controller_params(G * np.eye(1), THRESHOLD)
     rng = np.random.default_rng(25)
-    J, H_bm, H_m, vb, dq = _blocks(robot, random_states(robot, 1, seed=26)[0])
+    J, H_bm, H_m, vb, dq = blocks(robot, random_states(robot, 1, seed=26)[0])
     # make J_vs exactly singular: H_bm in the row space of J
     H_sing = (rng.normal(size=2) @ J)[None, :]
     L, r, det, b_b, on = CONTROLLERS["singularity-consistent"].resolve(J, H_sing, H_m, vb, dq, params)
@@ -150,3 +143,13 @@ def test_torque_realises_the_commanded_tip_acceleration(name):
         passive = Jtdv + Jt[:, :1] @ acc[:1]
         tip_acc = Jt @ acc + Jtdv
         np.testing.assert_allclose(tip_acc - passive, scale * (a_ref - passive), rtol=1e-9, atol=1e-9)
+
+
+def test_extended_jacobian_at_an_exact_singularity_gives_a_non_finite_map():
+    """No exception from inside the compiled code: the simulator's non-finite-torque check ends such a run."""
+    J = np.array([[0.5, 0.25, 0.0], [0.0, 0.5, 0.25]])
+    H_sing = np.array([[0.5, 0.75, 0.25]])  # the sum of J's rows: det J_vs is exactly 0 in floating point
+    L, r, det, b_b, on = CONTROLLERS["extended-jacobian"].resolve(J, H_sing, np.eye(3), np.array([0.1]), np.zeros(3),
+                                                                  controller_params(G * np.eye(1), THRESHOLD))
+    assert det == 0.0
+    assert not (np.all(np.isfinite(L)) and np.all(np.isfinite(r)))

@@ -38,15 +38,19 @@ def path_deviation(result) -> tuple[np.ndarray, float | None]:
 
     The path is the segment from ``params["path_start"]`` along
     ``params["path_displacement"]``: unlike ``tip_err`` this does not care
-    when the tip is where, so it judges a replanned timing.  The arrival time
-    is the first sample whose desired tip is the end point (None if never).
+    when the tip is where, so it judges a replanned timing.  Only the
+    position part of the tip, its first min(m, 3) components as in
+    ``tip_err``, is measured (a path without translation: the distance from
+    its start).  The arrival time is the first sample whose whole desired tip
+    (all m components) is the end point (None if never).
     """
-    p0 = np.asarray(result.params["path_start"])
-    d = np.asarray(result.params["path_displacement"])
-    tip = result.tip[:, : len(d)]
-    s = np.clip((tip - p0) @ d / (d @ d), 0.0, 1.0)
-    dist = np.linalg.norm(tip - (p0 + s[:, None] * d), axis=1)
-    at_end = np.flatnonzero(np.linalg.norm(result.tip_des[:, : len(d)] - (p0 + d), axis=1) <= 1e-12 * (1.0 + np.linalg.norm(d)))
+    p0 = np.asarray(result.params["path_start"], dtype=float)
+    d = np.asarray(result.params["path_displacement"], dtype=float)
+    c = min(len(d), 3)
+    rel, dp = result.tip[:, :c] - p0[:c], d[:c]
+    s = np.clip(rel @ dp / (dp @ dp), 0.0, 1.0) if dp @ dp > 0 else np.zeros(len(rel))
+    dist = np.linalg.norm(rel - s[:, None] * dp, axis=1)
+    at_end = np.flatnonzero(np.linalg.norm(result.tip_des - (p0 + d), axis=1) <= 1e-12 * (1.0 + np.linalg.norm(d)))
     return dist, float(result.t[at_end[0]]) if at_end.size else None
 
 

@@ -35,8 +35,11 @@ RHO = 0.2
 
 
 @njit(cache=True)
-def bounded_vs(J, H_bm, vb, dq, G_b, rho, k_s):
+def bounded_vs(J, H_bm, vb, dq, params, rho, k_s):
     """Damped least-squares vibration suppression in the null space of J, with self-motion damping prior.
+
+    The ``resolve`` of ``pinv-bvs`` (k_s = 0) and ``pinv-bvs-sd`` (k_s = K_S),
+    with the damping ``rho`` and the rate ``k_s`` as arguments.
 
     Parameters
     ----------
@@ -48,8 +51,9 @@ def bounded_vs(J, H_bm, vb, dq, G_b, rho, k_s):
         Base velocity [m/s or rad/s].
     dq : ndarray, shape (n,)
         Joint velocities [rad/s].
-    G_b : ndarray, shape (k, k)
-        Vibration-suppression gain [kg/s].
+    params : tuple
+        ``(G_b (k, k) [kg/s], threshold)`` of :func:`flexbase.controllers.controller_params`
+        (the threshold is unused: this term is never switched off).
     rho : float
         Damping of the least squares relative to |H_bm|_F (dimensionless, > 0).
     k_s : float
@@ -66,7 +70,10 @@ def bounded_vs(J, H_bm, vb, dq, G_b, rho, k_s):
     b_b : float
         The paper's scalar that gives the same fraction of the constraint
         (s / det J_vs, s = tr(H_n (H_n^T H_n + lambda^2)^-1 H_n^T) / k in [0, 1]); 0 at det = 0.
+    vs_on : bool
+        Always True.
     """
+    G_b, _ = params
     m, n = J.shape
     k = H_bm.shape[0]
     _, det, _ = extended_jacobian(J, H_bm)
@@ -77,11 +84,9 @@ def bounded_vs(J, H_bm, vb, dq, G_b, rho, k_s):
     beta = np.linalg.solve(A, Hn.T @ mv(G_b, vb) + lam2 * beta0)
     share = np.trace(Hn @ np.linalg.solve(A, Hn.T)) / k
     b_b = share / det if det != 0.0 else 0.0
-    return right_pinv(J), U @ beta, det, b_b
+    return right_pinv(J), U @ beta, det, b_b, True
 
 
 @njit(cache=True)
 def resolve(J, H_bm, H_m, vb, dq, params):
-    G_b, _ = params
-    L, r, det, b_b = bounded_vs(J, H_bm, vb, dq, G_b, RHO, 0.0)
-    return L, r, det, b_b, True
+    return bounded_vs(J, H_bm, vb, dq, params, RHO, 0.0)

@@ -26,6 +26,4 @@ K_S = 3.0
 
 @njit(cache=True)
 def resolve(J, H_bm, H_m, vb, dq, params):
-    G_b, _ = params
-    L, r, det, b_b = bounded_vs(J, H_bm, vb, dq, G_b, RHO, K_S)
-    return L, r, det, b_b, True
+    return bounded_vs(J, H_bm, vb, dq, params, RHO, K_S)
