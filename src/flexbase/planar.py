@@ -79,9 +79,18 @@ def _point(axes, lengths, cos, sin, w, x, link, dist, pos, jac, jdv):
 @njit(cache=True)
 def _absolute(x, k, n):
     """Cosine and sine of the absolute link angles (n,) and the links' angular velocities (n,) [rad/s]."""
-    phi = np.cumsum(x[k : k + n])
-    w = np.cumsum(x[2 * k + n :])
-    return np.cos(phi), np.sin(phi), w
+    cos = np.empty(n)
+    sin = np.empty(n)
+    w = np.empty(n)
+    phi = 0.0
+    rate = 0.0
+    for i in range(n):
+        phi += x[k + i]
+        rate += x[2 * k + n + i]
+        cos[i] = np.cos(phi)
+        sin[i] = np.sin(phi)
+        w[i] = rate
+    return cos, sin, w
 
 
 @njit(cache=True)
@@ -89,7 +98,7 @@ def _chain(x, p, with_com):
     """One pass over the links: M (nv, nv), c (nv,) and, if ``with_com``, the arm's CoM terms.
 
     Returns ``(M, c, cos, sin, w, com (3,), Jc (3, nv), Jcdv (3,))``; the CoM
-    terms are zero when ``with_com`` is false.
+    terms are empty (size 0) when ``with_com`` is false.
     """
     axes, base_mass, lengths, masses, com_d, inertia = p[0], p[1], p[2], p[3], p[4], p[5]
     k = axes.shape[0]
@@ -101,9 +110,10 @@ def _chain(x, p, with_com):
         for b in range(k):
             M[a, b] = base_mass[0] * (axes[a, 0] * axes[b, 0] + axes[a, 1] * axes[b, 1])
     c = np.zeros(nv)
-    com = np.zeros(3)
-    Jc = np.zeros((3, nv))
-    Jcdv = np.zeros(3)
+    size = 3 if with_com else 0  # the arm's CoM terms, or empty arrays when they are not wanted
+    com = np.zeros(size)
+    Jc = np.zeros((size, nv))
+    Jcdv = np.zeros(size)
     total = masses.sum()
     pos = np.empty(2)
     jac = np.empty((2, nv))
@@ -193,7 +203,10 @@ def passive_force(x, K_b, D_b, D_m):
 def planar_forward(x, tau, p):
     """Forward dynamics of eq. (1): accelerations [ab; ddq] (nv,) for arm torques ``tau`` (n,) [N m]."""
     M, c = planar_mass_bias(x, p)
-    f = passive_force(x, p[6], p[7], p[8]) - c
+    f = passive_force(x, p[6], p[7], p[8])
     k = p[0].shape[0]
-    f[k:] += tau
+    for i in range(f.shape[0]):
+        f[i] -= c[i]
+        if i >= k:
+            f[i] += tau[i - k]
     return spd_solve(M, f)

@@ -12,12 +12,15 @@ def _rk4_step(x, tau, dt, params):
     ``forward(x, tau, p) -> acc (nv,)`` is bound by :func:`make_rk4`.
     """
     p, substeps = params
-    nv = x.shape[0] // 2
+    size = x.shape[0]
+    nv = size // 2
     h = dt / substeps
     acc0 = np.empty(nv)
-    k = np.empty((4, 2 * nv))
+    k = np.empty((4, size))
+    xs = np.empty(size)
+    x = x.copy()
     for s in range(substeps):
-        xs = x
+        xs[:] = x
         for stage in range(4):
             a = forward(xs, tau, p)  # noqa: F821 (bound by specialize)
             if s == 0 and stage == 0:
@@ -25,8 +28,11 @@ def _rk4_step(x, tau, dt, params):
             k[stage, :nv] = xs[nv:]
             k[stage, nv:] = a
             if stage < 3:
-                xs = x + (h if stage == 2 else 0.5 * h) * k[stage]
-        x = x + (h / 6.0) * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3])
+                c = h if stage == 2 else 0.5 * h
+                for j in range(size):
+                    xs[j] = x[j] + c * k[stage, j]
+        for j in range(size):
+            x[j] += (h / 6.0) * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
     return x, acc0
 
 
