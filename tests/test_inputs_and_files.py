@@ -1,6 +1,7 @@
 """Bad input gets one clear line; result files follow SPEC section 5; diverged runs still write them."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -109,8 +110,24 @@ def test_cli_errors_are_one_line_without_traceback(tmp_path):
         assert "Traceback" not in proc.stderr
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("flexbase: error: "), proc.stderr
-    proc = cli("run", "paper-slow", "--controller", "pid")  # argparse's own check, also one usage error
-    assert proc.returncode == 2 and "invalid choice: 'pid'" in proc.stderr and "Traceback" not in proc.stderr
+    for args in (["run", "paper-slow", "--controller", "pid"], ["run", "paper-slow", "--duration", "abc"], ["list", "--xml"]):
+        proc = cli(*args)  # argparse's own checks: one line too
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "invalid choice: 'pid'" in cli("run", "paper-slow", "--controller", "pid").stderr
+
+
+def test_unusable_output_folder_and_folder_as_scenario_are_refused_before_running(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    for args, pattern in ((["run", "paper-fast", "--out", str(blocker / "run")], "--out: cannot create .* is a file"),
+                          (["run", "paper-fast", "--out", str(blocker)], "--out: cannot create .* is a file"),
+                          (["run", str(tmp_path)], "scenario: .* is a folder; allowed: .*paper-fast")):
+        proc = cli(*args)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and re.search(pattern, lines[0]), proc.stderr
+        assert "simulated" not in proc.stderr and proc.stdout == ""
 
 
 SPEC_COLUMNS = ["t", "xi_1", "vb_1", "ab_1", "q_1", "q_2", "q_3", "dq_1", "dq_2", "dq_3", "tau_1", "tau_2", "tau_3",

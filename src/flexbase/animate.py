@@ -60,6 +60,8 @@ def load_run(folder: str | Path):
     summary : dict
     """
     folder = Path(folder)
+    if not folder.is_dir():
+        raise FlexbaseError(f"RESULT_DIR: {folder} does not exist or is not a folder (a folder written by flexbase run)")
     for name in ("timeseries.csv", "summary.json"):
         if not (folder / name).is_file():
             raise FlexbaseError(f"RESULT_DIR: {folder} has no {name} (a folder written by flexbase run)")

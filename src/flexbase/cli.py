@@ -11,7 +11,7 @@ from .errors import FlexbaseError
 
 
 def _run(args) -> int:
-    from .io import write_run
+    from .io import check_out, write_run
     from .scenario import load_scenario
     from .simulate import print_progress, simulate
 
@@ -21,7 +21,7 @@ def _run(args) -> int:
         changes["duration"] = args.duration
     if changes:
         scenario = scenario.replace(**changes)
-    out = args.out or os.path.join("results", f"{scenario.name}-{scenario.controller}-{scenario.plant}")
+    out = check_out(args.out or os.path.join("results", f"{scenario.name}-{scenario.controller}-{scenario.plant}"))
     result = simulate(scenario, progress=print_progress(f"{scenario.name} {scenario.controller}"))
     summary = write_run(result, out, plots=not args.no_plots)
     print(json.dumps({k: summary[k] for k in ("status", "t_end", "peak_base_deflection_m", "residual_base_deflection_m",
@@ -127,12 +127,19 @@ def _add_executor_options(subparser: argparse.ArgumentParser) -> None:
     subparser.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (the usage block stays in ``--help``)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flexbase`` command."""
     from .controllers import CONTROLLERS
     from .scenario import PLANTS
 
-    p = argparse.ArgumentParser(prog="flexbase", description="Redundant manipulators on flexible bases: dynamics, control, simulation.")
+    p = _Parser(prog="flexbase", description="Redundant manipulators on flexible bases: dynamics, control, simulation.")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="simulate one scenario in closed loop")
     run.add_argument("scenario", help="scenario name (flexbase list) or path to a scenario .toml")

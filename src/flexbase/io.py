@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -10,6 +11,19 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FlexbaseError
+
+
+def check_out(out: str | Path) -> Path:
+    """Check, without creating anything, that folder ``out`` can be created or written; a one-line error if not."""
+    path = Path(out)
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise FlexbaseError(f"--out: cannot create {path}: {probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK):
+        raise FlexbaseError(f"--out: cannot create {path}: {probe} is not writable")
+    return path
 
 
 def prepare_dir(out: str | Path) -> Path:
@@ -85,6 +99,8 @@ def named_or_path(spec: str | Path, field: str, folder: str) -> Path:
     if str(spec) in shipped:
         return shipped[str(spec)]
     path = Path(spec)
+    if path.is_dir():
+        raise FlexbaseError(f"{field}: {path} is a folder; allowed: {', '.join(sorted(shipped))} or a path to a .toml file")
     if path.suffix != ".toml":
         raise FlexbaseError(f"{field}: unknown {str(spec)!r}; allowed: {', '.join(sorted(shipped))} or a path to a .toml file")
     return path

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .io import prepare_dir, write_run
+from .io import check_out, prepare_dir, write_run
 from .plots import comparison_figure
 from .scenario import load_scenario
 from .simulate import print_progress, simulate
@@ -62,6 +62,9 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         The report's path.
     """
     root = prepare_dir(out)
+    for name in scenarios:  # every run folder checked before the first run, not after it
+        for ctrl in (*controllers, *beyond):
+            check_out(root / name / ctrl)
     lines = [
         "# flexbase reproduction of Hara, Fukazu, Kanamiya and Sato",
         "",

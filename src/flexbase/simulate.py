@@ -347,7 +347,7 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         )
         wall += time.perf_counter() - start
         if progress is not None:
-            progress(min(done * dt, scenario.t_total), scenario.t_total)
+            progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done
     rows = slice(0, done)
     t = np.arange(done) * dt
     message = "" if status == 0 else f"{REASON[status]} after t = {t[-1] if done else 0.0:.4f} s"

@@ -55,6 +55,7 @@ import numpy as np
 import pandas as pd
 
 from .._jit import source_hash
+from ..controllers import CONTROLLERS
 from ..errors import FlexbaseError
 from ..io import named_or_path, prepare_dir, read_toml, shipped_files, write_summary
 from ..model import as_float_array, load_robot, scalar
@@ -159,6 +160,9 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
     robot = load_robot(data["robot"], Path(relative_to) if relative_to else None)
     require_planar(robot, "a sweep with the start-configuration rule", n=3)
     controllers = tuple(_nonempty("controllers", data["controllers"]))
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise FlexbaseError(f"controllers: unknown {c!r}; allowed: {', '.join(CONTROLLERS)}")
     if "points" in start:
         if "x" in start or "y" in start:
             raise FlexbaseError("start: give either points or the grid x and y, not both")
