@@ -65,7 +65,7 @@ def reference(tmp_path_factory):
     (("durations = [1.0]", "durations = []"), "path.durations"),
     (("durations = [1.0]", "durations = [1.0, 0.0]"), "path.durations"),
     (("lengths = [0.3]", "lengths = [-0.3]"), "path.lengths"),
-    (('controllers = ["pinv-vs", "pinv"]', 'controllers = ["pinv-vs", "magic"]'), "controller"),
+    (('controllers = ["pinv-vs", "pinv"]', 'controllers = ["pinv-vs", "magic"]'), "controllers"),
     (("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", "points = [[0.7, 0.3], [0.95, 0.0]]"), "start.points[1]"),
     (("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", "points = []"), "start.points"),
     (("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", "x = [1.0, 1.5, 3]\ny = [1.0, 1.5, 3]"), "start"),
