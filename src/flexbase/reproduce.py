@@ -82,23 +82,22 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
             runs[name, ctrl] = result, write_run(result, root / name / ctrl)
         return runs[name, ctrl]
 
-    for name in scenarios:
+    def section(name: str, ctrls, figure: str, title: str, heading: str, caption: str, columns) -> list[str]:
         T = load_scenario(name).duration
-        results, summaries = zip(*(run(name, ctrl) for ctrl in controllers))
-        comparison_figure(results, root / name / "base_deflection.png", f"{name}: base deflection (T = {T:g} s)")
-        lines += [f"## {name} (T = {T:g} s)", "", table(summaries), "",
-                  f"![base deflection]({name}/base_deflection.png)", ""]
+        results, summaries = zip(*(run(name, ctrl) for ctrl in ctrls))
+        comparison_figure(results, root / name / figure, f"{name}: {title} (T = {T:g} s)")
+        return [f"{heading} {name} (T = {T:g} s)", "", table(summaries, columns), "", f"![{caption}]({name}/{figure})", ""]
+
+    for name in scenarios:
+        lines += section(name, controllers, "base_deflection.png", "base deflection", "##", "base deflection", TABLE)
     if beyond:
         lines += ["## Beyond the paper", "",
                   "The methods of README \"Beyond the paper\" against the paper's pinv-vs, same plant, scenario and sampling.",
                   "Distance from path: from the tip to the geometric line (the replanned timing changes when the tip is where).",
                   ""]
-    for name in scenarios if beyond else ():
-        T = load_scenario(name).duration
-        results, summaries = zip(*(run(name, ctrl) for ctrl in beyond))
-        comparison_figure(results, root / name / "beyond_deflection.png", f"{name}: beyond the paper (T = {T:g} s)")
-        lines += [f"### {name} (T = {T:g} s)", "", table(summaries, BEYOND_TABLE), "",
-                  f"![base deflection, beyond the paper]({name}/beyond_deflection.png)", ""]
+        for name in scenarios:
+            lines += section(name, beyond, "beyond_deflection.png", "beyond the paper", "###",
+                             "base deflection, beyond the paper", BEYOND_TABLE)
     report = root / "report.md"
     report.write_text("\n".join(lines))
     return report
