@@ -14,8 +14,8 @@ import platform
 import statistics
 import time
 
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 CASES = [
     ("paper-slow", "pinv-vs", "pinocchio", True),

@@ -24,8 +24,8 @@ import time
 import pandas as pd
 
 from flexbase.analysis.sweep import run_sweep, sweep_from_dict
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 SPEC = {
     "robot": "paper-3r",

@@ -20,9 +20,9 @@ import tempfile
 import numpy as np
 
 from flexbase.analysis.robustness import robustness
-from flexbase.reproduce import table
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.analysis.reproduce import table
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 CONTROLLERS = ("pinv-vs", "pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
 ACCEL_NOISE = 0.02  # m/s^2, about a tenth of the base acceleration's peak on paper-fast

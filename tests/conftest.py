@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from flexbase.dynamics import build_pinocchio, pinocchio_terms
-from flexbase.model import paper_3r, planar_4r_xy
+from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
+from flexbase.robots.model import paper_3r, planar_4r_xy
 
 
 @pytest.fixture(params=["paper-3r", "planar-4r-xy"])

@@ -6,9 +6,9 @@ import pytest
 from flexbase.analysis.robustness import perturb, plan, robustness
 from flexbase.cli import main
 from flexbase.errors import FlexbaseError
-from flexbase.model import paper_3r
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.robots.model import paper_3r
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 
 def _short():

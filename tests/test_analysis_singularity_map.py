@@ -10,10 +10,10 @@ import pytest
 from flexbase.analysis.self_motion import nearest_configuration, self_motion, singularity_measures, wrap
 from flexbase.analysis.singularity_map import joint_space_map, manifold_stats, singularity_map
 from flexbase.cli import main
-from flexbase.dynamics import build_pinocchio, pinocchio_terms
-from flexbase.model import paper_3r
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
+from flexbase.robots.model import paper_3r
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 PAPER_Q = np.array([0.0, 0.5, 0.5])
 

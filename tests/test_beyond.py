@@ -15,12 +15,12 @@ import pytest
 from flexbase.analysis.robustness import robustness
 from flexbase.controllers import CONTROLLERS, controller_params
 from flexbase.controllers.pinv_bvs import bounded_vs
-from flexbase.dynamics import build_pinocchio, pinocchio_terms
-from flexbase.metrics import path_deviation
-from flexbase.model import paper_3r
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
-from flexbase.trajectory import WARP, warped_line
+from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
+from flexbase.results.metrics import path_deviation
+from flexbase.robots.model import paper_3r
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
+from flexbase.controllers.trajectory import WARP, warped_line
 
 from conftest import blocks, random_states
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +84,7 @@ def test_plant_holds_each_torque_over_its_step():
     logged state with the logged torque held: the next logged state must follow, at a 500 Hz control rate."""
     from scipy.integrate import solve_ivp
 
-    from flexbase.dynamics import build_pinocchio, pinocchio_forward
+    from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward
 
     scenario = load_scenario("paper-fast").replace(control_rate=500.0, settle=0.0)
     r = simulate(scenario)

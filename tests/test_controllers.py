@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from flexbase.controllers import CONTROLLERS, controller_params
-from flexbase.dynamics import build_pinocchio, pinocchio_forward, pinocchio_terms
-from flexbase.linalg import adjugate, det_small
-from flexbase.model import paper_3r
-from flexbase.simulate import make_control, position_error
+from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
+from flexbase.dynamics.linalg import adjugate, det_small
+from flexbase.robots.model import paper_3r
+from flexbase.loop.simulate import make_control, position_error
 
 from conftest import blocks, random_states
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from flexbase.dynamics import build_pinocchio, pinocchio_forward, pinocchio_terms
+from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
 from flexbase.plants.rk4 import make_rk4
-from flexbase.model import paper_3r
+from flexbase.robots.model import paper_3r
 
 from conftest import random_states
 

@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 from flexbase.errors import FlexbaseError
-from flexbase.model import PlanarChain, Robot, load_robot, paper_3r
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.robots.model import PlanarChain, Robot, load_robot, paper_3r
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 PAPER = """robot = "paper-3r"
 [initial]

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from flexbase.dynamics import build_pinocchio, pinocchio_forward, pinocchio_terms
-from flexbase.planar import planar_forward, planar_params, planar_terms
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
+from flexbase.dynamics.planar import planar_forward, planar_params, planar_terms
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 from conftest import random_states
 

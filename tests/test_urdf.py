@@ -13,13 +13,13 @@ from scipy.spatial.transform import Rotation
 
 from flexbase import cli
 from flexbase.controllers import get_controller
-from flexbase.dynamics import build_pinocchio, pinocchio_terms
+from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
 from flexbase.errors import FlexbaseError
-from flexbase.io import shipped_files
-from flexbase.model import load_robot
+from flexbase.files import shipped_files
+from flexbase.robots.model import load_robot
 from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
-from flexbase.robot_file import load_robot_toml, reach_of
-from flexbase.scenario import builtin_scenarios, load_scenario
+from flexbase.robots.urdf import load_robot_toml, reach_of
+from flexbase.loop.scenario import builtin_scenarios, load_scenario
 
 from conftest import random_states
 

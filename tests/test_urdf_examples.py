@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from flexbase.io import write_run
-from flexbase.metrics import translational
-from flexbase.scenario import load_scenario
-from flexbase.simulate import simulate
+from flexbase.results.io import write_run
+from flexbase.results.metrics import translational
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 
 EXAMPLES = ["planar-4r-xy", "flex7-line"]
 

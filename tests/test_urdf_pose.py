@@ -13,11 +13,11 @@ from scipy.spatial.transform import Rotation
 
 from flexbase import cli
 from flexbase.errors import FlexbaseError
-from flexbase.linalg import exp3, log3
+from flexbase.dynamics.linalg import exp3, log3
 from flexbase.plants.mujoco_plant import build_mujoco
-from flexbase.robot_file import load_robot_toml
-from flexbase.scenario import load_scenario
-from flexbase.simulate import pose_error
+from flexbase.robots.urdf import load_robot_toml
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import pose_error
 
 from test_urdf import write_flex7_pose
 

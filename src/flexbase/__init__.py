@@ -3,16 +3,16 @@
 Quick start::
 
     import flexbase
-    result = flexbase.simulate(flexbase.load_scenario("paper-fast"))
+    result = flexbase.loop.simulate(flexbase.load_scenario("paper-fast"))
     result.summary()["peak_base_deflection_m"]
 """
 
 from . import _jit  # noqa: F401  (first: sets numba's cache folder before any compiled function is defined)
 from .errors import FlexbaseError
-from .model import PRESETS, PlanarChain, Robot, load_robot
-from .scenario import Scenario, load_scenario
-from .simulate import SimulationResult, simulate
-from .io import write_run
+from .robots.model import PRESETS, PlanarChain, Robot, load_robot
+from .loop.scenario import Scenario, load_scenario
+from .loop.simulate import SimulationResult, simulate
+from .results.io import write_run
 
 __all__ = ["FlexbaseError", "PRESETS", "PlanarChain", "Robot", "Scenario", "SimulationResult", "load_robot", "load_scenario",
            "simulate", "write_run"]

@@ -67,7 +67,8 @@ def _specialize(template, compiled: bool, bindings: tuple):
     scope = dict(template.__globals__)
     scope.update(bindings)
     fn = types.FunctionType(template.__code__, scope, template.__name__, template.__defaults__, template.__closure__)
-    fn.__qualname__ = template.__qualname__ + "__" + "__".join(_label(v) for _, v in bindings)
+    labels = "__".join(_label(v) for _, v in bindings)  # unique per binding; hashed to keep cache file names short
+    fn.__qualname__ = template.__qualname__ + "__" + hashlib.sha256(labels.encode()).hexdigest()[:16]
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
     return njit(cache=True)(fn) if compiled else fn

@@ -11,9 +11,9 @@ from .errors import FlexbaseError
 
 
 def _run(args) -> int:
-    from .io import check_out, write_run
-    from .scenario import load_scenario
-    from .simulate import print_progress, simulate
+    from .results.io import check_out, write_run
+    from .loop.scenario import load_scenario
+    from .loop.simulate import print_progress, simulate
 
     scenario = load_scenario(args.scenario)
     changes = {k: v for k, v in (("controller", args.controller), ("plant", args.plant)) if v is not None}
@@ -34,7 +34,7 @@ def _run(args) -> int:
 
 
 def _animate(args) -> int:
-    from .animate import animate, still
+    from .results.animate import animate, still
 
     if args.at is not None:
         out = still(args.result_dir, args.at, args.out or os.path.join(args.result_dir, f"still-{args.at:g}s.png"))
@@ -46,7 +46,7 @@ def _animate(args) -> int:
 
 
 def _reproduce(args) -> int:
-    from .reproduce import reproduce
+    from .analysis.reproduce import reproduce
 
     report = reproduce(args.out)
     print(f"wrote {report}")
@@ -55,8 +55,8 @@ def _reproduce(args) -> int:
 
 def _singularity_map(args) -> int:
     from .analysis.singularity_map import singularity_map
-    from .model import load_robot
-    from .scenario import load_scenario
+    from .robots.model import load_robot
+    from .loop.scenario import load_scenario
 
     summary = singularity_map(load_robot(args.robot), load_scenario(args.scenario), args.out,
                               resolution=args.resolution, workspace_resolution=args.workspace_resolution)
@@ -84,7 +84,7 @@ def _sweep(args) -> int:
 
 def _robustness(args) -> int:
     from .analysis.robustness import robustness
-    from .scenario import load_scenario
+    from .loop.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     out = args.out or os.path.join("results", f"robustness-{scenario.name}")
@@ -99,8 +99,8 @@ def _robustness(args) -> int:
 def catalogue() -> dict:
     """Presets, scenarios and controllers, as ``flexbase list --json`` prints them."""
     from .controllers import CONTROLLERS
-    from .model import PRESETS
-    from .scenario import builtin_scenarios, scenario_description
+    from .robots.model import PRESETS
+    from .loop.scenario import builtin_scenarios, scenario_description
 
     return {
         "presets": [{"name": n, "description": d} for n, (_, d) in PRESETS.items()],
@@ -137,7 +137,7 @@ class _Parser(argparse.ArgumentParser):
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flexbase`` command."""
     from .controllers import CONTROLLERS
-    from .scenario import PLANTS
+    from .loop.scenario import PLANTS
 
     p = _Parser(prog="flexbase", description="Redundant manipulators on flexible bases: dynamics, control, simulation.")
     sub = p.add_subparsers(dest="command", required=True)

@@ -29,10 +29,10 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
-from ..io import prepare_dir, write_summary
-from ..model import Robot, scalar
-from ..scenario import Scenario
-from ..simulate import simulate
+from ..results.io import prepare_dir, write_summary
+from ..robots.model import Robot, scalar
+from ..loop.scenario import Scenario
+from ..loop.simulate import simulate
 from .execute import Progress, run_tasks
 from .sweep import LIST_METRICS
 

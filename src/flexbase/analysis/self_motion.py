@@ -2,7 +2,7 @@
 
 With the base undeflected, the extended Jacobian is ``J_vs = [J; H_bm]``
 (J the arm part of the tip Jacobian, H_bm the inertia coupling, both from
-:func:`flexbase.planar.planar_terms`).  ``det J_vs = 0`` with ``J`` of full
+:func:`flexbase.dynamics.planar.planar_terms`).  ``det J_vs = 0`` with ``J`` of full
 rank is an *algorithmic* singularity; ``det(J J^T) = 0`` a *kinematic* one.
 For a base that only translates neither depends on the deflection, so the
 values here are also those a run logs along its path.
@@ -24,9 +24,9 @@ from numba import njit
 from scipy.optimize import minimize_scalar
 
 from ..errors import FlexbaseError
-from ..linalg import det_small, extended_jacobian, mm
-from ..model import Robot
-from ..planar import planar_params, planar_terms
+from ..dynamics.linalg import det_small, extended_jacobian, mm
+from ..robots.model import Robot
+from ..dynamics.planar import planar_params, planar_terms
 
 
 def require_planar(robot: Robot, what: str, n: int | None = None) -> None:

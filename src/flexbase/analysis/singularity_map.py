@@ -37,11 +37,11 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
-from ..io import prepare_dir, write_summary
-from ..metrics import sign_changes
-from ..model import Robot
-from ..scenario import Scenario
-from ..simulate import simulate
+from ..results.io import prepare_dir, write_summary
+from ..results.metrics import sign_changes
+from ..robots.model import Robot
+from ..loop.scenario import Scenario
+from ..loop.simulate import simulate
 from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
 
 

@@ -25,7 +25,7 @@ positions with the rule that picks each start configuration, the paths
     # [gains] and [simulation]: as in a scenario file, applied to every case
 
 A *case* is one start point, path and controller.  A start point whose whole
-path is not inside the reachable workspace (:func:`flexbase.simulate.check_path`)
+path is not inside the reachable workspace (:func:`flexbase.loop.simulate.check_path`)
 is *outside* for that path: it is not run and not counted in the shares.
 Every finished case is stored at once as ``OUT/cases/<case_id>.json``
 (``case_id``: a hash of the case's parameters, so re-running the same sweep
@@ -57,10 +57,11 @@ import pandas as pd
 from .._jit import source_hash
 from ..controllers import CONTROLLERS
 from ..errors import FlexbaseError
-from ..io import named_or_path, prepare_dir, read_toml, shipped_files, write_summary
-from ..model import as_float_array, load_robot, scalar
-from ..scenario import scenario_from_dict
-from ..simulate import check_path, simulate
+from ..files import named_or_path, read_toml, shipped_files
+from ..results.io import prepare_dir, write_summary
+from ..robots.model import as_float_array, load_robot, scalar
+from ..loop.scenario import scenario_from_dict
+from ..loop.simulate import check_path, simulate
 from .execute import Progress, run_tasks
 from .self_motion import nearest_configuration, require_planar
 

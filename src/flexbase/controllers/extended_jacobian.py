@@ -5,7 +5,7 @@ invertible; both terms grow as 1/det J_vs near an algorithmic singularity,
 which is what the paper's method avoids.
 
 For k != n - m, J_vs^-1 becomes the generalised inverse of
-:func:`flexbase.linalg.extended_jacobian`: the tip constraint exact, the
+:func:`flexbase.dynamics.linalg.extended_jacobian`: the tip constraint exact, the
 vibration constraint by least squares inside the null space of J (J_vs^+
 when k < n - m), with b_b = 1 / vol(J_vs).
 """
@@ -13,7 +13,7 @@ when k < n - m), with b_b = 1 / vol(J_vs).
 import numpy as np
 from numba import njit
 
-from ..linalg import extended_jacobian, mv
+from ..dynamics.linalg import extended_jacobian, mv
 
 NAME = "extended-jacobian"
 DESCRIPTION = "Square extended Jacobian J_vs = [J; H_bm] inverted (eq. 7); unbounded at algorithmic singularities"

@@ -1,13 +1,13 @@
 """``pinv``: pseudoinverse tip tracking without vibration suppression (eq. 15 with zeta_a = 0).
 
 Any k, n, m: only det_jvs is reported, which for k != n - m is the volume of
-J_vs (see :func:`flexbase.linalg.extended_jacobian`).
+J_vs (see :func:`flexbase.dynamics.linalg.extended_jacobian`).
 """
 
 import numpy as np
 from numba import njit
 
-from ..linalg import extended_jacobian, right_pinv
+from ..dynamics.linalg import extended_jacobian, right_pinv
 
 NAME = "pinv"
 DESCRIPTION = "Pseudoinverse tip tracking, no vibration suppression (eq. 15, zeta_a = 0)"

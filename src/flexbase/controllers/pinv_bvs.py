@@ -24,8 +24,8 @@ untouched (J U = 0), so tip tracking is the pseudoinverse's everywhere.
 import numpy as np
 from numba import njit
 
-from ..linalg import extended_jacobian, mv, right_pinv
-from ..nullspace import self_motion_coupling
+from ..dynamics.linalg import extended_jacobian, mv, right_pinv
+from .nullspace import self_motion_coupling
 
 NAME = "pinv-bvs"
 DESCRIPTION = "Pseudoinverse tip tracking + damped least-squares vibration suppression, never switched off (beyond the paper)"

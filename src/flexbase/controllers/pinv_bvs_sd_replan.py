@@ -1,14 +1,14 @@
 """``pinv-bvs-sd-replan``: ``pinv-bvs-sd`` tracking the line on a coupling-warped time.
 
 The controller is ``pinv-bvs-sd``'s; the reference is
-:func:`flexbase.trajectory.warped_line_reference`: the same straight line and
+:func:`flexbase.controllers.trajectory.warped_line_reference`: the same straight line and
 quintic, run on a virtual time whose rate drops (to f_min) where the arm's
 self-motion is weakly coupled to the base (near det J_vs = 0), the answer to
 the paper's closing remark on end-tip speed replanning.  The tip stays on
 the geometric path; its timing, and so the time of arrival, changes.
 """
 
-from ..trajectory import warped_line as reference  # noqa: F401 (the reference this controller tracks)
+from .trajectory import warped_line as reference  # noqa: F401 (the reference this controller tracks)
 from .pinv_bvs_sd import resolve  # noqa: F401
 
 NAME = "pinv-bvs-sd-replan"

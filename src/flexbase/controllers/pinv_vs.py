@@ -8,7 +8,7 @@ G_b vb (eq. 5) inside the null space of J.  Near an algorithmic singularity
 |b_b| exceeds the threshold.
 
 For k != n - m (J_vs not square) the same code runs on the generalised
-adjugate of :func:`flexbase.linalg.extended_jacobian`: the term is the least-
+adjugate of :func:`flexbase.dynamics.linalg.extended_jacobian`: the term is the least-
 squares solution of the vibration-suppression constraint inside the null
 space of J, ddq_n = P (H_bm P)^+ G_b vb with P = I - J^+ J (exact when
 k < n - m), b_b = 1 / vol(J_vs) with vol the product of J_vs's singular
@@ -19,7 +19,7 @@ test: off while |b_b| exceeds the threshold, i.e. near a rank loss of H_bm P.
 import numpy as np
 from numba import njit
 
-from ..linalg import extended_jacobian, mv, right_pinv
+from ..dynamics.linalg import extended_jacobian, mv, right_pinv
 
 NAME = "pinv-vs"
 DESCRIPTION = "Pseudoinverse tip tracking + switched vibration-suppression null-space term (the paper, eqs. 16-20)"

@@ -8,13 +8,13 @@ J P loses rank exactly at the algorithmic singularities (det J_vs = 0), where
 
 The formulas hold as written for any k, n, m (H_bm^+ is the least-squares
 inverse when k > n); det_jvs is then the volume of J_vs
-(:func:`flexbase.linalg.extended_jacobian`).
+(:func:`flexbase.dynamics.linalg.extended_jacobian`).
 """
 
 import numpy as np
 from numba import njit
 
-from ..linalg import extended_jacobian
+from ..dynamics.linalg import extended_jacobian
 
 NAME = "rns"
 DESCRIPTION = "Reaction null-space: vibration control H_bm^+ G_b vb first, reactionless tip tracking in its null space (eq. 3)"

@@ -19,14 +19,14 @@ and vibration suppression are given up there, and stability is kept (the
 Singularity-Consistent trade).
 
 For k != n - m, adj(J_vs) and det J_vs are the generalised ones of
-:func:`flexbase.linalg.extended_jacobian` (det X and vol(J_vs) >= 0, X the
+:func:`flexbase.dynamics.linalg.extended_jacobian` (det X and vol(J_vs) >= 0, X the
 least-squares solution map), so that b adj -> X away from a rank loss and
 -> 0 at one, as in the square case.
 """
 
 from numba import njit
 
-from ..linalg import extended_jacobian, mv
+from ..dynamics.linalg import extended_jacobian, mv
 
 NAME = "singularity-consistent"
 DESCRIPTION = "b_m n_m + b_b n_b from the column-augmented Jacobian (eqs. 8-14), b = det/(det^2+eps^2) bounded"

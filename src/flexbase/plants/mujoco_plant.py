@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ..dynamics import planar_bodies
+from ..dynamics.pinocchio import planar_bodies
 from ..errors import FlexbaseError
-from ..model import Robot
+from ..robots.model import Robot
 
 
 def _num(a) -> str:
@@ -81,7 +81,7 @@ def build_mujoco(robot: Robot, timestep: float, substeps: int = 1) -> MujocoMode
         xml = planar_mjcf(robot, timestep / substeps)
         model = mujoco.MjModel.from_xml_string(xml)
     else:
-        from ..robot_file import urdf_mujoco
+        from ..robots.urdf import urdf_mujoco
 
         model = urdf_mujoco(robot, timestep / substeps)
     return MujocoModel(model=model, data=mujoco.MjData(model), k=robot.k, substeps=substeps)

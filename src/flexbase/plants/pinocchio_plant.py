@@ -1,12 +1,12 @@
 """The default plant: eq. (1) in full, integrated by RK4.
 
-Planar chains take the compiled path of :mod:`flexbase.planar` (held equal to
+Planar chains take the compiled path of :mod:`flexbase.dynamics.planar` (held equal to
 Pinocchio by the tests); every other robot calls Pinocchio's ABA.
 """
 
-from ..dynamics import build_pinocchio, pinocchio_forward
-from ..model import Robot
-from ..planar import planar_forward, planar_params
+from ..dynamics.pinocchio import build_pinocchio, pinocchio_forward
+from ..robots.model import Robot
+from ..dynamics.planar import planar_forward, planar_params
 from .rk4 import make_rk4
 
 

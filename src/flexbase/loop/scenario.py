@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .controllers import get_controller
-from .errors import FlexbaseError
-from .io import named_or_path, read_toml, shipped_files
-from .model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, scalar, square_matrix
+from ..controllers import get_controller
+from ..errors import FlexbaseError
+from ..files import named_or_path, read_toml, shipped_files
+from ..robots.model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, scalar, square_matrix
 
 PLANTS = ("pinocchio", "mujoco")
 BASE_ACCELERATION = ("model", "measured")

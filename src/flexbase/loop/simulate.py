@@ -21,17 +21,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ._jit import specialize
-from .controllers import controller_params, get_controller
-from .dynamics import build_pinocchio, pinocchio_terms, set_orientation_origin
-from .errors import FlexbaseError
-from .linalg import exp3, inv_small, log3, mm, mv
-from .planar import planar_params, planar_terms
-from .plants.mujoco_plant import make_mujoco_plant
-from .plants.pinocchio_plant import make_plant
-from .robot_file import prismatic_mask
+from .._jit import specialize
+from ..controllers import controller_params, get_controller
+from ..dynamics.pinocchio import build_pinocchio, pinocchio_terms, set_orientation_origin
+from ..errors import FlexbaseError
+from ..dynamics.linalg import exp3, inv_small, log3, mm, mv
+from ..dynamics.planar import planar_params, planar_terms
+from ..plants.mujoco_plant import make_mujoco_plant
+from ..plants.pinocchio_plant import make_plant
+from ..robots.urdf import prismatic_mask
 from .scenario import Scenario
-from .trajectory import line
+from ..controllers.trajectory import line
 
 STATUS = {0: "ok", 1: "diverged", 2: "diverged", 3: "diverged"}
 REASON = {1: "non-finite state", 2: "joint speed above the bound", 3: "non-finite torque from the controller"}
@@ -49,7 +49,7 @@ def pose_error(pd, tip):
 
     ``pd`` and ``tip`` hold the position and the rotation vector of the tip
     orientation relative to its start, psi = log3(R R0^T) (world frame; see
-    :func:`flexbase.dynamics.pinocchio_terms`).
+    :func:`flexbase.dynamics.pinocchio.pinocchio_terms`).
     """
     e = pd - tip
     e[3:] = log3(mm(exp3(pd[3:]), exp3(tip[3:]).T))
@@ -143,7 +143,7 @@ def make_loop(terms_fn, plant_fn, resolve, task_error, ref_fn, compiled: bool):
     combination); otherwise the same body runs as Python, e.g. around
     Pinocchio or MuJoCo.  The loop runs control samples ``i0 <= i < i1``,
     logging row i for each, and returns (rows done, status, x, ab_meas, z),
-    z (2,) the reference's state (see :func:`flexbase.trajectory.line_reference`).
+    z (2,) the reference's state (see :func:`flexbase.controllers.trajectory.line_reference`).
     Status: 0 ok, 1 non-finite state, 2 joint speed above ``qd_max``, 3
     non-finite torque.  ``noise`` (N, 2 k) holds the base-acceleration then
     base-velocity noise per sample.
@@ -242,7 +242,7 @@ class SimulationResult:
 
     def summary(self) -> dict:
         """The metrics of ``summary.json`` (SPEC section 5)."""
-        from .metrics import summarize
+        from ..results.metrics import summarize
 
         return summarize(self)
 
@@ -253,7 +253,7 @@ def check_path(scenario: Scenario, p0: np.ndarray) -> None:
     The tip must stay strictly between the chain's inner and outer reach
     around joint 1 (planar chains) or within the outer reach (other robots).
     """
-    from .robot_file import reach_of
+    from ..robots.urdf import reach_of
 
     centre, inner, outer = reach_of(scenario.robot)
     s = np.linspace(0.0, 1.0, 201)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .model import Robot
+from ..robots.model import Robot
 from .planar import passive_force
 
 #: Rotational inertia of the planar base body [kg m^2] per kg of base mass;
@@ -103,7 +103,7 @@ def build_pinocchio(robot: Robot) -> PinocchioModel:
     if robot.planar is not None:
         model, tip, arm_root = _planar_model(robot)
     else:
-        from .robot_file import urdf_model
+        from ..robots.urdf import urdf_model
 
         model, tip, arm_root = urdf_model(robot)
     model.gravity.linear = robot.gravity
@@ -134,7 +134,7 @@ def pinocchio_terms(x: np.ndarray, pm: PinocchioModel):
     -------
     tuple
         ``(M (nv, nv), nle (nv,), Jt (m, nv), Jtdv (m,), tip (m,), com (3,),
-        Jc (3, nv), Jcdv (3,))`` as in :func:`flexbase.planar.planar_terms`.
+        Jc (3, nv), Jcdv (3,))`` as in :func:`flexbase.dynamics.planar.planar_terms`.
         For the ``pose`` task the last three rows of ``Jt`` and ``Jtdv`` are
         the tip's angular velocity and acceleration (world frame) and ``tip``
         holds the position [m] and the rotation vector psi = log3(R R0^T)

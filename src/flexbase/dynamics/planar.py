@@ -1,6 +1,6 @@
 """Compiled dynamics of a planar chain: the fast special path for :class:`PlanarChain` robots.
 
-Pinocchio (:mod:`flexbase.dynamics`) is the reference; ``tests/test_planar.py``
+Pinocchio (:mod:`flexbase.dynamics.pinocchio`) is the reference; ``tests/test_planar.py``
 holds every term computed here equal to it to 1e-10.  The chain is small
 enough that the terms follow from Kane's form of the equations of motion,
 
@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from .linalg import spd_solve
-from .model import Robot
+from ..robots.model import Robot
 
 
 def planar_params(robot: Robot) -> tuple:

@@ -47,7 +47,7 @@ def line_reference(t, z, terms, k, params):
     z : ndarray, shape (2,)
         Planner state (virtual time [s], its rate); unused here, returned as is.
     terms : tuple
-        The model terms at the sample (see :func:`flexbase.planar.planar_terms`); unused here.
+        The model terms at the sample (see :func:`flexbase.dynamics.planar.planar_terms`); unused here.
     k : int
         Number of base directions.
     params : tuple
@@ -69,7 +69,7 @@ def line_reference(t, z, terms, k, params):
 def warped_line_reference(t, z, terms, k, params):
     """The same line and quintic, run on a virtual time whose rate follows the base coupling of the self-motion.
 
-    With kappa the coupling index of :func:`flexbase.nullspace.self_motion_coupling`
+    With kappa the coupling index of :func:`flexbase.controllers.nullspace.self_motion_coupling`
     (0 at det J_vs = 0), the rate of the virtual time tau relaxes to
 
         f(kappa) = f_min + (1 - f_min) kappa^2 / (kappa^2 + rho^2),

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .io import check_out, prepare_dir, write_run
-from .plots import comparison_figure
-from .scenario import load_scenario
-from .simulate import print_progress, simulate
+from ..results.io import check_out, prepare_dir, write_run
+from ..results.plots import comparison_figure
+from ..loop.scenario import load_scenario
+from ..loop.simulate import print_progress, simulate
 
 SCENARIOS = ("paper-slow", "paper-fast")
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")

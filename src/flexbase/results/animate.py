@@ -2,7 +2,7 @@
 
 The arm is redrawn from ``timeseries.csv`` (joint angles and base
 deflection per sample) with the robot named in ``summary.json`` (key
-``robot``, written by :func:`flexbase.io.write_run`; older folders of shipped
+``robot``, written by :func:`flexbase.results.io.write_run`; older folders of shipped
 scenarios are recognised by the scenario name).  The base deflection is
 multiplied by a factor, shown in the title, so that millimetres are visible
 next to a metre-long arm; the desired path (dashed) and the tip's trace are
@@ -23,11 +23,11 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from matplotlib import animation  # noqa: E402
 
-from .dynamics import build_pinocchio  # noqa: E402
-from .errors import FlexbaseError  # noqa: E402
+from ..dynamics.pinocchio import build_pinocchio  # noqa: E402
+from ..errors import FlexbaseError  # noqa: E402
 from .io import read_summary  # noqa: E402
-from .model import load_robot  # noqa: E402
-from .robot_file import prismatic_mask, reach_of  # noqa: E402
+from ..robots.model import load_robot  # noqa: E402
+from ..robots.urdf import prismatic_mask, reach_of  # noqa: E402
 
 #: Exaggerated peak translational deflection, as a share of the arm's outer reach.
 SHOWN_SHARE = 0.05
@@ -40,7 +40,7 @@ BASE_BAR = 0.1
 def _robot_of(folder: Path, summary: dict):
     spec = summary.get("robot")
     if spec is None:
-        from .scenario import builtin_scenarios, load_scenario
+        from ..loop.scenario import builtin_scenarios, load_scenario
 
         if summary.get("scenario") not in builtin_scenarios():
             raise FlexbaseError(f"RESULT_DIR: {folder}/summary.json names no robot and {summary.get('scenario')!r} "

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FlexbaseError
+from ..errors import FlexbaseError
 
 TASKS = {"position-2d": 2, "position-3d": 3, "pose": 6}
 
@@ -287,7 +287,7 @@ def load_robot(spec: str, relative_to: Path | None = None) -> Robot:
         path = relative_to / path
     if path.suffix != ".toml":
         raise FlexbaseError(f"robot: unknown preset {spec!r}; allowed: {', '.join(PRESETS)} or a path to a robot .toml")
-    from .robot_file import load_robot_toml
+    from .urdf import load_robot_toml
 
     return load_robot_toml(path)
 

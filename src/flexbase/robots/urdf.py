@@ -38,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FlexbaseError
-from .io import read_toml
+from ..errors import FlexbaseError
+from ..files import read_toml
 from .model import TASKS, Robot, as_float_array
 
 _KEYS = ("urdf", "tip_frame", "task", "joint_damping", "gravity", "base")
@@ -216,7 +216,7 @@ def _matrix_rows(label: str, rows: list, k: int) -> np.ndarray:
 
 
 def load_robot_toml(path: Path) -> Robot:
-    """A :class:`~flexbase.model.Robot` from a robot TOML (see the module docstring).
+    """A :class:`~flexbase.robots.model.Robot` from a robot TOML (see the module docstring).
 
     Raises
     ------

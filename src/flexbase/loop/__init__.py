@@ -1,0 +1,1 @@
+"""The closed loop: scenarios, the sampled controller around a plant, and its result."""

@@ -1,0 +1,1 @@
+"""Robots: the description (Robot, presets) and its readers (robot TOML + URDF)."""
