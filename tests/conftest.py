@@ -24,3 +24,21 @@ def blocks(robot, x):
     k = robot.k
     return (np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]), np.ascontiguousarray(M[k:, k:]),
             x[robot.nv:robot.nv + k], x[robot.nv + k:])
+
+
+
+def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None):
+    """A :class:`flexbase.structs.ControlInput` (base undeflected and arm at zero unless ``xi``, ``q`` are given)."""
+    from flexbase.structs import ControlInput
+
+    k, n = H_bm.shape
+    return ControlInput(np.ascontiguousarray(J), np.ascontiguousarray(H_bm), np.ascontiguousarray(H_m),
+                        np.zeros(k) if xi is None else xi, np.zeros(n) if q is None else q, vb, dq)
+
+
+def resolve(name, J, H_bm, H_m, vb, dq, params):
+    """Controller ``name``'s resolve on these matrices; ``params = (G_b, threshold)``, its own gains at their defaults."""
+    from flexbase.controllers import control_params, get_controller
+
+    module = get_controller(name)
+    return module.resolve(control_input(J, H_bm, H_m, vb, dq), control_params(module, *params))

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flexbase.analysis.robustness import robustness
-from flexbase.controllers import CONTROLLERS, controller_params
+from flexbase.controllers import CONTROLLERS
 from flexbase.controllers.pinv_bvs import bounded_vs
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
 from flexbase.results.metrics import path_deviation
@@ -21,8 +21,9 @@ from flexbase.robots.model import paper_3r
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.controllers.trajectory import WARP, warped_line
+from flexbase.structs import ControlParams
 
-from conftest import blocks, random_states
+from conftest import blocks, control_input, random_states, resolve
 
 G = 30.0
 NEW = ("pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
@@ -42,11 +43,11 @@ def _lstsq_reference(J, H_bm, vb, dq, G_b, rho, k_s):
 
 @pytest.mark.parametrize("name", NEW)
 def test_tip_term_is_the_pseudoinverse_and_the_null_term_leaves_the_tip_alone(planar_robot, name):
-    params = controller_params(G * np.eye(planar_robot.k), 1e4)
+    params = (G * np.eye(planar_robot.k), 1e4)
     rng = np.random.default_rng(51)
     for x in random_states(planar_robot, 10, seed=52):
         J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
-        L, r, det, b_b, on = CONTROLLERS[name].resolve(J, H_bm, H_m, vb, dq, params)
+        L, r, det, b_b, on = resolve(name, J, H_bm, H_m, vb, dq, params)
         w = rng.normal(size=planar_robot.m)
         np.testing.assert_allclose(L, np.linalg.pinv(J), atol=1e-10)
         np.testing.assert_allclose(J @ (L @ w + r), w, atol=1e-9)
@@ -58,7 +59,7 @@ def test_bounded_term_is_the_damped_least_squares(planar_robot, k_s):
     G_b = G * np.eye(planar_robot.k)
     for x in random_states(planar_robot, 10, seed=53):
         J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
-        _, r, _, _, _ = bounded_vs(J, H_bm, vb, dq, (G_b, 0.0), 0.2, k_s)
+        _, r, _, _, _ = bounded_vs(control_input(J, H_bm, H_m, vb, dq), ControlParams(G_b, 0.0, np.zeros(0)), 0.2, k_s)
         np.testing.assert_allclose(r, _lstsq_reference(J, H_bm, vb, dq, G_b, 0.2, k_s), atol=1e-9)
 
 
@@ -69,7 +70,7 @@ def test_small_damping_gives_the_papers_constraint_away_from_singularities():
         J, H_bm, H_m, vb, dq = blocks(robot, x)
         if abs(np.linalg.det(np.vstack([J, H_bm]))) < 1e-2:
             continue
-        _, r, det, b_b, _ = bounded_vs(J, H_bm, vb, dq, (G_b, 0.0), 1e-6, 0.0)
+        _, r, det, b_b, _ = bounded_vs(control_input(J, H_bm, H_m, vb, dq), ControlParams(G_b, 0.0, np.zeros(0)), 1e-6, 0.0)
         np.testing.assert_allclose(H_bm @ r, G_b @ vb, rtol=1e-6)  # eq. (5) met, as pinv-vs does
         assert b_b == pytest.approx(1.0 / det, rel=1e-6)
 
@@ -79,7 +80,7 @@ def test_at_the_singularity_the_term_is_bounded_and_damps_the_self_motion():
     rng = np.random.default_rng(55)
     J, H_bm, H_m, vb, dq = blocks(robot, random_states(robot, 1, seed=56)[0])
     H_sing = (rng.normal(size=2) @ J)[None, :]  # H_bm in the row space of J: det J_vs = 0
-    _, r, det, b_b, _ = bounded_vs(J, H_sing, vb, dq, (G * np.eye(1), 0.0), 0.2, 3.0)
+    _, r, det, b_b, _ = bounded_vs(control_input(J, H_sing, H_m, vb, dq), ControlParams(G * np.eye(1), 0.0, np.zeros(0)), 0.2, 3.0)
     assert det == pytest.approx(0.0, abs=1e-12)
     N = np.eye(3) - np.linalg.pinv(J) @ J
     np.testing.assert_allclose(r, -3.0 * N @ dq, atol=1e-9)  # nothing left to suppress: pure self-motion damping
@@ -122,7 +123,8 @@ def test_warped_reference_stays_on_the_line_and_its_acceleration_is_the_derivati
     """
     robot = paper_3r()
     x0 = np.concatenate([[0.0], [0.0, 0.5, 0.5], [0.0], [0.0, 0.0, 0.0]])
-    M, nle, Jt, *rest = pinocchio_terms(x0, build_pinocchio(robot))
+    terms0 = pinocchio_terms(x0, build_pinocchio(robot))
+    M, Jt = terms0.M, terms0.Jt
     J = Jt[:, 1:]
     dt, T, h = 1e-3, 3.0, 1e-4
     p0, d = np.array([0.2, 0.3]), np.array([-1.0, 0.0])
@@ -134,7 +136,7 @@ def test_warped_reference_stays_on_the_line_and_its_acceleration_is_the_derivati
         c = np.cos(np.pi * i * dt / 3.0)  # coupling: 1 -> 0 (det J_vs = 0 at 1.5 s) -> -1
         Mi = M.copy()
         Mi[0, 1:] = c * M[0, 1:] + (1 - abs(c)) * (np.array([1.0, 0.0]) @ J)  # singular at c = 0
-        terms = (Mi, nle, Jt)
+        terms = terms0._replace(M=Mi)
         p, v, a, z_next = ref(i * dt, z, terms, 1, params)
         tau, rate, acc = z[0], z[1], (z_next[1] - z[1]) / dt
         assert f_min <= rate <= 1.0 and abs(acc) <= omega * (1.0 - f_min) + 1e-12

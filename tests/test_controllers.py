@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
-from flexbase.controllers import CONTROLLERS, controller_params
+from flexbase.controllers import CONTROLLERS, control_params
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.dynamics.linalg import adjugate, det_small
 from flexbase.robots.model import paper_3r
-from flexbase.loop.simulate import make_control, position_error
+from flexbase.loop.simulate import make_control_step, position_error
+from flexbase.structs import LoopConfig
 
-from conftest import blocks, random_states
+from conftest import blocks, random_states, resolve
 
 THRESHOLD = 1e4
 G = 30.0
@@ -40,11 +41,11 @@ def test_adjugate_identity_including_singular_matrices():
 @pytest.mark.parametrize("name", ["pinv-vs", "pinv", "extended-jacobian", "rns"])
 def test_task_acceleration_is_met(planar_robot, name):
     """J ddq equals the demanded task acceleration w for every w (ddq = L w + r)."""
-    params = controller_params(G * np.eye(planar_robot.k), THRESHOLD)
+    params = (G * np.eye(planar_robot.k), THRESHOLD)
     rng = np.random.default_rng(21)
     for x in _nonsingular_states(planar_robot, 10, seed=22):
         J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
-        L, r, det, b_b, on = CONTROLLERS[name].resolve(J, H_bm, H_m, vb, dq, params)
+        L, r, det, b_b, on = resolve(name, J, H_bm, H_m, vb, dq, params)
         w = rng.normal(size=planar_robot.m)
         np.testing.assert_allclose(J @ (L @ w + r), w, atol=1e-9)
         assert det == pytest.approx(np.linalg.det(np.vstack([J, H_bm])), rel=1e-10)
@@ -54,10 +55,10 @@ def test_task_acceleration_is_met(planar_robot, name):
 def test_vibration_suppression_term(planar_robot, name):
     """While on, the redundancy term r meets H_bm r = G_b vb inside the null space of J (eq. 5, eq. 16)."""
     G_b = G * np.eye(planar_robot.k)
-    params = controller_params(G_b, THRESHOLD)
+    params = (G_b, THRESHOLD)
     for x in _nonsingular_states(planar_robot, 10, seed=23):
         J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
-        L, r, det, b_b, on = CONTROLLERS[name].resolve(J, H_bm, H_m, vb, dq, params)
+        L, r, det, b_b, on = resolve(name, J, H_bm, H_m, vb, dq, params)
         assert on
         if name == "pinv-vs":
             assert b_b == pytest.approx(1.0 / det, rel=1e-12)
@@ -80,9 +81,9 @@ def test_pinv_vs_switches_off_inside_threshold():
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if np.sign(det(mid)) != np.sign(det(lo)) else (mid, hi)
-    params = controller_params(G * np.eye(1), THRESHOLD)
+    params = (G * np.eye(1), THRESHOLD)
     J, H_bm, H_m, vb, dq = blocks(robot, x(lo))
-    L, r, d, b_b, on = CONTROLLERS["pinv-vs"].resolve(J, H_bm, H_m, vb, dq, params)
+    L, r, d, b_b, on = resolve("pinv-vs", J, H_bm, H_m, vb, dq, params)
     assert abs(d) < 1.0 / THRESHOLD
     assert not on and b_b == 0.0
     np.testing.assert_allclose(r, 0.0)
@@ -90,12 +91,12 @@ def test_pinv_vs_switches_off_inside_threshold():
 
 def test_extended_jacobian_and_singularity_consistent_agree_away_from_singularities(planar_robot):
     """b = det/(det^2+eps^2) differs from 1/det by the factor 1/(1 + eps^2/det^2)."""
-    params = controller_params(G * np.eye(planar_robot.k), THRESHOLD)
+    params = (G * np.eye(planar_robot.k), THRESHOLD)
     eps = 1.0 / THRESHOLD
     for x in _nonsingular_states(planar_robot, 10, seed=24):
         J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
-        ext = CONTROLLERS["extended-jacobian"].resolve(J, H_bm, H_m, vb, dq, params)
-        sc = CONTROLLERS["singularity-consistent"].resolve(J, H_bm, H_m, vb, dq, params)
+        ext = resolve("extended-jacobian", J, H_bm, H_m, vb, dq, params)
+        sc = resolve("singularity-consistent", J, H_bm, H_m, vb, dq, params)
         bound = 2 * eps**2 / ext[2] ** 2
         np.testing.assert_allclose(sc[0], ext[0], rtol=bound, atol=1e-12)
         np.testing.assert_allclose(sc[1], ext[1], rtol=bound, atol=1e-12)
@@ -103,12 +104,12 @@ def test_extended_jacobian_and_singularity_consistent_agree_away_from_singularit
 
 def test_singularity_consistent_stays_bounded_at_the_singularity():
     robot = paper_3r()
-    params = controller_params(G * np.eye(1), THRESHOLD)
+    params = (G * np.eye(1), THRESHOLD)
     rng = np.random.default_rng(25)
     J, H_bm, H_m, vb, dq = blocks(robot, random_states(robot, 1, seed=26)[0])
     # make J_vs exactly singular: H_bm in the row space of J
     H_sing = (rng.normal(size=2) @ J)[None, :]
-    L, r, det, b_b, on = CONTROLLERS["singularity-consistent"].resolve(J, H_sing, H_m, vb, dq, params)
+    L, r, det, b_b, on = resolve("singularity-consistent", J, H_sing, H_m, vb, dq, params)
     assert det == pytest.approx(0.0, abs=1e-14)
     assert np.all(np.isfinite(L)) and np.all(np.isfinite(r))
     assert abs(b_b) <= THRESHOLD / 2 + 1e-9
@@ -124,14 +125,20 @@ def test_torque_realises_the_commanded_tip_acceleration(name):
     """
     robot = paper_3r()
     pm = build_pinocchio(robot)
-    control = make_control(CONTROLLERS[name].resolve, position_error, False)
-    params = controller_params(G * np.eye(1), THRESHOLD)
-    elastic = (robot.K_b, robot.D_b, robot.D_m)
+    module = CONTROLLERS[name]
+
+    def fixed_reference(t, z, terms, k, ref_p):  # the reference (p, v, a) given, whatever the time
+        return ref_p[0], ref_p[1], ref_p[2], z
+
+    step = make_control_step(pinocchio_terms, module.resolve, position_error, fixed_reference, False)
+    params = control_params(module, G * np.eye(1), THRESHOLD)
     kp, kv = np.full(2, 2e4), np.full(2, 200.0)
+    cfg = LoopConfig(dt=1e-3, k=1, kp=kp, kv=kv, K_b=robot.K_b, D_b=robot.D_b, D_m=robot.D_m, tau_max=np.full(3, np.inf),
+                     qd_max=1e3, measured=False, noise=np.zeros((1, 2)))
     for x in _nonsingular_states(robot, 5, seed=27):
         terms = pinocchio_terms(x, pm)
-        ref = (terms[4] + 1e-3, np.array([0.1, -0.2]), np.array([0.5, 0.3]))
-        tau, *_ = control(x, 1, terms, elastic, params, ref, kp, kv, np.zeros(1), False, np.zeros(1))
+        ref = (terms.tip + 1e-3, np.array([0.1, -0.2]), np.array([0.5, 0.3]))
+        tau = step(0.0, x, np.zeros(2), np.zeros(1), np.zeros(1), cfg, pm, params, ref).tau
         acc = pinocchio_forward(x, tau, pm)
         Jt, Jtdv, tip = terms[2], terms[3], terms[4]
         a_ref = ref[2] + kv * (ref[1] - Jt @ x[4:]) + kp * (ref[0] - tip)
@@ -149,7 +156,7 @@ def test_extended_jacobian_at_an_exact_singularity_gives_a_non_finite_map():
     """No exception from inside the compiled code: the simulator's non-finite-torque check ends such a run."""
     J = np.array([[0.5, 0.25, 0.0], [0.0, 0.5, 0.25]])
     H_sing = np.array([[0.5, 0.75, 0.25]])  # the sum of J's rows: det J_vs is exactly 0 in floating point
-    L, r, det, b_b, on = CONTROLLERS["extended-jacobian"].resolve(J, H_sing, np.eye(3), np.array([0.1]), np.zeros(3),
-                                                                  controller_params(G * np.eye(1), THRESHOLD))
+    L, r, det, b_b, on = resolve("extended-jacobian", J, H_sing, np.eye(3), np.array([0.1]), np.zeros(3),
+                                                                  (G * np.eye(1), THRESHOLD))
     assert det == 0.0
     assert not (np.all(np.isfinite(L)) and np.all(np.isfinite(r)))

@@ -12,7 +12,6 @@ from scipy.linalg import null_space
 from scipy.spatial.transform import Rotation
 
 from flexbase import cli
-from flexbase.controllers import get_controller
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
 from flexbase.errors import FlexbaseError
 from flexbase.files import shipped_files
@@ -21,7 +20,7 @@ from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
 from flexbase.robots.urdf import load_robot_toml, reach_of
 from flexbase.loop.scenario import builtin_scenarios, load_scenario
 
-from conftest import random_states
+from conftest import random_states, resolve
 
 SHIPPED_URDF_ROBOTS = sorted({load_scenario(name).robot.name for name in builtin_scenarios()
                               if load_scenario(name).robot.urdf is not None})
@@ -275,7 +274,7 @@ def _case(m, n, k, seed):
 def test_generalised_vibration_term_is_least_squares_in_the_null_space_of_J(m, n, k):
     J, H_bm, vb, G_b = _case(m, n, k, seed=m * 100 + n * 10 + k)
     params = (G_b, 1e12)
-    L, r, det, b_b, on = get_controller("pinv-vs").resolve(J, H_bm, np.eye(n), vb, np.zeros(n), params)
+    L, r, det, b_b, on = resolve("pinv-vs", J, H_bm, np.eye(n), vb, np.zeros(n), params)
     assert on and det > 0 and b_b == pytest.approx(1 / det)
     np.testing.assert_allclose(J @ L, np.eye(m), atol=1e-10)
     np.testing.assert_allclose(J @ r, 0, atol=1e-10)
@@ -285,7 +284,7 @@ def test_generalised_vibration_term_is_least_squares_in_the_null_space_of_J(m, n
     # the volume of J_vs: product of its singular values
     assert det == pytest.approx(np.prod(np.linalg.svd(np.vstack([J, H_bm]), compute_uv=False)), rel=1e-9)
     # extended-jacobian: tip exact, and where k < n - m the vibration constraint is met exactly as well
-    L_e, r_e = get_controller("extended-jacobian").resolve(J, H_bm, np.eye(n), vb, np.zeros(n), params)[:2]
+    L_e, r_e = resolve("extended-jacobian", J, H_bm, np.eye(n), vb, np.zeros(n), params)[:2]
     np.testing.assert_allclose(J @ L_e, np.eye(m), atol=1e-10)
     np.testing.assert_allclose(r_e, r, atol=1e-9)
     if k < n - m:
@@ -297,6 +296,6 @@ def test_generalised_vibration_term_switches_off_near_a_rank_loss():
     """H_bm in the row space of J: no null-space motion reacts on the base, vol(J_vs) = 0, the term is off."""
     J, _, vb, G_b = _case(2, 5, 1, seed=3)
     H_bm = np.array([[1.0, -2.0]]) @ J
-    L, r, det, b_b, on = get_controller("pinv-vs").resolve(J, H_bm, np.eye(5), vb, np.zeros(5), (G_b, 1e4))
+    L, r, det, b_b, on = resolve("pinv-vs", J, H_bm, np.eye(5), vb, np.zeros(5), (G_b, 1e4))
     assert not on and b_b == 0.0 and abs(det) < 1e-6
     np.testing.assert_array_equal(r, 0.0)

@@ -137,7 +137,7 @@ class _Parser(argparse.ArgumentParser):
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flexbase`` command."""
     from .controllers import CONTROLLERS
-    from .loop.scenario import PLANTS
+    from .plants import PLANTS
 
     p = _Parser(prog="flexbase", description="Redundant manipulators on flexible bases: dynamics, control, simulation.")
     sub = p.add_subparsers(dest="command", required=True)

@@ -123,3 +123,138 @@ class ControlParams(NamedTuple):
     G_b: np.ndarray
     threshold: float
     gains: np.ndarray
+
+
+class LoopConfig(NamedTuple):
+    """The fixed settings of one closed-loop run (built once by :func:`flexbase.loop.simulate.loop_config`).
+
+    Attributes
+    ----------
+    dt : float
+        Control step [s] (zero-order hold on the torque).
+    k : int
+        Base directions.
+    kp, kv : ndarray, shape (m,)
+        Tip feedback gains [s^-2], [s^-1] (eq. 17).
+    K_b, D_b : ndarray, shape (k, k)
+        Base stiffness and damping the controller believes in.
+    D_m : ndarray, shape (n,)
+        Arm joint damping [N m s/rad].
+    tau_max : ndarray, shape (n,)
+        Joint torque saturation [N m] (inf: none).
+    qd_max : float
+        Divergence bound on |dq| [rad/s].
+    measured : bool
+        Use the measured base acceleration (else the model-predicted one).
+    noise : ndarray, shape (N, 2 k)
+        Per sample: base-acceleration noise, then base-velocity noise (seeded draws).
+    """
+
+    dt: float
+    k: int
+    kp: np.ndarray
+    kv: np.ndarray
+    K_b: np.ndarray
+    D_b: np.ndarray
+    D_m: np.ndarray
+    tau_max: np.ndarray
+    qd_max: float
+    measured: bool
+    noise: np.ndarray
+
+
+class LoopState(NamedTuple):
+    """What carries from one control sample to the next.
+
+    Attributes
+    ----------
+    x : ndarray, shape (2 nv,)
+        Plant state [xi, q, vb, dq].
+    ab_meas : ndarray, shape (k,)
+        The last measured base acceleration [m/s^2 or rad/s^2].
+    z : ndarray, shape (2,)
+        The reference's state (virtual time [s] and its rate; see :mod:`flexbase.controllers.trajectory`).
+    """
+
+    x: np.ndarray
+    ab_meas: np.ndarray
+    z: np.ndarray
+
+
+class ControlStep(NamedTuple):
+    """One evaluation of the sampled control law.
+
+    Attributes
+    ----------
+    tau : ndarray, shape (n,)
+        Joint torques to hold over the step, after saturation [N m].
+    tip_des : ndarray, shape (m,)
+        Desired tip [m (, rad)].
+    out : ControlOutput
+        The controller's resolution (det J_vs, b_b, vs_on, ...).
+    terms : Terms
+        The model terms the law used.
+    z_next : ndarray, shape (2,)
+        The reference's state at the next sample.
+    """
+
+    tau: np.ndarray
+    tip_des: np.ndarray
+    out: ControlOutput
+    terms: Terms
+    z_next: np.ndarray
+
+
+class LoopLog(NamedTuple):
+    """The signals logged at every control sample, row i for sample i (time-first).
+
+    Each field becomes a :class:`~flexbase.loop.simulate.SimulationResult`
+    attribute of the same name and ``timeseries.csv`` columns.  To log one
+    more signal: add a field here with its width in :data:`LOG_WIDTHS`, write
+    it in ``_loop`` (:mod:`flexbase.loop.simulate`); its columns
+    ``<name>_1..`` follow the SPEC ones.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Time of the sample [s].
+    xi, vb, ab : ndarray, shape (N, k)
+        Base deflection [m or rad], velocity, acceleration.
+    q, dq : ndarray, shape (N, n)
+        Joint angles [rad] and velocities [rad/s].
+    tau : ndarray, shape (N, n)
+        Joint torques held over the following step [N m].
+    tip, tip_des : ndarray, shape (N, m)
+        Actual and desired tip [m (, rad)].
+    det_jvs, b_b, vs_active : ndarray, shape (N,)
+        det J_vs, the vibration-suppression scalar applied [1/(kg m^3)], 1 while it is on.
+    arm_com, arm_com_acc : ndarray, shape (N, 3)
+        Centre of mass of the arm links and its acceleration, inertial [m, m/s^2].
+    """
+
+    t: np.ndarray
+    xi: np.ndarray
+    vb: np.ndarray
+    ab: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    tip: np.ndarray
+    tip_des: np.ndarray
+    det_jvs: np.ndarray
+    b_b: np.ndarray
+    vs_active: np.ndarray
+    arm_com: np.ndarray
+    arm_com_acc: np.ndarray
+
+
+#: Width of each logged signal: a size name (k, n, m), a number, or None for a scalar per sample.
+LOG_WIDTHS = {"t": None, "xi": "k", "vb": "k", "ab": "k", "q": "n", "dq": "n", "tau": "n", "tip": "m", "tip_des": "m",
+              "det_jvs": None, "b_b": None, "vs_active": None, "arm_com": 3, "arm_com_acc": 3}
+
+
+def allocate_log(N: int, k: int, n: int, m: int) -> LoopLog:
+    """A zeroed :class:`LoopLog` of ``N`` rows for the sizes ``k``, ``n``, ``m``."""
+    sizes = {"k": k, "n": n, "m": m}
+    shape = lambda w: (N,) if w is None else (N, sizes.get(w, w))  # noqa: E731
+    return LoopLog(**{name: np.zeros(shape(LOG_WIDTHS[name])) for name in LoopLog._fields})

@@ -44,7 +44,8 @@ def _measures(Q, k, p):
     x = np.zeros(2 * (k + n))
     for i in range(Q.shape[0]):
         x[k : k + n] = Q[i]
-        M, _, Jt, _, _, _, _, _ = planar_terms(x, p)
+        terms = planar_terms(x, p)
+        M, Jt = terms.M, terms.Jt
         J = np.ascontiguousarray(Jt[:, k:])
         out[i, 0] = extended_jacobian(J, np.ascontiguousarray(M[:k, k:]))[1]
         out[i, 1] = det_small(mm(J, J.T))

@@ -4,10 +4,11 @@ from types import ModuleType
 
 from ..errors import FlexbaseError
 from . import extended_jacobian, pinv, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan, pinv_vs, rns, singularity_consistent
-from .base import controller_params
+from .base import control_params
 
 CONTROLLERS: dict[str, ModuleType] = {
-    mod.NAME: mod for mod in (pinv_vs, pinv, extended_jacobian, singularity_consistent, rns, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan)
+    mod.NAME: mod
+    for mod in (pinv_vs, pinv, extended_jacobian, singularity_consistent, rns, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan)
 }
 
 
@@ -19,4 +20,4 @@ def get_controller(name: str) -> ModuleType:
         raise FlexbaseError(f"controller: unknown {name!r}; allowed: {', '.join(CONTROLLERS)}") from None
 
 
-__all__ = ["CONTROLLERS", "get_controller", "controller_params"]
+__all__ = ["CONTROLLERS", "get_controller", "control_params"]

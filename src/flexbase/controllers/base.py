@@ -1,4 +1,4 @@
-"""The protocol that every controller follows.
+"""The protocol that every controller follows, and how to add one.
 
 A controller resolves the arm's redundancy: at each sample it returns the
 joint acceleration it wants as an affine function of the demanded task
@@ -9,18 +9,11 @@ velocity-product and base-motion parts),
 
 with a compiled function
 
-    resolve(J, H_bm, H_m, vb, dq, params) -> (L, r, det_jvs, b_b, vs_on)
+    resolve(inp: ControlInput, p: ControlParams) -> ControlOutput
 
-J (m, n)       arm part of the tip Jacobian, inertial frame
-H_bm (k, n)    inertia coupling matrix
-H_m (n, n)     arm inertia matrix
-vb (k,)        base velocity [m/s or rad/s]
-dq (n,)        joint velocities [rad/s]
-params         the tuple from :func:`controller_params`
-L (n, m)       the task map; r (n,) the redundancy (e.g. vibration-suppression) term
-det_jvs        det J_vs, J_vs = [J; H_bm] (kg m^3 for paper-3r)
-b_b            the vibration-suppression scalar actually applied, 1/(kg m^3)
-vs_on          whether the vibration-suppression term is on
+(:mod:`flexbase.structs`: ``inp`` holds J, H_bm, H_m, xi, q, vb, dq at the
+sample; ``p`` holds G_b, the switching threshold and the controller's own
+gains; the output holds L (n, m), r (n,), det J_vs, b_b and vs_on).
 
 Because ``w`` contains the base acceleration (``w = a_ref - J'v - J_b ab``),
 the affine form lets the simulator solve the algebraic loop between the
@@ -28,21 +21,52 @@ controller and the base row of eq. (1) exactly (SPEC section 3), and every
 controller ends in the same inverse dynamics, eq. (19):
 ``tau = H_m ddq + H_bm^T ab + D_m dq + c_m``.
 
-Each controller is one module in this package with ``NAME``,
-``DESCRIPTION`` and ``resolve``.
+Adding a controller is one module in this package, listed in
+``controllers/__init__.py``:
+
+    NAME = "my-law"                      # the name of the CLI and the scenario files
+    DESCRIPTION = "one line for flexbase list"
+    GAINS = {"alpha": 0.5}               # optional: its own gains and their defaults, set by a scenario's [gains]
+
+    @njit(cache=True)
+    def resolve(inp, p):
+        ...                              # read inp.J, inp.H_bm, p.G_b, p.gains[0] (alpha), ...
+        return ControlOutput(L, r, det_jvs, b_b, vs_on)
+
+and optionally ``reference``, a factory of the tip reference it tracks
+(default :func:`flexbase.controllers.trajectory.line`).
 """
 
 import numpy as np
 
+from ..errors import FlexbaseError
+from ..structs import ControlParams
 
-def controller_params(G_b: np.ndarray, b_b_threshold: float) -> tuple:
-    """The parameter tuple passed to every ``resolve``.
+
+def control_params(module, G_b: np.ndarray, b_b_threshold: float, gains: dict | None = None) -> ControlParams:
+    """The parameters passed to ``module.resolve``.
 
     Parameters
     ----------
+    module : module
+        The controller module (its ``GAINS`` gives the names, order and defaults of its own gains).
     G_b : ndarray, shape (k, k)
         Vibration-suppression gain [kg/s].
     b_b_threshold : float
         Vibration suppression is off while ``|b_b| = 1/|det J_vs|`` exceeds it [1/(kg m^3)].
+    gains : dict, optional
+        Values of the controller's own gains by name; missing ones take the module's defaults.
+
+    Raises
+    ------
+    FlexbaseError
+        For a gain the controller does not declare.
     """
-    return (np.ascontiguousarray(G_b, dtype=float), float(b_b_threshold))
+    declared = getattr(module, "GAINS", {})
+    gains = dict(gains or {})
+    unknown = sorted(set(gains) - set(declared))
+    if unknown:
+        raise FlexbaseError(f"gains.{unknown[0]}: not a gain of controller {module.NAME!r}; "
+                            f"allowed: kp, kv, g_b, b_b_threshold{''.join(', ' + g for g in declared)}")
+    values = np.array([float(gains.get(name, default)) for name, default in declared.items()], dtype=float)
+    return ControlParams(np.ascontiguousarray(G_b, dtype=float), float(b_b_threshold), values)

@@ -13,6 +13,8 @@ when k < n - m), with b_b = 1 / vol(J_vs).
 import numpy as np
 from numba import njit
 
+from ..structs import ControlOutput
+
 from ..dynamics.linalg import extended_jacobian, mv
 
 NAME = "extended-jacobian"
@@ -20,9 +22,8 @@ DESCRIPTION = "Square extended Jacobian J_vs = [J; H_bm] inverted (eq. 7); unbou
 
 
 @njit(cache=True)
-def resolve(J, H_bm, H_m, vb, dq, params):
-    G_b, _ = params
-    m = J.shape[0]
-    _, det, adj = extended_jacobian(J, H_bm)
+def resolve(inp, p):
+    m = inp.J.shape[0]
+    _, det, adj = extended_jacobian(inp.J, inp.H_bm)
     b_b = 1.0 / det if det != 0.0 else np.inf  # exactly singular: a non-finite torque, which ends the run as diverged
-    return b_b * adj[:, :m], b_b * mv(adj[:, m:], mv(G_b, vb)), det, b_b, True
+    return ControlOutput(b_b * adj[:, :m], b_b * mv(adj[:, m:], mv(p.G_b, inp.vb)), det, b_b, True)

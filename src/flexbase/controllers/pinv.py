@@ -7,6 +7,8 @@ J_vs (see :func:`flexbase.dynamics.linalg.extended_jacobian`).
 import numpy as np
 from numba import njit
 
+from ..structs import ControlOutput
+
 from ..dynamics.linalg import extended_jacobian, right_pinv
 
 NAME = "pinv"
@@ -14,6 +16,6 @@ DESCRIPTION = "Pseudoinverse tip tracking, no vibration suppression (eq. 15, zet
 
 
 @njit(cache=True)
-def resolve(J, H_bm, H_m, vb, dq, params):
-    _, det, _ = extended_jacobian(J, H_bm)
-    return right_pinv(J), np.zeros(J.shape[1]), det, 0.0, False
+def resolve(inp, p):
+    _, det, _ = extended_jacobian(inp.J, inp.H_bm)
+    return ControlOutput(right_pinv(inp.J), np.zeros(inp.J.shape[1]), det, 0.0, False)

@@ -5,9 +5,9 @@ arm's self-motion; with ``pinv-vs`` it is removed only by the joint damping
 D_m, so after the path ends the arm keeps drifting along its self-motion
 (and may cross the algorithmic singularity again).  Here the prior of the
 damped least squares of :func:`flexbase.controllers.pinv_bvs.bounded_vs` is
-the self-motion damping beta_0 = -K_S U^T dq: the null-space acceleration
+the self-motion damping beta_0 = -k_s U^T dq: the null-space acceleration
 meets the vibration-suppression constraint where the self-motion is well
-coupled to the base and damps the self-motion velocity (rate K_S) where it
+coupled to the base and damps the self-motion velocity (rate k_s, the gain `k_s`) where it
 is not.  Since both act on the same n - m self-motion directions they trade
 off through lambda: the damping costs vibration suppression in proportion
 lambda^2 / (|H_n|^2 + lambda^2).
@@ -15,15 +15,16 @@ lambda^2 / (|H_n|^2 + lambda^2).
 
 from numba import njit
 
-from .pinv_bvs import RHO, bounded_vs
+from .pinv_bvs import GAINS as BVS_GAINS
+from .pinv_bvs import bounded_vs
 
 NAME = "pinv-bvs-sd"
 DESCRIPTION = "pinv-bvs + self-motion damping as the least-squares prior (beyond the paper)"
 
-#: Self-motion damping rate [1/s]; chosen by the rule in README "Beyond the paper".
-K_S = 3.0
+#: pinv-bvs's rho, and k_s, the self-motion damping rate [1/s] (chosen by the rule in README "Beyond the paper").
+GAINS = {**BVS_GAINS, "k_s": 3.0}
 
 
 @njit(cache=True)
-def resolve(J, H_bm, H_m, vb, dq, params):
-    return bounded_vs(J, H_bm, vb, dq, params, RHO, K_S)
+def resolve(inp, p):
+    return bounded_vs(inp, p, p.gains[0], p.gains[1])

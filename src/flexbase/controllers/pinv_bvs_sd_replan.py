@@ -9,7 +9,7 @@ the geometric path; its timing, and so the time of arrival, changes.
 """
 
 from .trajectory import warped_line as reference  # noqa: F401 (the reference this controller tracks)
-from .pinv_bvs_sd import resolve  # noqa: F401
+from .pinv_bvs_sd import GAINS, resolve  # noqa: F401
 
 NAME = "pinv-bvs-sd-replan"
 DESCRIPTION = "pinv-bvs-sd on a replanned tip timing: path rate slowed where det J_vs is near 0 (beyond the paper)"

@@ -19,6 +19,8 @@ test: off while |b_b| exceeds the threshold, i.e. near a rank loss of H_bm P.
 import numpy as np
 from numba import njit
 
+from ..structs import ControlOutput
+
 from ..dynamics.linalg import extended_jacobian, mv, right_pinv
 
 NAME = "pinv-vs"
@@ -26,13 +28,12 @@ DESCRIPTION = "Pseudoinverse tip tracking + switched vibration-suppression null-
 
 
 @njit(cache=True)
-def resolve(J, H_bm, H_m, vb, dq, params):
-    G_b, threshold = params
-    m = J.shape[0]
-    _, det, adj = extended_jacobian(J, H_bm)
+def resolve(inp, p):
+    m = inp.J.shape[0]
+    _, det, adj = extended_jacobian(inp.J, inp.H_bm)
     b_b = 1.0 / det if det != 0.0 else np.inf
-    on = abs(b_b) <= threshold
+    on = abs(b_b) <= p.threshold
     if not on:
         b_b = 0.0
-    r = b_b * mv(adj[:, m:], mv(G_b, vb))
-    return right_pinv(J), r, det, b_b, on
+    r = b_b * mv(adj[:, m:], mv(p.G_b, inp.vb))
+    return ControlOutput(right_pinv(inp.J), r, det, b_b, on)

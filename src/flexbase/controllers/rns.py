@@ -14,6 +14,8 @@ inverse when k > n); det_jvs is then the volume of J_vs
 import numpy as np
 from numba import njit
 
+from ..structs import ControlOutput
+
 from ..dynamics.linalg import extended_jacobian
 
 NAME = "rns"
@@ -21,12 +23,12 @@ DESCRIPTION = "Reaction null-space: vibration control H_bm^+ G_b vb first, react
 
 
 @njit(cache=True)
-def resolve(J, H_bm, H_m, vb, dq, params):
-    G_b, _ = params
+def resolve(inp, p):
+    J, H_bm = inp.J, inp.H_bm
     n = J.shape[1]
     _, det, _ = extended_jacobian(J, H_bm)
     H_pinv = np.linalg.pinv(H_bm)
     P = np.eye(n) - H_pinv @ H_bm
     L = P @ np.linalg.pinv(J @ P)
-    vs = H_pinv @ (G_b @ vb)
-    return L, vs - L @ (J @ vs), det, 0.0, True
+    vs = H_pinv @ (p.G_b @ inp.vb)
+    return ControlOutput(L, vs - L @ (J @ vs), det, 0.0, True)

@@ -26,6 +26,8 @@ least-squares solution map), so that b adj -> X away from a rank loss and
 
 from numba import njit
 
+from ..structs import ControlOutput
+
 from ..dynamics.linalg import extended_jacobian, mv
 
 NAME = "singularity-consistent"
@@ -33,10 +35,9 @@ DESCRIPTION = "b_m n_m + b_b n_b from the column-augmented Jacobian (eqs. 8-14),
 
 
 @njit(cache=True)
-def resolve(J, H_bm, H_m, vb, dq, params):
-    G_b, threshold = params
-    m = J.shape[0]
-    eps = 1.0 / threshold
-    _, det, adj = extended_jacobian(J, H_bm)
+def resolve(inp, p):
+    m = inp.J.shape[0]
+    eps = 1.0 / p.threshold
+    _, det, adj = extended_jacobian(inp.J, inp.H_bm)
     b = det / (det * det + eps * eps)
-    return b * adj[:, :m], b * mv(adj[:, m:], mv(G_b, vb)), det, b, True
+    return ControlOutput(b * adj[:, :m], b * mv(adj[:, m:], mv(p.G_b, inp.vb)), det, b, True)

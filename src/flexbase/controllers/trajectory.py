@@ -46,8 +46,8 @@ def line_reference(t, z, terms, k, params):
         Time [s]; the end point is held for t > T.
     z : ndarray, shape (2,)
         Planner state (virtual time [s], its rate); unused here, returned as is.
-    terms : tuple
-        The model terms at the sample (see :func:`flexbase.dynamics.planar.planar_terms`); unused here.
+    terms : Terms
+        The model terms at the sample (:class:`flexbase.structs.Terms`); unused here.
     k : int
         Number of base directions.
     params : tuple
@@ -88,8 +88,8 @@ def warped_line_reference(t, z, terms, k, params):
         Time [s].
     z : ndarray, shape (2,)
         (tau [s], tau' [-]); tau, tau' are integrated exactly over the sample with tau'' held.
-    terms : tuple
-        The model terms at the sample (M, nle, Jt, ...).
+    terms : Terms
+        The model terms at the sample (:class:`flexbase.structs.Terms`).
     k : int
         Number of base directions.
     params : tuple
@@ -102,8 +102,7 @@ def warped_line_reference(t, z, terms, k, params):
     z_next : ndarray, shape (2,)
     """
     p0, d, T, dt, rho, f_min, omega, budget = params
-    M, Jt = terms[0], terms[2]
-    _, _, kappa = self_motion_coupling(np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]))
+    _, _, kappa = self_motion_coupling(np.ascontiguousarray(terms.Jt[:, k:]), np.ascontiguousarray(terms.M[:k, k:]))
     f = f_min + (1.0 - f_min) * kappa * kappa / (kappa * kappa + rho * rho)
     tau, tau_dot = z[0], z[1]
     lag = min(1.0, max(0.0, (t - tau) / budget))

@@ -1,1 +1,46 @@
-"""Dynamics of eq. (1): Pinocchio (the reference of record), the compiled chains, small linear algebra."""
+"""Dynamics of eq. (1): Pinocchio (the reference of record), the compiled chains, small linear algebra.
+
+:func:`model_for` picks, for a robot, the functions the loop and the plant
+call: ``terms(x, params) -> Terms`` and ``forward(x, tau, params) -> acc``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+
+@dataclass(frozen=True)
+class Model:
+    """A robot's dynamics as the loop uses them.
+
+    Attributes
+    ----------
+    terms : callable
+        ``terms(x (2 nv,), params) -> flexbase.structs.Terms``.
+    forward : callable
+        ``forward(x (2 nv,), tau (n,), params) -> acc (nv,)``, eq. (1) with the base's springs and dampers.
+    params : object
+        What both take.
+    compiled : bool
+        Whether both are numba-compiled.
+    pinocchio : PinocchioModel
+        The reference model (always built: the path check, the pose task's origin, the tests use it).
+    """
+
+    terms: Callable
+    forward: Callable
+    params: Any
+    compiled: bool
+    pinocchio: Any
+
+
+def model_for(robot, compiled: bool = True) -> Model:
+    """The dynamics of ``robot``: compiled (planar chains) when ``compiled``, else Pinocchio."""
+    from .pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
+    from .planar import planar_forward, planar_params, planar_terms
+
+    pm = build_pinocchio(robot)
+    if compiled and robot.compiled:
+        return Model(planar_terms, planar_forward, planar_params(robot), True, pm)
+    return Model(pinocchio_terms, pinocchio_forward, pm, False, pm)

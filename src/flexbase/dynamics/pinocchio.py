@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..robots.model import Robot
+from ..structs import Terms
 from .planar import passive_force
 
 #: Rotational inertia of the planar base body [kg m^2] per kg of base mass;
@@ -132,10 +133,8 @@ def pinocchio_terms(x: np.ndarray, pm: PinocchioModel):
 
     Returns
     -------
-    tuple
-        ``(M (nv, nv), nle (nv,), Jt (m, nv), Jtdv (m,), tip (m,), com (3,),
-        Jc (3, nv), Jcdv (3,))`` as in :func:`flexbase.dynamics.planar.planar_terms`.
-        For the ``pose`` task the last three rows of ``Jt`` and ``Jtdv`` are
+    Terms
+        :class:`flexbase.structs.Terms`.  For the ``pose`` task the last three rows of ``Jt`` and ``Jtdv`` are
         the tip's angular velocity and acceleration (world frame) and ``tip``
         holds the position [m] and the rotation vector psi = log3(R R0^T)
         [rad] of the tip orientation R relative to ``pm.R0`` (world frame).
@@ -167,14 +166,14 @@ def pinocchio_terms(x: np.ndarray, pm: PinocchioModel):
     root = data.oMi[pm.arm_root]
     com = root.act(data.com[pm.arm_root])
     Jcdv = root.rotation @ data.acom[pm.arm_root]
-    return M, nle, np.ascontiguousarray(J6[rows]), drift, tip, com, Jc, Jcdv
+    return Terms(M, nle, np.ascontiguousarray(J6[rows]), drift, tip, com, Jc, Jcdv)
 
 
 def set_orientation_origin(pm: PinocchioModel, x: np.ndarray) -> None:
     """Measure the pose task's rotation vector from the tip orientation at state ``x`` (2 nv,): sets ``pm.R0``."""
     nv = pm.model.nv
     pin.framesForwardKinematics(pm.model, pm.data, x[:nv])
-    pm.R0 = pm.data.oMf[pm.tip_id].rotation.copy()
+    pm.R0[:] = pm.data.oMf[pm.tip_id].rotation  # in place: compiled models built from pm share this array
 
 
 def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel) -> np.ndarray:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..structs import Terms
 from .linalg import spd_solve
 from ..robots.model import Robot
 
@@ -155,22 +156,8 @@ def planar_terms(x, p):
 
     Returns
     -------
-    M : ndarray, shape (nv, nv)
-        Mass matrix [kg, kg m, kg m^2].
-    nle : ndarray, shape (nv,)
-        Bias forces c = [c_b; c_m] [N, N m].
-    Jt : ndarray, shape (2, nv)
-        Tip position Jacobian, inertial frame [m or m/rad].
-    Jtdv : ndarray, shape (2,)
-        Tip velocity-product acceleration J' v [m/s^2].
-    tip : ndarray, shape (2,)
-        Tip position [m].
-    com : ndarray, shape (3,)
-        Centre of mass of the arm links [m].
-    Jc : ndarray, shape (3, nv)
-        Its Jacobian.
-    Jcdv : ndarray, shape (3,)
-        Its velocity-product acceleration [m/s^2].
+    Terms
+        :class:`flexbase.structs.Terms` with m = 2 (the tip's x, y; no gravity in the plane).
     """
     axes, lengths = p[0], p[2]
     n = lengths.shape[0]
@@ -180,7 +167,7 @@ def planar_terms(x, p):
     Jt = np.empty((2, nv))
     Jtdv = np.empty(2)
     _point(axes, lengths, cos, sin, w, x, n - 1, lengths[n - 1], tip, Jt, Jtdv)
-    return M, nle, Jt, Jtdv, tip, com, Jc, Jcdv
+    return Terms(M, nle, Jt, Jtdv, tip, com, Jc, Jcdv)
 
 
 @njit(cache=True)

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers import get_controller
+from ..controllers import control_params, get_controller
 from ..errors import FlexbaseError
 from ..files import named_or_path, read_toml, shipped_files
+from ..plants import PLANTS
 from ..robots.model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, scalar, square_matrix
 
-PLANTS = ("pinocchio", "mujoco")
 BASE_ACCELERATION = ("model", "measured")
 
 
@@ -48,6 +48,9 @@ class Scenario:
         Vibration-suppression gain [kg/s].
     b_b_threshold : float
         Vibration suppression off while |b_b| exceeds it [1/(kg m^3)].
+    controller_gains : dict
+        The controller's own gains by name (its module's ``GAINS``; the
+        others take their defaults), from the scenario's ``[gains]`` table.
     substeps : int
         RK4 steps per control step.
     max_joint_speed : float
@@ -80,6 +83,7 @@ class Scenario:
     kv: np.ndarray | float = 200.0
     G_b: np.ndarray | float = 30.0
     b_b_threshold: float = 1.0e4
+    controller_gains: dict = field(default_factory=dict)
     substeps: int = 1
     max_joint_speed: float = 1000.0
     base_acceleration: str = "model"
@@ -122,6 +126,8 @@ class Scenario:
         if np.any(np.linalg.eigvalsh((G_b + G_b.T) / 2) < 0):
             raise FlexbaseError(f"gains.g_b: must be >= 0 (positive semi-definite), got {G_b.tolist()}")
         set_("G_b", G_b)
+        set_("controller_gains", {name: scalar(f"gains.{name}", value) for name, value in self.controller_gains.items()})
+        self.control_params()  # unknown gains of this controller: a one-line error now
         if self.torque_limit is not None:
             set_("torque_limit", check_finite_positive("simulation.torque_limit", per_axis("simulation.torque_limit", self.torque_limit, r.n)))
         if not _whole(self.substeps) or self.substeps < 1:
@@ -143,6 +149,10 @@ class Scenario:
     def t_total(self) -> float:
         """Simulated time T + settle [s]."""
         return self.duration + self.settle
+
+    def control_params(self):
+        """The :class:`~flexbase.structs.ControlParams` of this scenario's controller."""
+        return control_params(get_controller(self.controller), self.G_b, self.b_b_threshold, self.controller_gains)
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed (validated again)."""
@@ -205,6 +215,9 @@ def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -
             if not isinstance(value, dict):
                 raise FlexbaseError(f"{key}: must be a table")
             for sub, sub_value in value.items():
+                if key == "gains" and sub not in _TABLES[key]:  # a gain of the controller's own (checked by Scenario)
+                    kwargs.setdefault("controller_gains", {})[sub] = sub_value
+                    continue
                 if sub not in _TABLES[key]:
                     raise FlexbaseError(f"{key}.{sub}: unknown key; allowed: {', '.join(_TABLES[key])}")
                 kwargs[_TABLES[key][sub]] = sub_value

@@ -14,7 +14,9 @@ Python around Pinocchio or MuJoCo.
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -22,16 +24,16 @@ import numpy as np
 from numba import njit
 
 from .._jit import specialize
-from ..controllers import controller_params, get_controller
-from ..dynamics.pinocchio import build_pinocchio, pinocchio_terms, set_orientation_origin
-from ..errors import FlexbaseError
-from ..dynamics.linalg import exp3, inv_small, log3, mm, mv
-from ..dynamics.planar import planar_params, planar_terms
-from ..plants.mujoco_plant import make_mujoco_plant
-from ..plants.pinocchio_plant import make_plant
-from ..robots.urdf import prismatic_mask
-from .scenario import Scenario
+from ..controllers import get_controller
 from ..controllers.trajectory import line
+from ..dynamics import model_for
+from ..dynamics.linalg import exp3, inv_small, log3, mm, mv
+from ..dynamics.pinocchio import set_orientation_origin
+from ..errors import FlexbaseError
+from ..plants import make_plant
+from ..robots.urdf import prismatic_mask
+from ..structs import ControlInput, ControlStep, LoopConfig, LoopLog, LoopState, allocate_log
+from .scenario import Scenario
 
 STATUS = {0: "ok", 1: "diverged", 2: "diverged", 3: "diverged"}
 REASON = {1: "non-finite state", 2: "joint speed above the bound", 3: "non-finite torque from the controller"}
@@ -61,139 +63,140 @@ def task_error_of(m: int):
     return pose_error if m == 6 else position_error
 
 
-def _control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured, vb_noise):
-    """Torque (n,) [N m], desired tip (m,), det J_vs, b_b and vs_on at state ``x``; ``resolve``, ``task_error`` are bound."""
-    K_b, D_b, D_m = elastic
-    M, nle, Jt, Jtdv, tip, com, Jc, Jcdv = terms
+def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
+    """The sampled control law at time ``t`` [s] and state ``x``: a :class:`~flexbase.structs.ControlStep`.
+
+    Bound by :func:`make_control_step`: ``terms_fn``, ``resolve``,
+    ``task_error``, ``ref_fn``.  Reads the model terms, the reference
+    (eq. 17's a_ref), resolves the redundancy (``ddq = L w + r``), takes the
+    base acceleration (model-predicted: the algebraic loop with the base row
+    of eq. (1) solved exactly; or ``ab_meas`` when ``cfg.measured``), and
+    applies the inverse dynamics of eq. (19), saturated at ``cfg.tau_max``.
+    ``vb_noise`` (k,) is added to the base velocity the controller reads.
+    """
+    k = cfg.k
+    terms = terms_fn(x, model_p)  # noqa: F821 (bound by specialize)
+    pd, vd, ad, z_next = ref_fn(t, z, terms, k, ref_p)  # noqa: F821
+    M = terms.M
     nv = M.shape[0]
-    xi = x[:k]
     v = x[nv:]
     vb = v[:k] + vb_noise
     dq = v[k:]
     H_b = M[:k, :k]
     H_bm = np.ascontiguousarray(M[:k, k:])
-    H_m = M[k:, k:]
-    J_b = Jt[:, :k]
-    J = np.ascontiguousarray(Jt[:, k:])
-    pd, vd, ad = ref
-    a_ref = ad + kv * (vd - mv(Jt, v)) + kp * task_error(pd, tip)  # noqa: F821 (bound by specialize)
-    L, r, det, b_b, on = resolve(J, H_bm, H_m, vb, dq, ctrl_p)  # noqa: F821 (bound by specialize)
-    A = mv(L, a_ref - Jtdv) + r
-    B = mm(L, J_b)
-    if measured:
+    H_m = np.ascontiguousarray(M[k:, k:])
+    J_b = terms.Jt[:, :k]
+    J = np.ascontiguousarray(terms.Jt[:, k:])
+    a_ref = ad + cfg.kv * (vd - mv(terms.Jt, v)) + cfg.kp * task_error(pd, terms.tip)  # noqa: F821
+    out = resolve(ControlInput(J, H_bm, H_m, x[:k], x[k:nv], vb, dq), ctrl_p)  # noqa: F821
+    A = mv(out.L, a_ref - terms.Jtdv) + out.r
+    B = mm(out.L, J_b)
+    if cfg.measured:
         ab = ab_meas
     else:
-        ab = mv(inv_small(H_b - mm(H_bm, B)), -nle[:k] - mv(D_b, vb) - mv(K_b, xi) - mv(H_bm, A))
+        rhs = -terms.nle[:k] - mv(cfg.D_b, vb) - mv(cfg.K_b, x[:k]) - mv(H_bm, A)
+        ab = mv(inv_small(H_b - mm(H_bm, B)), rhs)
     ddq = A - mv(B, ab)
-    tau = mv(H_m, ddq) + mv(H_bm.T, ab) + D_m * dq + nle[k:]
-    return tau, pd, det, b_b, on
+    tau = mv(H_m, ddq) + mv(H_bm.T, ab) + cfg.D_m * dq + terms.nle[k:]
+    tau = np.minimum(np.maximum(tau, -cfg.tau_max), cfg.tau_max)
+    return ControlStep(tau, pd, out, terms, z_next)
 
 
-def _loop(i0, i1, dt, x, ab_meas, z, k, model_p, elastic, plant_p, ctrl_p, ref_p, kp, kv, measured, noise, tau_max, qd_max,
-          X, ACC, TAU, TIP, TIPD, DIAG, COM, COMA):
-    """Control samples i0 <= i < i1 (see :func:`make_loop`); terms_fn, plant_fn, control, ref_fn are bound."""
+def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
+    """Control samples i0 <= i < i1 from ``state``, logging row i of ``log`` for each.
+
+    Bound by :func:`make_loop`: ``control_step``, ``plant_fn``.  Returns
+    (rows done, status, state), status 0 ok, 1 non-finite state, 2 joint
+    speed above ``cfg.qd_max``, 3 non-finite torque from the controller.
+    """
+    k = cfg.k
+    x, ab_meas, z = state
     nv = x.shape[0] // 2
-    last = X.shape[0] - 1
+    last = log.t.shape[0] - 1
     for i in range(i0, i1):
-        t = i * dt
-        terms = terms_fn(x, model_p)  # noqa: F821
-        pd, vd, ad, z_next = ref_fn(t, z, terms, k, ref_p)  # noqa: F821
-        tau, pd, det, b_b, on = control(x, k, terms, elastic, ctrl_p, (pd, vd, ad), kp, kv, ab_meas, measured, noise[i, k:])  # noqa: F821
-        if not np.all(np.isfinite(tau)):
-            return i, 3, x, ab_meas, z
-        tau = np.minimum(np.maximum(tau, -tau_max), tau_max)
-        x_next, acc = plant_fn(x, tau, dt, plant_p)  # noqa: F821
-        X[i] = x
-        ACC[i] = acc
-        TAU[i] = tau
-        TIP[i] = terms[4]
-        TIPD[i] = pd
-        DIAG[i, 0] = det
-        DIAG[i, 1] = b_b
-        DIAG[i, 2] = 1.0 if on else 0.0
-        COM[i] = terms[5]
-        COMA[i] = mv(terms[6], acc) + terms[7]
-        ab_meas = acc[:k] + noise[i, :k]
+        step = control_step(i * cfg.dt, x, z, ab_meas, cfg.noise[i, k:], cfg, model_p, ctrl_p, ref_p)  # noqa: F821
+        if not np.all(np.isfinite(step.tau)):
+            return i, 3, LoopState(x, ab_meas, z)
+        x_next, acc = plant_fn(x, step.tau, cfg.dt, plant_p)  # noqa: F821
+        log.t[i] = i * cfg.dt
+        log.xi[i] = x[:k]
+        log.q[i] = x[k:nv]
+        log.vb[i] = x[nv : nv + k]
+        log.dq[i] = x[nv + k :]
+        log.ab[i] = acc[:k]
+        log.tau[i] = step.tau
+        log.tip[i] = step.terms.tip
+        log.tip_des[i] = step.tip_des
+        log.det_jvs[i] = step.out.det_jvs
+        log.b_b[i] = step.out.b_b
+        log.vs_active[i] = 1.0 if step.out.vs_on else 0.0
+        log.arm_com[i] = step.terms.com
+        log.arm_com_acc[i] = mv(step.terms.Jc, acc) + step.terms.Jcdv
+        ab_meas = acc[:k] + cfg.noise[i, :k]
         if i == last:
-            return i + 1, 0, x, ab_meas, z
+            return i + 1, 0, LoopState(x, ab_meas, z)
         if not np.all(np.isfinite(x_next)):
-            return i + 1, 1, x, ab_meas, z
-        if np.max(np.abs(x_next[nv + k :])) > qd_max:
-            return i + 1, 2, x, ab_meas, z
+            return i + 1, 1, LoopState(x, ab_meas, z)
+        if np.max(np.abs(x_next[nv + k :])) > cfg.qd_max:
+            return i + 1, 2, LoopState(x, ab_meas, z)
         x = x_next
-        z = z_next
-    return i1, 0, x, ab_meas, z
+        z = step.z_next
+    return i1, 0, LoopState(x, ab_meas, z)
 
 
-def make_control(resolve, task_error, compiled: bool):
-    """The sampled control law around one controller's ``resolve`` and a task's error (compiled or Python).
+def make_control_step(terms_fn, resolve, task_error, ref_fn, compiled: bool):
+    """The sampled control law (:func:`_control_step`) around one model, controller, task error and reference.
 
     ``task_error(p_des, tip) -> (m,)`` is :func:`position_error` or
-    :func:`pose_error` (see :func:`task_error_of`).
-    ``control(x, k, terms, elastic, ctrl_p, ref, kp, kv, ab_meas, measured,
-    vb_noise) -> (tau (n,), p_des (m,), det_jvs, b_b, vs_on)``.
+    :func:`pose_error` (see :func:`task_error_of`); ``ref_fn`` a reference of
+    :mod:`flexbase.controllers.trajectory`.  ``compiled`` makes it machine
+    code (numba, cached on disk per combination); otherwise Python.
     """
-    return specialize(_control, compiled, resolve=resolve, task_error=task_error)
+    return specialize(_control_step, compiled, terms_fn=terms_fn, resolve=resolve, task_error=task_error, ref_fn=ref_fn)
 
 
-def make_loop(terms_fn, plant_fn, resolve, task_error, ref_fn, compiled: bool):
-    """The closed loop over given model, plant, controller, task error and reference functions.
-
-    ``compiled`` makes it machine code (numba, cached on disk per
-    combination); otherwise the same body runs as Python, e.g. around
-    Pinocchio or MuJoCo.  The loop runs control samples ``i0 <= i < i1``,
-    logging row i for each, and returns (rows done, status, x, ab_meas, z),
-    z (2,) the reference's state (see :func:`flexbase.controllers.trajectory.line_reference`).
-    Status: 0 ok, 1 non-finite state, 2 joint speed above ``qd_max``, 3
-    non-finite torque.  ``noise`` (N, 2 k) holds the base-acceleration then
-    base-velocity noise per sample.
-    """
-    control = make_control(resolve, task_error, compiled)
-    return specialize(_loop, compiled, terms_fn=terms_fn, plant_fn=plant_fn, control=control, ref_fn=ref_fn)
+def make_loop(control_step, plant_fn, compiled: bool):
+    """The closed loop (:func:`_loop`) over a control step and a plant step, compiled or Python."""
+    return specialize(_loop, compiled, control_step=control_step, plant_fn=plant_fn)
 
 
 @dataclass
 class SimulationResult:
     """One closed-loop run.  Arrays are time-first: shape (N,) or (N, width).
 
+    Every signal of :class:`flexbase.structs.LoopLog` is an attribute of the
+    same name (``r.t``, ``r.xi``, ``r.q``, ``r.tau``, ``r.det_jvs``, ...),
+    plus ``tip_err`` (N,), the Euclidean norm of desired minus actual tip
+    position [m].
+
     Attributes
     ----------
-    t : (N,) time [s]
-    xi, vb, ab : (N, k) base deflection [m or rad], velocity, acceleration
-    q, dq : (N, n) joint angles [rad], velocities [rad/s]
-    tau : (N, n) joint torques held over the following step [N m]
-    tip, tip_des : (N, m) actual and desired tip position [m]
-    tip_err : (N,) Euclidean norm of desired minus actual tip position [m]
-    det_jvs : (N,) det J_vs
-    b_b : (N,) vibration-suppression scalar applied [1/(kg m^3)]
-    vs_active : (N,) 1 while the vibration-suppression term is on
-    arm_com, arm_com_acc : (N, 3) centre of mass of the arm links and its acceleration, inertial [m, m/s^2]
+    scenario, controller, plant : str
+        Names as given.
+    signals : dict of str to ndarray
+        The logged signals by name (what the attributes read).
     status : str
-        ``ok`` or ``diverged``; ``message`` says why.
+        ``ok``, ``diverged`` or ``interrupted``; ``message`` says why.
+    wall_time_s : float
+        Seconds spent in the simulation loop.
+    params : dict
+        Sizes and settings the result files and figures need.
     """
 
     scenario: str
     controller: str
     plant: str
-    t: np.ndarray
-    xi: np.ndarray
-    vb: np.ndarray
-    ab: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    tau: np.ndarray
-    tip: np.ndarray
-    tip_des: np.ndarray
-    tip_err: np.ndarray
-    det_jvs: np.ndarray
-    b_b: np.ndarray
-    vs_active: np.ndarray
-    arm_com: np.ndarray
-    arm_com_acc: np.ndarray
+    signals: dict
     status: str
     message: str
     wall_time_s: float
     params: dict = field(default_factory=dict)
+
+    def __getattr__(self, name):
+        signals = self.__dict__.get("signals")
+        if signals is not None and name in signals:
+            return signals[name]
+        raise AttributeError(name)
 
     @property
     def completed(self) -> bool:
@@ -208,10 +211,12 @@ class SimulationResult:
         ``tip_des_y``), then the extra ones, after ``arm_com_ay``: for 3-D
         and pose tasks ``arm_com_z, arm_com_az``; for the pose task then
         ``tip_r1..tip_r3, tip_des_r1..tip_des_r3``, the rotation vector of
-        the tip orientation relative to its start (world frame) [rad].
+        the tip orientation relative to its start (world frame) [rad]; then
+        any further logged signal as ``<name>_1..`` (or ``<name>``).
         """
         cols = {"t": self.t}
-        for label, arr in (("xi", self.xi), ("vb", self.vb), ("ab", self.ab), ("q", self.q), ("dq", self.dq), ("tau", self.tau)):
+        for label in ("xi", "vb", "ab", "q", "dq", "tau"):
+            arr = self.signals[label]
             for j in range(arr.shape[1]):
                 cols[f"{label}_{j + 1}"] = arr[:, j]
         axes = "xyz"[: min(self.tip.shape[1], 3)]
@@ -219,10 +224,8 @@ class SimulationResult:
             cols[f"tip_{a}"] = self.tip[:, j]
         for j, a in enumerate(axes):
             cols[f"tip_des_{a}"] = self.tip_des[:, j]
-        cols["tip_err"] = self.tip_err
-        cols["det_jvs"] = self.det_jvs
-        cols["b_b"] = self.b_b
-        cols["vs_active"] = self.vs_active
+        for label in ("tip_err", "det_jvs", "b_b", "vs_active"):
+            cols[label] = self.signals[label]
         for label, arr in (("arm_com_", self.arm_com), ("arm_com_a", self.arm_com_acc)):
             for j, a in enumerate("xy"):
                 cols[label + a] = arr[:, j]
@@ -232,6 +235,14 @@ class SimulationResult:
         for label, arr in (("tip_r", self.tip), ("tip_des_r", self.tip_des)):
             for j in range(3, arr.shape[1]):  # pose task
                 cols[f"{label}{j - 2}"] = arr[:, j]
+        for label in LoopLog._fields:
+            if label not in _SPEC_SIGNALS:
+                arr = self.signals[label]
+                if arr.ndim == 1:
+                    cols[label] = arr
+                else:
+                    for j in range(arr.shape[1]):
+                        cols[f"{label}_{j + 1}"] = arr[:, j]
         return cols
 
     def to_pandas(self):
@@ -245,6 +256,11 @@ class SimulationResult:
         from ..results.metrics import summarize
 
         return summarize(self)
+
+
+#: The logged signals that SPEC section 5 places in its own column order.
+_SPEC_SIGNALS = ("t", "xi", "vb", "ab", "q", "dq", "tau", "tip", "tip_des", "det_jvs", "b_b", "vs_active",
+                 "arm_com", "arm_com_acc")
 
 
 def check_path(scenario: Scenario, p0: np.ndarray) -> None:
@@ -268,10 +284,63 @@ def check_path(scenario: Scenario, p0: np.ndarray) -> None:
         )
 
 
-def _model(robot, compiled):
-    if compiled and robot.compiled:
-        return planar_terms, planar_params(robot), True
-    return pinocchio_terms, build_pinocchio(robot), False
+def loop_config(scenario: Scenario, robot, noise: np.ndarray | None = None) -> LoopConfig:
+    """The :class:`~flexbase.structs.LoopConfig` of ``scenario`` with the controller believing in ``robot``."""
+    n = robot.n
+    tau_max = np.full(n, np.inf) if scenario.torque_limit is None else np.asarray(scenario.torque_limit, dtype=float)
+    return LoopConfig(
+        dt=scenario.dt, k=robot.k, kp=scenario.kp, kv=scenario.kv,
+        K_b=np.ascontiguousarray(robot.K_b), D_b=np.ascontiguousarray(robot.D_b), D_m=robot.D_m.copy(),
+        tau_max=tau_max, qd_max=float(scenario.max_joint_speed), measured=scenario.base_acceleration == "measured",
+        noise=np.zeros((1, 2 * robot.k)) if noise is None else noise,
+    )
+
+
+def _noise(scenario: Scenario, N: int, k: int) -> np.ndarray:
+    """Seeded sensor noise (N, 2 k): base acceleration, then base velocity."""
+    rng = np.random.default_rng(scenario.seed)
+    noise = np.zeros((N, 2 * k))
+    if scenario.accel_noise > 0:
+        noise[:, :k] = rng.normal(0.0, scenario.accel_noise, (N, k))
+    if scenario.velocity_noise > 0:
+        noise[:, k:] = rng.normal(0.0, scenario.velocity_noise, (N, k))
+    return noise
+
+
+def control_law(scenario: Scenario, model, p0: np.ndarray):
+    """The compiled (where the model is) control step of ``scenario`` on ``model``, its reference and its parameters.
+
+    Returns
+    -------
+    control_step : callable
+        See :func:`make_control_step`.
+    ref_p : tuple
+        The reference's parameters (start ``p0`` (m,), the path, ...).
+    ctrl_p : ControlParams
+    """
+    controller = get_controller(scenario.controller)
+    ref_fn, ref_p = getattr(controller, "reference", line)(p0, scenario.displacement, scenario.duration, scenario.dt)
+    step = make_control_step(model.terms, controller.resolve, task_error_of(len(p0)), ref_fn, model.compiled)
+    return step, ref_p, scenario.control_params()
+
+
+class _Interrupt:
+    """Within ``with _Interrupt() as flag``: Ctrl-C (SIGINT) sets ``flag.raised`` instead of raising (main thread only)."""
+
+    def __enter__(self):
+        self.raised = False
+        self._old = None
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.raised = True
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
 
 
 def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True, progress=None) -> SimulationResult:
@@ -284,93 +353,58 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         The model the controller believes in (defaults to the plant's robot;
         differ them to study model error).
     compiled : bool
-        Use the compiled planar path where it applies (False: Pinocchio everywhere).
+        Use the compiled dynamics where they exist (False: Pinocchio and Python everywhere).
     progress : callable, optional
         Called as ``progress(t_done, t_total)`` after every simulated second.
 
     Returns
     -------
     SimulationResult
-        Also when the run diverged (``status == "diverged"``): what was simulated.
+        Also when the run diverged (``status == "diverged"``) or was
+        interrupted by Ctrl-C (``status == "interrupted"``): what was simulated.
     """
     robot = scenario.robot
     ctrl_robot = controller_robot or robot
     if ctrl_robot.k != robot.k or ctrl_robot.n != robot.n or ctrl_robot.task != robot.task:
         raise FlexbaseError("controller_robot: must have the plant robot's k, n and task")
-    controller = get_controller(scenario.controller)
-    terms_fn, model_p, model_compiled = _model(ctrl_robot, compiled)
+    model = model_for(ctrl_robot, compiled)
     dt = scenario.dt
-    if scenario.plant == "mujoco":
-        plant_fn, plant_p = make_mujoco_plant(robot, dt, scenario.substeps)
-        plant_compiled = False
-    else:
-        plant_fn, plant_p, plant_compiled = make_plant(robot, scenario.substeps, compiled)
+    plant = make_plant(scenario.plant, robot, dt, scenario.substeps, compiled)
     k, n, m = robot.k, robot.n, robot.m
-    nv = k + n
     x = np.concatenate([scenario.xi0, scenario.q0, scenario.vb0, np.zeros(n)])
     if m == 6:  # the pose task's rotation vector is measured from the start orientation
-        set_orientation_origin(model_p, x)
-    p0 = np.asarray(terms_fn(x, model_p)[4], dtype=float)
+        set_orientation_origin(model.pinocchio, x)
+    p0 = np.asarray(model.terms(x, model.params).tip, dtype=float)
     check_path(scenario, p0)
-    steps = int(round(scenario.t_total / dt))
-    N = steps + 1
-    rng = np.random.default_rng(scenario.seed)
-    noise = np.zeros((N, 2 * k))
-    if scenario.accel_noise > 0:
-        noise[:, :k] = rng.normal(0.0, scenario.accel_noise, (N, k))
-    if scenario.velocity_noise > 0:
-        noise[:, k:] = rng.normal(0.0, scenario.velocity_noise, (N, k))
-    tau_max = np.full(n, np.inf) if scenario.torque_limit is None else scenario.torque_limit
-    X = np.zeros((N, 2 * nv))
-    ACC = np.zeros((N, nv))
-    TAU = np.zeros((N, n))
-    TIP = np.zeros((N, m))
-    TIPD = np.zeros((N, m))
-    DIAG = np.zeros((N, 3))
-    COM = np.zeros((N, 3))
-    COMA = np.zeros((N, 3))
-    ref_fn, ref_p = getattr(controller, "reference", line)(p0, scenario.displacement, scenario.duration, dt)
-    loop = make_loop(terms_fn, plant_fn, controller.resolve, task_error_of(m), ref_fn, model_compiled and plant_compiled)
-    elastic = (np.ascontiguousarray(ctrl_robot.K_b), np.ascontiguousarray(ctrl_robot.D_b), ctrl_robot.D_m.copy())
-    ctrl_p = controller_params(scenario.G_b, scenario.b_b_threshold)
-    measured = scenario.base_acceleration == "measured"
-    ab_meas = np.zeros(k)
-    z = np.array([0.0, 1.0])  # the reference's virtual time [s] and its rate
+    N = int(round(scenario.t_total / dt)) + 1
+    cfg = loop_config(scenario, ctrl_robot, _noise(scenario, N, k))
+    log = allocate_log(N, k, n, m)
+    step, ref_p, ctrl_p = control_law(scenario, model, p0)
+    loop = make_loop(step, plant.step, model.compiled and plant.compiled)
+    state = LoopState(x, np.zeros(k), np.array([0.0, 1.0]))  # reference state: virtual time [s] and its rate
     chunk = max(1, int(round(scenario.control_rate)))
     done, status = 0, 0
     wall = 0.0
-    while done < N and status == 0:
-        start = time.perf_counter()
-        done, status, x, ab_meas, z = loop(
-            done, min(N, done + chunk), dt, x, ab_meas, z, k, model_p, elastic, plant_p, ctrl_p, ref_p, scenario.kp, scenario.kv, measured, noise, tau_max, scenario.max_joint_speed,
-            X, ACC, TAU, TIP, TIPD, DIAG, COM, COMA,
-        )
-        wall += time.perf_counter() - start
-        if progress is not None:
-            progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done
-    rows = slice(0, done)
-    t = np.arange(done) * dt
-    message = "" if status == 0 else f"{REASON[status]} after t = {t[-1] if done else 0.0:.4f} s"
+    with _Interrupt() as interrupt:
+        while done < N and status == 0 and not interrupt.raised:
+            start = time.perf_counter()
+            done, status, state = loop(done, min(N, done + chunk), state, cfg, model.params, plant.params, ctrl_p, ref_p, log)
+            wall += time.perf_counter() - start
+            if progress is not None:
+                progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done
+    signals = {name: arr[:done] for name, arr in log._asdict().items()}
+    signals["tip_err"] = np.linalg.norm(signals["tip_des"][:, : min(m, 3)] - signals["tip"][:, : min(m, 3)], axis=1)
+    t_last = signals["t"][-1] if done else 0.0
+    if interrupt.raised and status == 0 and done < N:
+        name, message = "interrupted", f"interrupted by the user after t = {t_last:.4f} s"
+    else:
+        name, message = STATUS[status], ("" if status == 0 else f"{REASON[status]} after t = {t_last:.4f} s")
     return SimulationResult(
         scenario=scenario.name,
         controller=scenario.controller,
         plant=scenario.plant,
-        t=t,
-        xi=X[rows, :k],
-        vb=X[rows, nv : nv + k],
-        ab=ACC[rows, :k],
-        q=X[rows, k:nv],
-        dq=X[rows, nv + k :],
-        tau=TAU[rows],
-        tip=TIP[rows],
-        tip_des=TIPD[rows],
-        tip_err=np.linalg.norm(TIPD[rows, : min(m, 3)] - TIP[rows, : min(m, 3)], axis=1),
-        det_jvs=DIAG[rows, 0],
-        b_b=DIAG[rows, 1],
-        vs_active=DIAG[rows, 2],
-        arm_com=COM[rows],
-        arm_com_acc=COMA[rows],
-        status=STATUS[status],
+        signals=signals,
+        status=name,
         message=message,
         wall_time_s=wall,
         params={"dt": dt, "k": k, "n": n, "m": m, "duration": scenario.duration, "t_total": scenario.t_total,

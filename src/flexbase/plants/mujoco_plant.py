@@ -16,6 +16,7 @@ import numpy as np
 from ..dynamics.pinocchio import planar_bodies
 from ..errors import FlexbaseError
 from ..robots.model import Robot
+from . import Plant
 
 
 def _num(a) -> str:
@@ -114,6 +115,6 @@ def mujoco_step(x, tau, dt, mm: MujocoModel):
     return np.concatenate((d.qpos, d.qvel)), acc
 
 
-def make_mujoco_plant(robot: Robot, dt: float, substeps: int):
-    """``(step, params)`` for the MuJoCo plant."""
-    return mujoco_step, build_mujoco(robot, dt, substeps)
+def mujoco_plant(robot: Robot, dt: float, substeps: int) -> Plant:
+    """The MuJoCo plant of ``robot``: MuJoCo's RK4 at ``dt / substeps`` [s]."""
+    return Plant("mujoco", mujoco_step, build_mujoco(robot, dt, substeps), False)

@@ -1,17 +1,16 @@
 """The default plant: eq. (1) in full, integrated by RK4.
 
-Planar chains take the compiled path of :mod:`flexbase.dynamics.planar` (held equal to
-Pinocchio by the tests); every other robot calls Pinocchio's ABA.
+The forward dynamics are the robot's compiled ones where they exist
+(:func:`flexbase.dynamics.model_for`, held equal to Pinocchio by the tests),
+else Pinocchio's ABA.
 """
 
-from ..dynamics.pinocchio import build_pinocchio, pinocchio_forward
-from ..robots.model import Robot
-from ..dynamics.planar import planar_forward, planar_params
+from ..dynamics import model_for
+from . import Plant
 from .rk4 import make_rk4
 
 
-def make_plant(robot: Robot, substeps: int, compiled: bool):
-    """``(step, params, is_compiled)`` for ``robot``: compiled for planar chains, else Pinocchio's ABA."""
-    if compiled and robot.compiled:
-        return make_rk4(planar_forward, True), (planar_params(robot), substeps), True
-    return make_rk4(pinocchio_forward, False), (build_pinocchio(robot), substeps), False
+def rk4_plant(robot, substeps: int, compiled: bool) -> Plant:
+    """RK4 on the forward dynamics of ``robot`` with ``substeps`` steps per control step."""
+    model = model_for(robot, compiled)
+    return Plant("pinocchio", make_rk4(model.forward, model.compiled), (model.params, substeps), model.compiled)
