@@ -3,7 +3,7 @@
 Quick start::
 
     import flexbase
-    result = flexbase.loop.simulate(flexbase.load_scenario("paper-fast"))
+    result = flexbase.simulate(flexbase.load_scenario("paper-fast"))
     result.summary()["peak_base_deflection_m"]
 """
 
@@ -12,8 +12,9 @@ from .errors import FlexbaseError
 from .robots.model import PRESETS, PlanarChain, Robot, load_robot
 from .loop.scenario import Scenario, load_scenario
 from .loop.simulate import SimulationResult, simulate
+from .loop.controller import Controller
 from .results.io import write_run
 
-__all__ = ["FlexbaseError", "PRESETS", "PlanarChain", "Robot", "Scenario", "SimulationResult", "load_robot", "load_scenario",
+__all__ = ["Controller", "FlexbaseError", "PRESETS", "PlanarChain", "Robot", "Scenario", "SimulationResult", "load_robot", "load_scenario",
            "simulate", "write_run"]
 __version__ = "0.1.0"

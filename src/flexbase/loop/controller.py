@@ -1,0 +1,169 @@
+"""``flexbase.Controller``: the control law on its own, for any loop.
+
+The same compiled control step that :func:`flexbase.simulate` applies
+(:func:`flexbase.loop.simulate.make_control_step`), with its reference
+(planner) state kept between calls, so it can be closed around the user's own
+MuJoCo model, another simulator or a real robot's control thread::
+
+    ctrl = flexbase.Controller.from_scenario(flexbase.load_scenario("paper-slow"))
+    tau = ctrl.step(t, xi, q, vb, dq)      # measured state at time t -> joint torques (n,) [N m]
+    ctrl.reset()
+
+Given the states a simulation logged, ``step`` returns exactly the torques it applied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from numba import njit
+
+from .._jit import specialize
+from ..dynamics import model_for
+from ..dynamics.pinocchio import set_orientation_origin
+from ..errors import FlexbaseError
+from ..robots.model import as_float_array
+from ..structs import ControlParams, LoopConfig
+from .scenario import Scenario
+from .simulate import check_path, control_law, loop_config
+
+
+def _call(t, x, z, ab, vb_noise, cfg, model_p, ctrl_p, ref_p):
+    """One control step; the reference state ``z`` (2,) advances in place.
+
+    The named structures come in as plain tuples (numba types plain tuples
+    of arrays in its fast C path, named tuples in Python: tens of
+    microseconds per call) and are named again here.  Bound:
+    ``control_step``, ``model_params`` (the model parameters' class, or
+    :func:`_as_tuple`).
+    """
+    step = control_step(t, x, z, ab, vb_noise, LoopConfig(*cfg), model_params(*model_p),  # noqa: F821 (bound)
+                        ControlParams(*ctrl_p), ref_p)
+    z[0] = step.z_next[0]
+    z[1] = step.z_next[1]
+    return step.tau
+
+
+@njit(cache=True)
+def _as_tuple(*args):
+    """The arguments as a tuple (model parameters that are a plain tuple already)."""
+    return args
+
+
+def _only(params):
+    """The one argument (the Python path's model parameters)."""
+    return params
+
+
+class Controller:
+    """A flexbase controller as a stateful object: measured state in, joint torques out.
+
+    Parameters
+    ----------
+    robot : Robot
+        The model the controller believes in.
+    name : str
+        A controller name (``flexbase list``).
+    q0 : array_like, shape (n,)
+        Joint angles at the path's start [rad]; the path starts at the tip there.
+    displacement : array_like, shape (m,)
+        Straight-line tip displacement, inertial frame [m] (pose task: then a rotation vector [rad]).
+    duration : float
+        Path duration [s] (quintic rest-to-rest), then the end point is held.
+    xi0 : array_like, shape (k,), optional
+        Base deflection at the start [m or rad] (default: the scenario's rule, rest at equilibrium).
+    gains : dict, optional
+        The ``[gains]`` table of a scenario: kp, kv, g_b, b_b_threshold and the controller's own.
+    **options
+        Further :class:`~flexbase.loop.scenario.Scenario` fields: ``control_rate``,
+        ``base_acceleration`` (``model`` or ``measured``), ``torque_limit``.
+
+    Notes
+    -----
+    ``step`` is compiled (numba) wherever the robot's dynamics are and reuses one
+    state buffer; the torques are new arrays.  With ``base_acceleration =
+    "measured"`` every call needs ``ab``, the measured base acceleration.
+    """
+
+    def __init__(self, robot, name: str = "pinv-vs", *, q0, displacement, duration: float, xi0=None, gains=None,
+                 **options):
+        from .scenario import _TABLES
+
+        gains = dict(gains or {})
+        named = {field: gains.pop(key) for key, field in _TABLES["gains"].items() if key in gains}
+        scenario = Scenario(name="controller", robot=robot, controller=name, q0=q0, xi0=xi0, displacement=displacement,
+                            duration=duration, controller_gains=gains, **named, **options)
+        self._setup(scenario)
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> "Controller":
+        """The controller ``scenario`` runs, with its robot, path, gains and control rate."""
+        self = cls.__new__(cls)
+        self._setup(scenario)
+        return self
+
+    def _setup(self, scenario: Scenario) -> None:
+        robot = scenario.robot
+        self.scenario = scenario
+        self.k, self.n = robot.k, robot.n
+        self.dt = scenario.dt
+        model = model_for(robot)
+        x0 = np.concatenate([scenario.xi0, scenario.q0, np.zeros(robot.k + robot.n)])
+        if robot.m == 6:
+            set_orientation_origin(model.pinocchio, x0)
+        p0 = np.asarray(model.terms(x0, model.params).tip, dtype=float)
+        check_path(scenario, p0)
+        step, self._ref_p, self._ctrl_p = control_law(scenario, model, p0)
+        if not model.compiled:  # Python around Pinocchio: the model parameters pass as they are
+            self._call = specialize(_call, False, control_step=step, model_params=_only)
+            self._model_p = (model.params,)
+        else:
+            named = hasattr(model.params, "_fields")
+            self._call = specialize(_call, True, control_step=step, model_params=type(model.params) if named else _as_tuple)
+            self._model_p = tuple(model.params)
+        self._ctrl_p = tuple(self._ctrl_p)
+        self._cfg = loop_config(scenario, robot)
+        self._measured = self._cfg.measured
+        self._cfg = tuple(self._cfg)
+        self._x = np.zeros(2 * (robot.k + robot.n))
+        self._vb_noise = np.zeros(robot.k)
+        self._no_ab = np.zeros(robot.k)
+        self.reset()
+
+    def reset(self) -> None:
+        """Restart the reference at its beginning (t = 0 is the path's start)."""
+        self._z = np.array([0.0, 1.0])
+
+    def step(self, t: float, xi, q, vb, dq, ab=None) -> np.ndarray:
+        """Joint torques for the measured state at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time since the path's start [s] (the reference is evaluated there).
+        xi, vb : array_like, shape (k,)
+            Base deflection [m or rad] and velocity [m/s or rad/s].
+        q, dq : array_like, shape (n,)
+            Joint angles [rad] and velocities [rad/s].
+        ab : array_like, shape (k,), optional
+            Measured base acceleration [m/s^2 or rad/s^2]; required when the
+            scenario's ``base_acceleration`` is ``measured``, unused otherwise.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Joint torques [N m], saturated at the torque limit.
+        """
+        k, n = self.k, self.n
+        x = self._x
+        x[:k] = xi
+        x[k : k + n] = q
+        x[k + n : 2 * k + n] = vb
+        x[2 * k + n :] = dq
+        if self._measured:
+            if ab is None:
+                raise FlexbaseError("ab: this controller uses the measured base acceleration; pass ab (k values)")
+            ab = as_float_array("ab", ab, k)
+        else:
+            ab = self._no_ab
+        return self._call(float(t), x, self._z, ab, self._vb_noise, self._cfg, self._model_p, self._ctrl_p, self._ref_p)

@@ -1,0 +1,82 @@
+"""flexbase.Controller: the simulator's control law outside the simulator."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexbase
+from flexbase.errors import FlexbaseError
+from flexbase.loop.simulate import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _replay(scenario, result):
+    """The torques a fresh Controller gives for the states the run logged (measured ab: the previous row's)."""
+    ctrl = flexbase.Controller.from_scenario(scenario)
+    measured = scenario.base_acceleration == "measured"
+    taus = []
+    for i in range(len(result.t)):
+        ab = (result.ab[i - 1] if i else np.zeros(scenario.robot.k)) if measured else None
+        taus.append(ctrl.step(result.t[i], result.xi[i], result.q[i], result.vb[i], result.dq[i], ab=ab))
+    return np.array(taus)
+
+
+@pytest.mark.parametrize("name, changes", [
+    ("paper-fast", {}),
+    ("paper-fast", {"controller": "pinv-bvs-sd-replan"}),  # a controller with its own gains and a stateful reference
+    ("paper-fast", {"base_acceleration": "measured", "torque_limit": 2.0}),
+    ("flex7-line", {"duration": 1.0, "settle": 0.1}),
+])
+def test_replaying_a_runs_states_gives_its_torques(name, changes):
+    scenario = flexbase.load_scenario(name).replace(**changes)
+    result = simulate(scenario)
+    assert result.completed
+    np.testing.assert_allclose(_replay(scenario, result), result.tau, rtol=0, atol=1e-9)
+
+
+def test_reset_restarts_the_reference():
+    scenario = flexbase.load_scenario("paper-fast").replace(controller="pinv-bvs-sd-replan")
+    ctrl = flexbase.Controller.from_scenario(scenario)
+    xi, q, vb, dq = np.zeros(1), scenario.q0, np.array([0.01]), np.zeros(3)
+    first = [ctrl.step(i * 1e-3, xi, q, vb, dq) for i in range(200)]
+    ctrl.reset()
+    again = [ctrl.step(i * 1e-3, xi, q, vb, dq) for i in range(200)]
+    np.testing.assert_array_equal(first, again)
+    assert not np.allclose(first[0], first[-1])  # the reference moved: the torques are not the same all along
+
+
+def test_keyword_constructor_equals_the_scenarios():
+    scenario = flexbase.load_scenario("paper-fast")
+    by_name = flexbase.Controller(scenario.robot, "pinv-vs", q0=scenario.q0, displacement=scenario.displacement,
+                                  duration=scenario.duration, gains={"kp": 2e4, "kv": 200.0, "g_b": 30.0})
+    from_file = flexbase.Controller.from_scenario(scenario)
+    state = (0.5, np.array([1e-3]), scenario.q0 + 0.01, np.array([0.02]), np.array([0.1, -0.1, 0.2]))
+    np.testing.assert_array_equal(by_name.step(*state), from_file.step(*state))
+
+
+def test_own_gains_are_set_by_name_and_checked():
+    scenario = flexbase.load_scenario("paper-fast")
+    kw = dict(q0=scenario.q0, displacement=scenario.displacement, duration=scenario.duration)
+    state = (0.5, np.array([1e-3]), scenario.q0, np.array([0.05]), np.array([0.1, -0.1, 0.2]))
+    default = flexbase.Controller(scenario.robot, "pinv-bvs", **kw).step(*state)
+    assert np.array_equal(default, flexbase.Controller(scenario.robot, "pinv-bvs", gains={"rho": 0.2}, **kw).step(*state))
+    assert not np.allclose(default, flexbase.Controller(scenario.robot, "pinv-bvs", gains={"rho": 2.0}, **kw).step(*state))
+    with pytest.raises(FlexbaseError, match=r"gains\.rho: not a gain of controller 'pinv'"):
+        flexbase.Controller(scenario.robot, "pinv", gains={"rho": 0.5}, **kw)
+    ctrl = flexbase.Controller(scenario.robot, "pinv-vs", base_acceleration="measured", **kw)
+    with pytest.raises(FlexbaseError, match="^ab: "):
+        ctrl.step(*state)
+
+
+def test_the_example_closes_the_controller_on_a_hand_written_mujoco_model():
+    """examples/mujoco_own_model.py (MJCF written by hand) reproduces paper-slow's peak base deflection within 1 %."""
+    spec = importlib.util.spec_from_file_location("example", ROOT / "examples" / "mujoco_own_model.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    out = example.run("paper-slow")
+    reference = simulate(flexbase.load_scenario("paper-slow")).summary()["peak_base_deflection_m"]
+    assert out["peak_base_deflection_m"] == pytest.approx(reference, rel=0.01)
+    assert "flexbase" not in example.MJCF.lower().split("by hand")[1]  # the model is the hand-written one
