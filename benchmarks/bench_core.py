@@ -1,51 +1,113 @@
-"""Loop time of the closed-loop simulation (issue 2's speed target), recorded in benchmarks/RESULTS.md.
+"""Speed of the closed loop and of flexbase.Controller against hand-written loops, recorded in benchmarks/RESULTS.md.
 
-    make bench            # or: .venv/bin/python benchmarks/bench_core.py [--repeats 7]
+    make bench            # or: .venv/bin/python benchmarks/bench_core.py [--repeats 5]
 
-For each case: the first call (which loads or compiles the numba code) and
-then the median and best loop time (SimulationResult.wall_time_s: seconds in
-the simulation loop) over the repeats.  Target: paper-slow with pinv-vs
-(12 s simulated at 1 kHz) in at most 0.2 s of loop time.
+Every flexbase case runs once first (loading, or on a new machine compiling,
+the numba code), then ``--repeats`` times; the median is reported.  The
+anchors (benchmarks/anchors.py: the same pinv-vs experiment written by hand
+around Pinocchio and around MuJoCo) run in the same process, and the script
+checks that they simulated the same thing (base deflection equal to
+flexbase's).  Issue 9's targets: a 7-joint arm on a 3-axis mount <= 20 us per
+control step and <= 0.15 x the Pinocchio anchor; paper-slow loop <= 0.07 s and
+<= 0.05 x the MuJoCo anchor; ``flexbase run paper-slow --no-plots`` <= 0.8 s
+once compiled; Controller.step <= 10 us (paper-3r) and <= 25 us (7-joint arm).
 """
+
+from __future__ import annotations
 
 import argparse
 import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-from flexbase.loop.scenario import load_scenario
+import numpy as np
+
+import flexbase
 from flexbase.loop.simulate import simulate
 
-CASES = [
-    ("paper-slow", "pinv-vs", "pinocchio", True),
-    ("paper-slow", "pinv", "pinocchio", True),
-    ("paper-slow", "extended-jacobian", "pinocchio", True),
-    ("paper-fast", "pinv-vs", "pinocchio", True),
-    ("paper-fast", "pinv-vs", "pinocchio", False),
-    ("paper-fast", "pinv-vs", "mujoco", True),
-]
+sys.path.insert(0, str(Path(__file__).parent))
+from anchors import mujoco_loop, pinocchio_loop  # noqa: E402
+
+#: The 7-joint arm on a 3-axis mount (gravity on): a shipped preset scenario, shortened to keep the anchor short.
+ARM = ("panda-mount", {"settle": 1.0})
+
+
+def _median_loop(scenario, repeats, compiled=True):
+    simulate(scenario, compiled=compiled)
+    runs = [simulate(scenario, compiled=compiled) for _ in range(repeats)]
+    return statistics.median(r.wall_time_s for r in runs), runs[0]
+
+
+def _controller_call(scenario, result, calls=5000) -> float:
+    """Median over 5 rounds of the per-call time of Controller.step on the run's logged states [s]."""
+    ctrl = flexbase.Controller.from_scenario(scenario)
+    rows = [(result.t[i], result.xi[i], result.q[i], result.vb[i], result.dq[i]) for i in range(min(calls, len(result.t)))]
+    ctrl.step(*rows[0])
+    rounds = []
+    for _ in range(5):
+        ctrl.reset()
+        start = time.perf_counter()
+        for row in rows:
+            ctrl.step(*row)
+        rounds.append((time.perf_counter() - start) / len(rows))
+    return statistics.median(rounds)
+
+
+def _process_time(repeats) -> float:
+    """Median wall time of the whole ``flexbase run paper-slow --no-plots`` process [s] (compiled code cached)."""
+    exe = Path(sys.executable).with_name("flexbase")
+    times = []
+    with tempfile.TemporaryDirectory() as out:
+        for i in range(repeats + 1):
+            start = time.perf_counter()
+            subprocess.run([str(exe), "run", "paper-slow", "--no-plots", "--out", out], check=True, capture_output=True)
+            if i:  # the first run may compile
+                times.append(time.perf_counter() - start)
+    return statistics.median(times)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
           f"python {platform.python_version()}")
-    print("| scenario | controller | plant | dynamics | steps | first call [s] | loop median [s] | loop best [s] | per step [us] |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for name, controller, plant, compiled in CASES:
-        scenario = load_scenario(name).replace(controller=controller, plant=plant)
-        start = time.perf_counter()
-        first = simulate(scenario, compiled=compiled)
-        first_s = time.perf_counter() - start
-        repeats = args.repeats if (compiled and plant == "pinocchio") else 2
-        walls = [simulate(scenario, compiled=compiled).wall_time_s for _ in range(repeats)]
-        steps = len(first.t)
-        med = statistics.median(walls)
-        kind = "compiled planar" if compiled and plant == "pinocchio" else ("Pinocchio (Python loop)" if plant == "pinocchio" else "compiled model, MuJoCo plant (Python loop)")
-        print(f"| {name} | {controller} | {plant} | {kind} | {steps} | {first_s:.2f} | {med:.3f} | {min(walls):.3f} | {1e6 * med / steps:.1f} |")
+    rows = []
+
+    slow = flexbase.load_scenario("paper-slow")
+    loop_s, run = _median_loop(slow, args.repeats)
+    anchor_s, anchor_xi = mujoco_loop(slow)
+    same = np.abs(anchor_xi - run.xi).max()
+    rows.append(("paper-slow pinv-vs loop", f"{loop_s:.4f} s", f"MuJoCo by hand {anchor_s:.3f} s (xi differs by {same:.1e} m)",
+                 f"{loop_s / anchor_s:.3f}", "<= 0.07 s and <= 0.05"))
+    per_call = _controller_call(slow, run)
+    rows.append(("Controller.step, paper-3r", f"{per_call * 1e6:.2f} us", "", "", "<= 10 us"))
+
+    name, changes = ARM
+    arm = flexbase.load_scenario(name).replace(**changes)
+    loop_s, run = _median_loop(arm, args.repeats)
+    steps = len(run.t)
+    anchor_s, anchor_xi = pinocchio_loop(arm)
+    same = np.abs(anchor_xi - run.xi).max()
+    label = f"{name} ({arm.robot.n} joints, k = {arm.robot.k}) per step"
+    rows.append((label, f"{loop_s / steps * 1e6:.2f} us",
+                 f"Pinocchio by hand {anchor_s / steps * 1e6:.1f} us (xi differs by {same:.1e})",
+                 f"{loop_s / anchor_s:.3f}", "<= 20 us and <= 0.15"))
+    per_call = _controller_call(arm, run)
+    rows.append((f"Controller.step, {name}", f"{per_call * 1e6:.2f} us", "", "", "<= 25 us"))
+    python_s, _ = _median_loop(arm, 1, compiled=False)
+    rows.append((f"{name} per step, compiled=False (Python around Pinocchio)", f"{python_s / steps * 1e6:.1f} us", "", "", ""))
+
+    rows.append(("`flexbase run paper-slow --no-plots` process", f"{_process_time(args.repeats):.3f} s", "", "", "<= 0.8 s"))
+    print("| case | flexbase (median) | anchor in the same process | ratio | target |")
+    print("|---|---|---|---|---|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
 
 
 if __name__ == "__main__":

@@ -66,7 +66,7 @@ def control_params(module, G_b: np.ndarray, b_b_threshold: float, gains: dict | 
     gains = dict(gains or {})
     unknown = sorted(set(gains) - set(declared))
     if unknown:
-        raise FlexbaseError(f"gains.{unknown[0]}: not a gain of controller {module.NAME!r}; "
-                            f"allowed: kp, kv, g_b, b_b_threshold{''.join(', ' + g for g in declared)}")
+        raise FlexbaseError(f"gains.{unknown[0]}: unknown key; allowed: kp, kv, g_b, b_b_threshold"
+                            f"{''.join(', ' + g for g in declared)} (the gains of controller {module.NAME!r})")
     values = np.array([float(gains.get(name, default)) for name, default in declared.items()], dtype=float)
     return ControlParams(np.ascontiguousarray(G_b, dtype=float), float(b_b_threshold), values)
