@@ -117,31 +117,39 @@ def extended_jacobian(J, H_bm):
 @njit(cache=True)
 def spd_solve(M, f):
     """Solve M a = f for a symmetric positive definite M (n, n) by Cholesky, f (n,)."""
+    a = f.copy()
+    cholesky_solve_inplace(M.copy(), a)
+    return a
+
+
+@njit(cache=True)
+def cholesky_solve_inplace(M, f):
+    """Solve M a = f for a symmetric positive definite M (n, n), in place: f (n,) becomes a.
+
+    Reads M's lower triangle and overwrites it with the Cholesky factor L (M = L L^T).
+    """
     n = M.shape[0]
-    L = np.zeros((n, n))
     for j in range(n):
         s = M[j, j]
         for p in range(j):
-            s -= L[j, p] * L[j, p]
-        L[j, j] = np.sqrt(s)
+            s -= M[j, p] * M[j, p]
+        d = np.sqrt(s)
+        M[j, j] = d
         for i in range(j + 1, n):
             s = M[i, j]
             for p in range(j):
-                s -= L[i, p] * L[j, p]
-            L[i, j] = s / L[j, j]
-    y = np.empty(n)
+                s -= M[i, p] * M[j, p]
+            M[i, j] = s / d
     for i in range(n):
         s = f[i]
         for p in range(i):
-            s -= L[i, p] * y[p]
-        y[i] = s / L[i, i]
-    a = np.empty(n)
+            s -= M[i, p] * f[p]
+        f[i] = s / M[i, i]
     for i in range(n - 1, -1, -1):
-        s = y[i]
+        s = f[i]
         for p in range(i + 1, n):
-            s -= L[p, i] * a[p]
-        a[i] = s / L[i, i]
-    return a
+            s -= M[p, i] * f[p]
+        f[i] = s / M[i, i]
 
 
 @njit(cache=True)
