@@ -5,18 +5,18 @@ stays the reference of record: ``tests/test_chain.py`` holds every term here
 equal to :func:`flexbase.dynamics.pinocchio.pinocchio_terms` and
 :func:`~flexbase.dynamics.pinocchio.pinocchio_forward` to 1e-10.
 
-Every quantity is expressed in the world frame at the world origin (as in
-Pinocchio's world-frame CRBA), so the backward passes add children into
-parents with no change of frame.  Spatial motion vectors are ``(v, w)``
-(linear, then angular), forces ``(f, n)``; a body's spatial inertia about
-the origin is ``(m, h = m c, I_O = I_c + m (|c|^2 I - c c^T))``, acting on
-a motion as ``(m v - h x w, h x v + I_O w)``.  One pass forward gives the
-joint frames, motion subspaces ``S_i``, velocities and velocity-product
-accelerations; one pass backward gives the mass matrix (composite rigid
-bodies) and the bias forces (recursive Newton-Euler with gravity as a base
-acceleration).  The forward dynamics solve ``M a = f - nle`` by Cholesky:
-at nv ~ 10 this costs no more than the articulated-body algorithm and
-shares all of its code with the terms.
+Every vector is in world axes (like Pinocchio's ``LOCAL_WORLD_ALIGNED``)
+and every body quantity is taken about its own joint's origin ``p_i``: the
+twist ``(v, w)`` is the velocity of the body point at ``p_i`` and the body's
+angular velocity, accelerations are classical, a force ``(f, n)`` has its
+moment about ``p_i``, and an inertia is ``(m, h = m (c - p_i), I_p)`` about
+``p_i``.  Lever arms stay link-sized, so nothing cancels between large
+terms (about the world origin the wrist's inertia would lose three digits
+to the arm's m |c|^2).  One pass forward gives the joint frames, axes,
+twists, accelerations at zero joint acceleration and each body's
+Newton-Euler force (gravity included); one pass backward gives the bias
+forces (recursive Newton-Euler) and the mass matrix (composite rigid
+bodies).  The forward dynamics solve ``M a = f - nle`` by Cholesky.
 
 Joints are numbered 0 .. nv-1 (Pinocchio's joint j is j-1 here) and joint i
 moves coordinate i.  State layout: ``x = [xi (k), q (n), vb (k), dq (n)]``.
@@ -45,30 +45,32 @@ _JOINTS = {
 
 
 class ChainWork(NamedTuple):
-    """Scratch arrays that every call overwrites (like Pinocchio's Data); world frame, at the origin.
+    """Scratch arrays that every call overwrites (like Pinocchio's Data); world axes, about each joint's origin.
 
     Attributes
     ----------
     R : ndarray, shape (nv, 3, 3)
         Joint frame orientations.
     p : ndarray, shape (nv, 3)
-        Joint frame origins [m].
-    S : ndarray, shape (nv, 6)
-        Motion subspaces (joint i's column of the spatial Jacobian).
+        Joint frame origins p_i [m].
+    r : ndarray, shape (nv, 3)
+        p_i minus the parent's origin (the world's: 0) [m].
+    u : ndarray, shape (nv, 3)
+        Joint axes.
     v : ndarray, shape (nv, 6)
-        Body spatial velocities [m/s, rad/s].
+        Body twists: velocity of the point at p_i, angular velocity [m/s, rad/s].
     a : ndarray, shape (nv, 6)
-        Body spatial accelerations at zero joint acceleration, without gravity [m/s^2, rad/s^2].
+        Their classical accelerations at zero joint acceleration, without gravity [m/s^2, rad/s^2].
+    ac : ndarray, shape (nv, 3)
+        Body centre-of-mass accelerations, the same way [m/s^2].
     f : ndarray, shape (nv, 6)
-        Body forces of Newton-Euler with gravity, then summed over each subtree [N, N m].
-    c : ndarray, shape (nv, 3)
-        Body centres of mass [m].
+        Body Newton-Euler forces with gravity, moment about p_i, then summed over each subtree [N, N m].
     cm : ndarray, shape (nv,)
         Body, then subtree (composite) masses [kg].
     ch : ndarray, shape (nv, 3)
-        Body, then subtree first moments m c [kg m].
+        Body, then subtree first moments m (c - p_i) [kg m].
     cI : ndarray, shape (nv, 3, 3)
-        Body, then subtree rotational inertias about the origin [kg m^2].
+        Body, then subtree rotational inertias about p_i [kg m^2].
     M : ndarray, shape (nv, nv)
         Mass matrix, then its Cholesky factor (forward dynamics).
     nle : ndarray, shape (nv,)
@@ -77,11 +79,12 @@ class ChainWork(NamedTuple):
 
     R: np.ndarray
     p: np.ndarray
-    S: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
     v: np.ndarray
     a: np.ndarray
+    ac: np.ndarray
     f: np.ndarray
-    c: np.ndarray
     cm: np.ndarray
     ch: np.ndarray
     cI: np.ndarray
@@ -190,9 +193,10 @@ def chain_params(pm) -> ChainParams:
         com_src[j] = arm
     joints = range(1, model.njoints)
     frame = model.frames[pm.tip_id]
-    work = ChainWork(R=np.zeros((nv, 3, 3)), p=np.zeros((nv, 3)), S=np.zeros((nv, 6)), v=np.zeros((nv, 6)),
-                     a=np.zeros((nv, 6)), f=np.zeros((nv, 6)), c=np.zeros((nv, 3)), cm=np.zeros(nv),
-                     ch=np.zeros((nv, 3)), cI=np.zeros((nv, 3, 3)), M=np.zeros((nv, nv)), nle=np.zeros(nv))
+    work = ChainWork(R=np.zeros((nv, 3, 3)), p=np.zeros((nv, 3)), r=np.zeros((nv, 3)), u=np.zeros((nv, 3)),
+                     v=np.zeros((nv, 6)), a=np.zeros((nv, 6)), ac=np.zeros((nv, 3)), f=np.zeros((nv, 6)),
+                     cm=np.zeros(nv), ch=np.zeros((nv, 3)), cI=np.zeros((nv, 3, 3)), M=np.zeros((nv, nv)),
+                     nle=np.zeros(nv))
     return ChainParams(
         parent=parent, kind=kind, axis=axis,
         place_R=np.array([model.jointPlacements[j].rotation for j in joints]).reshape(nv, 3, 3),
@@ -215,13 +219,13 @@ def _cross(ax, ay, az, bx, by, bz):
 
 @njit(cache=True)
 def _kinematics(x, p):
-    """Forward pass: joint frames, S, v, a and the bodies' inertias and Newton-Euler forces into ``p.work``.
+    """Forward pass into ``p.work``: frames, axes, twists, accelerations and each body's inertia and force.
 
     Written with scalar indices only: an array view per body would cost a
     reference count each, more than the arithmetic here.
     """
     w = p.work
-    Rw, pw, Sw, vw, aw, fw, cw, cm, ch, cI = w.R, w.p, w.S, w.v, w.a, w.f, w.c, w.cm, w.ch, w.cI
+    Rw, pw, rw, uw, vw, aw, acw, fw, cm, ch, cI = w.R, w.p, w.r, w.u, w.v, w.a, w.ac, w.f, w.cm, w.ch, w.cI
     parent, kind, axis, PR, pp = p.parent, p.kind, p.axis, p.place_R, p.place_p
     mass, com, inertia = p.mass, p.com, p.inertia
     nv = x.shape[0] // 2
@@ -232,106 +236,104 @@ def _kinematics(x, p):
         qd = x[nv + i]
         par = parent[i]
         if par < 0:
-            for r in range(3):
-                pw[i, r] = pp[i, r]
-                for c in range(3):
-                    A[r, c] = PR[i, r, c]
+            for c in range(3):
+                rw[i, c] = pp[i, c]
+                pw[i, c] = 0.0
+                for e in range(3):
+                    A[c, e] = PR[i, c, e]
+            vx, vy, vz, ox, oy, oz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            ax, ay, az, bx, by, bz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         else:
-            for r in range(3):
-                pw[i, r] = pw[par, r] + Rw[par, r, 0] * pp[i, 0] + Rw[par, r, 1] * pp[i, 1] + Rw[par, r, 2] * pp[i, 2]
-                for c in range(3):
-                    A[r, c] = Rw[par, r, 0] * PR[i, 0, c] + Rw[par, r, 1] * PR[i, 1, c] + Rw[par, r, 2] * PR[i, 2, c]
-        ux, uy, uz = axis[i, 0], axis[i, 1], axis[i, 2]
-        ax = A[0, 0] * ux + A[0, 1] * uy + A[0, 2] * uz  # world axis
-        ay = A[1, 0] * ux + A[1, 1] * uy + A[1, 2] * uz
-        az = A[2, 0] * ux + A[2, 1] * uy + A[2, 2] * uz
+            for c in range(3):
+                rw[i, c] = Rw[par, c, 0] * pp[i, 0] + Rw[par, c, 1] * pp[i, 1] + Rw[par, c, 2] * pp[i, 2]
+                pw[i, c] = pw[par, c]
+                for e in range(3):
+                    A[c, e] = Rw[par, c, 0] * PR[i, 0, e] + Rw[par, c, 1] * PR[i, 1, e] + Rw[par, c, 2] * PR[i, 2, e]
+            vx, vy, vz, ox, oy, oz = vw[par, 0], vw[par, 1], vw[par, 2], vw[par, 3], vw[par, 4], vw[par, 5]
+            ax, ay, az, bx, by, bz = aw[par, 0], aw[par, 1], aw[par, 2], aw[par, 3], aw[par, 4], aw[par, 5]
+        lx, ly, lz = axis[i, 0], axis[i, 1], axis[i, 2]
+        ux = A[0, 0] * lx + A[0, 1] * ly + A[0, 2] * lz  # the axis in world axes
+        uy = A[1, 0] * lx + A[1, 1] * ly + A[1, 2] * lz
+        uz = A[2, 0] * lx + A[2, 1] * ly + A[2, 2] * lz
+        uw[i, 0], uw[i, 1], uw[i, 2] = ux, uy, uz
+        tx, ty, tz = ux * qd, uy * qd, uz * qd  # the joint's rate along its axis
         if kind[i] == REVOLUTE:
-            # R = A exp([u]x q) = A (cos I + sin [u]x + (1 - cos) u u^T)
+            # R = A exp([l]x q) = A (cos I + sin [l]x + (1 - cos) l l^T)
             cq = np.cos(q)
             sq = np.sin(q)
-            for r in range(3):
-                a0, a1, a2 = A[r, 0], A[r, 1], A[r, 2]
-                ar = (1.0 - cq) * (a0 * ux + a1 * uy + a2 * uz)
-                Rw[i, r, 0] = cq * a0 + sq * (a1 * uz - a2 * uy) + ar * ux
-                Rw[i, r, 1] = cq * a1 + sq * (a2 * ux - a0 * uz) + ar * uy
-                Rw[i, r, 2] = cq * a2 + sq * (a0 * uy - a1 * ux) + ar * uz
-            s0, s1, s2 = _cross(pw[i, 0], pw[i, 1], pw[i, 2], ax, ay, az)
-            s3, s4, s5 = ax, ay, az
+            for c in range(3):
+                a0, a1, a2 = A[c, 0], A[c, 1], A[c, 2]
+                al = (1.0 - cq) * (a0 * lx + a1 * ly + a2 * lz)
+                Rw[i, c, 0] = cq * a0 + sq * (a1 * lz - a2 * ly) + al * lx
+                Rw[i, c, 1] = cq * a1 + sq * (a2 * lx - a0 * lz) + al * ly
+                Rw[i, c, 2] = cq * a2 + sq * (a0 * ly - a1 * lx) + al * lz
         else:
-            for r in range(3):
-                for c in range(3):
-                    Rw[i, r, c] = A[r, c]
-            pw[i, 0] += ax * q
-            pw[i, 1] += ay * q
-            pw[i, 2] += az * q
-            s0, s1, s2 = ax, ay, az
-            s3, s4, s5 = 0.0, 0.0, 0.0
-        Sw[i, 0], Sw[i, 1], Sw[i, 2], Sw[i, 3], Sw[i, 4], Sw[i, 5] = s0, s1, s2, s3, s4, s5
-        # velocity v = v_par + S qd, acceleration a = a_par + v_par x (S qd)
-        sx, sy, sz, tx, ty, tz = s0 * qd, s1 * qd, s2 * qd, s3 * qd, s4 * qd, s5 * qd
-        if par < 0:
-            vx, vy, vz, ox, oy, oz = sx, sy, sz, tx, ty, tz
-            for r in range(6):
-                aw[i, r] = 0.0
+            for c in range(3):
+                for e in range(3):
+                    Rw[i, c, e] = A[c, e]
+            rw[i, 0] += ux * q
+            rw[i, 1] += uy * q
+            rw[i, 2] += uz * q
+        rx, ry, rz = rw[i, 0], rw[i, 1], rw[i, 2]
+        pw[i, 0] += rx
+        pw[i, 1] += ry
+        pw[i, 2] += rz
+        # the parent's body point at p_i: v + w x r, a + alpha x r + w x (w x r)
+        e0, e1, e2 = _cross(ox, oy, oz, rx, ry, rz)
+        k0, k1, k2 = _cross(ox, oy, oz, e0, e1, e2)
+        s0, s1, s2 = _cross(bx, by, bz, rx, ry, rz)
+        vx, vy, vz = vx + e0, vy + e1, vz + e2
+        ax, ay, az = ax + s0 + k0, ay + s1 + k1, az + s2 + k2
+        e0, e1, e2 = _cross(ox, oy, oz, tx, ty, tz)  # w_parent x (u qd)
+        if kind[i] == REVOLUTE:
+            ox, oy, oz = ox + tx, oy + ty, oz + tz
+            bx, by, bz = bx + e0, by + e1, bz + e2
         else:
-            vx, vy, vz, ox, oy, oz = vw[par, 0], vw[par, 1], vw[par, 2], vw[par, 3], vw[par, 4], vw[par, 5]
-            l0, l1, l2 = _cross(ox, oy, oz, sx, sy, sz)
-            m0, m1, m2 = _cross(vx, vy, vz, tx, ty, tz)
-            n0, n1, n2 = _cross(ox, oy, oz, tx, ty, tz)
-            aw[i, 0] = aw[par, 0] + l0 + m0
-            aw[i, 1] = aw[par, 1] + l1 + m1
-            aw[i, 2] = aw[par, 2] + l2 + m2
-            aw[i, 3] = aw[par, 3] + n0
-            aw[i, 4] = aw[par, 4] + n1
-            aw[i, 5] = aw[par, 5] + n2
-            vx, vy, vz, ox, oy, oz = vx + sx, vy + sy, vz + sz, ox + tx, oy + ty, oz + tz
+            vx, vy, vz = vx + tx, vy + ty, vz + tz
+            ax, ay, az = ax + 2.0 * e0, ay + 2.0 * e1, az + 2.0 * e2
         vw[i, 0], vw[i, 1], vw[i, 2], vw[i, 3], vw[i, 4], vw[i, 5] = vx, vy, vz, ox, oy, oz
-        # the body's inertia about the origin: c = p + R com, h = m c, I_O = R I_c R^T + m (|c|^2 I - c c^T)
+        aw[i, 0], aw[i, 1], aw[i, 2], aw[i, 3], aw[i, 4], aw[i, 5] = ax, ay, az, bx, by, bz
+        # the body: d = c - p_i = R com, I_c in world axes = R I_c R^T
         mi = mass[i]
         l0, l1, l2 = com[i, 0], com[i, 1], com[i, 2]
-        cx = pw[i, 0] + Rw[i, 0, 0] * l0 + Rw[i, 0, 1] * l1 + Rw[i, 0, 2] * l2
-        cy = pw[i, 1] + Rw[i, 1, 0] * l0 + Rw[i, 1, 1] * l1 + Rw[i, 1, 2] * l2
-        cz = pw[i, 2] + Rw[i, 2, 0] * l0 + Rw[i, 2, 1] * l1 + Rw[i, 2, 2] * l2
-        cw[i, 0], cw[i, 1], cw[i, 2] = cx, cy, cz
-        hx, hy, hz = mi * cx, mi * cy, mi * cz
+        dx = Rw[i, 0, 0] * l0 + Rw[i, 0, 1] * l1 + Rw[i, 0, 2] * l2
+        dy = Rw[i, 1, 0] * l0 + Rw[i, 1, 1] * l1 + Rw[i, 1, 2] * l2
+        dz = Rw[i, 2, 0] * l0 + Rw[i, 2, 1] * l1 + Rw[i, 2, 2] * l2
+        for c in range(3):
+            b0 = Rw[i, c, 0] * inertia[i, 0, 0] + Rw[i, c, 1] * inertia[i, 1, 0] + Rw[i, c, 2] * inertia[i, 2, 0]
+            b1 = Rw[i, c, 0] * inertia[i, 0, 1] + Rw[i, c, 1] * inertia[i, 1, 1] + Rw[i, c, 2] * inertia[i, 2, 1]
+            b2 = Rw[i, c, 0] * inertia[i, 0, 2] + Rw[i, c, 1] * inertia[i, 1, 2] + Rw[i, c, 2] * inertia[i, 2, 2]
+            for e in range(c, 3):
+                cI[i, c, e] = b0 * Rw[i, e, 0] + b1 * Rw[i, e, 1] + b2 * Rw[i, e, 2]
+        I00, I11, I22, I01, I02, I12 = cI[i, 0, 0], cI[i, 1, 1], cI[i, 2, 2], cI[i, 0, 1], cI[i, 0, 2], cI[i, 1, 2]
+        # Newton-Euler about the centre of mass: f = m (a_c - g), n_c = I alpha + w x (I w); moment about p_i
+        e0, e1, e2 = _cross(ox, oy, oz, dx, dy, dz)
+        k0, k1, k2 = _cross(ox, oy, oz, e0, e1, e2)
+        s0, s1, s2 = _cross(bx, by, bz, dx, dy, dz)
+        cx, cy, cz = ax + s0 + k0, ay + s1 + k1, az + s2 + k2
+        acw[i, 0], acw[i, 1], acw[i, 2] = cx, cy, cz
+        f0, f1, f2 = mi * (cx - gx), mi * (cy - gy), mi * (cz - gz)
+        j0 = I00 * ox + I01 * oy + I02 * oz
+        j1 = I01 * ox + I11 * oy + I12 * oz
+        j2 = I02 * ox + I12 * oy + I22 * oz
+        e0, e1, e2 = _cross(ox, oy, oz, j0, j1, j2)
+        k0, k1, k2 = _cross(dx, dy, dz, f0, f1, f2)
+        fw[i, 0], fw[i, 1], fw[i, 2] = f0, f1, f2
+        fw[i, 3] = I00 * bx + I01 * by + I02 * bz + e0 + k0
+        fw[i, 4] = I01 * bx + I11 * by + I12 * bz + e1 + k1
+        fw[i, 5] = I02 * bx + I12 * by + I22 * bz + e2 + k2
+        # its inertia about p_i: h = m d, I_p = I_c + m (|d|^2 I - d d^T)
         cm[i] = mi
-        ch[i, 0], ch[i, 1], ch[i, 2] = hx, hy, hz
-        for r in range(3):
-            b0 = Rw[i, r, 0] * inertia[i, 0, 0] + Rw[i, r, 1] * inertia[i, 1, 0] + Rw[i, r, 2] * inertia[i, 2, 0]
-            b1 = Rw[i, r, 0] * inertia[i, 0, 1] + Rw[i, r, 1] * inertia[i, 1, 1] + Rw[i, r, 2] * inertia[i, 2, 1]
-            b2 = Rw[i, r, 0] * inertia[i, 0, 2] + Rw[i, r, 1] * inertia[i, 1, 2] + Rw[i, r, 2] * inertia[i, 2, 2]
-            for c in range(r, 3):
-                cI[i, r, c] = b0 * Rw[i, c, 0] + b1 * Rw[i, c, 1] + b2 * Rw[i, c, 2]
-        cc = cx * cx + cy * cy + cz * cz
-        I00 = cI[i, 0, 0] + mi * (cc - cx * cx)
-        I11 = cI[i, 1, 1] + mi * (cc - cy * cy)
-        I22 = cI[i, 2, 2] + mi * (cc - cz * cz)
-        I01 = cI[i, 0, 1] - mi * cx * cy
-        I02 = cI[i, 0, 2] - mi * cx * cz
-        I12 = cI[i, 1, 2] - mi * cy * cz
-        cI[i, 0, 0], cI[i, 1, 1], cI[i, 2, 2] = I00, I11, I22
+        ch[i, 0], ch[i, 1], ch[i, 2] = mi * dx, mi * dy, mi * dz
+        dd = dx * dx + dy * dy + dz * dz
+        I01 -= mi * dx * dy
+        I02 -= mi * dx * dz
+        I12 -= mi * dy * dz
+        cI[i, 0, 0] = I00 + mi * (dd - dx * dx)
+        cI[i, 1, 1] = I11 + mi * (dd - dy * dy)
+        cI[i, 2, 2] = I22 + mi * (dd - dz * dz)
         cI[i, 0, 1], cI[i, 0, 2], cI[i, 1, 2] = I01, I02, I12
         cI[i, 1, 0], cI[i, 2, 0], cI[i, 2, 1] = I01, I02, I12
-        # Newton-Euler: f = Y (a - g) + v x* (Y v), with Y m = (m v - h x w, h x v + I w)
-        e0, e1, e2 = _cross(hx, hy, hz, ox, oy, oz)
-        yv0, yv1, yv2 = mi * vx - e0, mi * vy - e1, mi * vz - e2
-        e0, e1, e2 = _cross(hx, hy, hz, vx, vy, vz)
-        yw0 = e0 + I00 * ox + I01 * oy + I02 * oz
-        yw1 = e1 + I01 * ox + I11 * oy + I12 * oz
-        yw2 = e2 + I02 * ox + I12 * oy + I22 * oz
-        bx, by, bz = aw[i, 0] - gx, aw[i, 1] - gy, aw[i, 2] - gz
-        ex, ey, ez = aw[i, 3], aw[i, 4], aw[i, 5]
-        e0, e1, e2 = _cross(hx, hy, hz, ex, ey, ez)
-        g0, g1, g2 = _cross(hx, hy, hz, bx, by, bz)
-        k0, k1, k2 = _cross(ox, oy, oz, yv0, yv1, yv2)  # v x* (f, n) = (w x f, w x n + v x f)
-        r0, r1, r2 = _cross(ox, oy, oz, yw0, yw1, yw2)
-        t0, t1, t2 = _cross(vx, vy, vz, yv0, yv1, yv2)
-        fw[i, 0] = mi * bx - e0 + k0
-        fw[i, 1] = mi * by - e1 + k1
-        fw[i, 2] = mi * bz - e2 + k2
-        fw[i, 3] = g0 + I00 * ex + I01 * ey + I02 * ez + r0 + t0
-        fw[i, 4] = g1 + I01 * ex + I11 * ey + I12 * ez + r1 + t1
-        fw[i, 5] = g2 + I02 * ex + I12 * ey + I22 * ez + r2 + t2
 
 
 @njit(cache=True)
@@ -339,37 +341,65 @@ def _mass_bias(x, p, M, nle):
     """Both passes: the mass matrix into M (nv, nv) and the bias forces with gravity into nle (nv,)."""
     _kinematics(x, p)
     w = p.work
-    Sw, fw, cm, ch, cI = w.S, w.f, w.cm, w.ch, w.cI
-    parent = p.parent
+    pw, rw, uw, fw, cm, ch, cI = w.p, w.r, w.u, w.f, w.cm, w.ch, w.cI
+    parent, kind = p.parent, p.kind
     nv = x.shape[0] // 2
     M[:, :] = 0.0  # entries between joints on different branches stay zero
     for i in range(nv - 1, -1, -1):
-        sx, sy, sz, tx, ty, tz = Sw[i, 0], Sw[i, 1], Sw[i, 2], Sw[i, 3], Sw[i, 4], Sw[i, 5]
-        nle[i] = sx * fw[i, 0] + sy * fw[i, 1] + sz * fw[i, 2] + tx * fw[i, 3] + ty * fw[i, 4] + tz * fw[i, 5]
-        # the composite inertia (complete: children come after their parent) times S_i
+        ux, uy, uz = uw[i, 0], uw[i, 1], uw[i, 2]
+        f0, f1, f2, n0, n1, n2 = fw[i, 0], fw[i, 1], fw[i, 2], fw[i, 3], fw[i, 4], fw[i, 5]
         mc = cm[i]
         hx, hy, hz = ch[i, 0], ch[i, 1], ch[i, 2]
-        e0, e1, e2 = _cross(hx, hy, hz, tx, ty, tz)
-        f0, f1, f2 = mc * sx - e0, mc * sy - e1, mc * sz - e2
-        e0, e1, e2 = _cross(hx, hy, hz, sx, sy, sz)
-        n0 = e0 + cI[i, 0, 0] * tx + cI[i, 0, 1] * ty + cI[i, 0, 2] * tz
-        n1 = e1 + cI[i, 1, 0] * tx + cI[i, 1, 1] * ty + cI[i, 1, 2] * tz
-        n2 = e2 + cI[i, 2, 0] * tx + cI[i, 2, 1] * ty + cI[i, 2, 2] * tz
+        # the composite inertia (complete: children come after their parent) times the joint's motion
+        if kind[i] == REVOLUTE:
+            nle[i] = ux * n0 + uy * n1 + uz * n2
+            g0, g1, g2 = _cross(ux, uy, uz, hx, hy, hz)  # (u x h, I_p u)
+            m0 = cI[i, 0, 0] * ux + cI[i, 0, 1] * uy + cI[i, 0, 2] * uz
+            m1 = cI[i, 1, 0] * ux + cI[i, 1, 1] * uy + cI[i, 1, 2] * uz
+            m2 = cI[i, 2, 0] * ux + cI[i, 2, 1] * uy + cI[i, 2, 2] * uz
+        else:
+            nle[i] = ux * f0 + uy * f1 + uz * f2
+            g0, g1, g2 = mc * ux, mc * uy, mc * uz  # (m u, h x u)
+            m0, m1, m2 = _cross(hx, hy, hz, ux, uy, uz)
         j = i
-        while j >= 0:
-            val = Sw[j, 0] * f0 + Sw[j, 1] * f1 + Sw[j, 2] * f2 + Sw[j, 3] * n0 + Sw[j, 4] * n1 + Sw[j, 5] * n2
+        while j >= 0:  # joint j's component of that force, moment taken about p_j
+            if kind[j] == REVOLUTE:
+                e0, e1, e2 = _cross(pw[i, 0] - pw[j, 0], pw[i, 1] - pw[j, 1], pw[i, 2] - pw[j, 2], g0, g1, g2)
+                val = uw[j, 0] * (m0 + e0) + uw[j, 1] * (m1 + e1) + uw[j, 2] * (m2 + e2)
+            else:
+                val = uw[j, 0] * g0 + uw[j, 1] * g1 + uw[j, 2] * g2
             M[i, j] = val
             M[j, i] = val
             j = parent[j]
         par = parent[i]
-        if par >= 0:
-            for r in range(6):
-                fw[par, r] += fw[i, r]
+        if par >= 0:  # move the subtree's force and inertia to the parent's origin: r = p_i - p_par
+            rx, ry, rz = rw[i, 0], rw[i, 1], rw[i, 2]
+            e0, e1, e2 = _cross(rx, ry, rz, f0, f1, f2)
+            fw[par, 0] += f0
+            fw[par, 1] += f1
+            fw[par, 2] += f2
+            fw[par, 3] += n0 + e0
+            fw[par, 4] += n1 + e1
+            fw[par, 5] += n2 + e2
+            # I_par = I_p + 2 (r.h) I - h r^T - r h^T + m (|r|^2 I - r r^T), h_par = h + m r
+            rh = rx * hx + ry * hy + rz * hz
+            rr = rx * rx + ry * ry + rz * rz
+            cI[par, 0, 0] += cI[i, 0, 0] + 2.0 * (rh - rx * hx) + mc * (rr - rx * rx)
+            cI[par, 1, 1] += cI[i, 1, 1] + 2.0 * (rh - ry * hy) + mc * (rr - ry * ry)
+            cI[par, 2, 2] += cI[i, 2, 2] + 2.0 * (rh - rz * hz) + mc * (rr - rz * rz)
+            s01 = cI[i, 0, 1] - hx * ry - rx * hy - mc * rx * ry
+            s02 = cI[i, 0, 2] - hx * rz - rx * hz - mc * rx * rz
+            s12 = cI[i, 1, 2] - hy * rz - ry * hz - mc * ry * rz
+            cI[par, 0, 1] += s01
+            cI[par, 1, 0] += s01
+            cI[par, 0, 2] += s02
+            cI[par, 2, 0] += s02
+            cI[par, 1, 2] += s12
+            cI[par, 2, 1] += s12
+            ch[par, 0] += hx + mc * rx
+            ch[par, 1] += hy + mc * ry
+            ch[par, 2] += hz + mc * rz
             cm[par] += mc
-            for r in range(3):
-                ch[par, r] += ch[i, r]
-                for c in range(3):
-                    cI[par, r, c] += cI[i, r, c]
 
 
 @njit(cache=True)
@@ -398,17 +428,16 @@ def chain_forward(x, tau, p):
 
 @njit(cache=True)
 def _tip_pose(p):
-    """Tip orientation (3, 3) and position (3,) [m] from the joint frames of the last :func:`_kinematics`."""
+    """Tip orientation (3, 3) and offset from its joint's origin (3,) [m], from the last :func:`_kinematics`."""
     w = p.work
     t = p.tip_joint
     R = np.empty((3, 3))
-    pos = np.empty(3)
-    Rt = w.R[t]
-    for r in range(3):
-        pos[r] = w.p[t, r] + Rt[r, 0] * p.tip_p[0] + Rt[r, 1] * p.tip_p[1] + Rt[r, 2] * p.tip_p[2]
-        for c in range(3):
-            R[r, c] = Rt[r, 0] * p.tip_R[0, c] + Rt[r, 1] * p.tip_R[1, c] + Rt[r, 2] * p.tip_R[2, c]
-    return R, pos
+    d = np.empty(3)
+    for c in range(3):
+        d[c] = w.R[t, c, 0] * p.tip_p[0] + w.R[t, c, 1] * p.tip_p[1] + w.R[t, c, 2] * p.tip_p[2]
+        for e in range(3):
+            R[c, e] = w.R[t, c, 0] * p.tip_R[0, e] + w.R[t, c, 1] * p.tip_R[1, e] + w.R[t, c, 2] * p.tip_R[2, e]
+    return R, d
 
 
 @njit(cache=True)
@@ -417,77 +446,77 @@ def chain_terms(x, p):
 
     The same terms as :func:`flexbase.dynamics.pinocchio.pinocchio_terms`:
     M (nv, nv), nle (nv,) with gravity, the tip Jacobian Jt (m, nv)
-    (world-aligned, at the tip; for the pose task its last three rows are
+    (world axes, at the tip; for the pose task its last three rows are
     angular), its drift Jtdv (m,), the tip (m,) (position [m]; for the pose
     task then the rotation vector log3(R R0^T) [rad]), the arm's centre of
     mass (3,) [m], its Jacobian Jc (3, nv) and drift Jcdv (3,) [m/s^2].
     Every array is freshly allocated.
     """
     w = p.work
+    pw, uw, cm, ch = w.p, w.u, w.cm, w.ch
     nv = x.shape[0] // 2
     m = p.m
     M = np.empty((nv, nv))
     nle = np.empty(nv)
     _mass_bias(x, p, M, nle)
-    R, pos = _tip_pose(p)
-    px, py, pz = pos[0], pos[1], pos[2]
+    t = p.tip_joint
+    R, d = _tip_pose(p)
+    px, py, pz = pw[t, 0] + d[0], pw[t, 1] + d[1], pw[t, 2] + d[2]
     Jt = np.zeros((m, nv))
-    j = p.tip_joint
-    while j >= 0:  # the tip's support: velocity of the tip point (v + w x p) and w
-        S = w.S[j]
-        e0, e1, e2 = _cross(S[3], S[4], S[5], px, py, pz)
-        lin = (S[0] + e0, S[1] + e1, S[2] + e2)
-        for r in range(min(m, 3)):
-            Jt[r, j] = lin[r]
-        if m == 6:
-            Jt[3, j], Jt[4, j], Jt[5, j] = S[3], S[4], S[5]
+    j = t
+    while j >= 0:  # the tip's support: the velocity of the tip point, then the angular velocity
+        ux, uy, uz = uw[j, 0], uw[j, 1], uw[j, 2]
+        if p.kind[j] == REVOLUTE:
+            col = _cross(ux, uy, uz, px - pw[j, 0], py - pw[j, 1], pz - pw[j, 2])
+            if m == 6:
+                Jt[3, j], Jt[4, j], Jt[5, j] = ux, uy, uz
+        else:
+            col = (ux, uy, uz)
+        for c in range(min(m, 3)):
+            Jt[c, j] = col[c]
         j = p.parent[j]
-    # classical acceleration of the tip point: a + alpha x p + w x (v + w x p)
-    V = w.v[p.tip_joint]
-    Ac = w.a[p.tip_joint]
-    e0, e1, e2 = _cross(V[3], V[4], V[5], px, py, pz)
-    k0, k1, k2 = _cross(V[3], V[4], V[5], V[0] + e0, V[1] + e1, V[2] + e2)
-    e0, e1, e2 = _cross(Ac[3], Ac[4], Ac[5], px, py, pz)
-    drift = (Ac[0] + e0 + k0, Ac[1] + e1 + k1, Ac[2] + e2 + k2)
+    # the tip point's classical acceleration: a + alpha x d + w x (w x d)
+    V = w.v
+    Ac = w.a
+    e0, e1, e2 = _cross(V[t, 3], V[t, 4], V[t, 5], d[0], d[1], d[2])
+    k0, k1, k2 = _cross(V[t, 3], V[t, 4], V[t, 5], e0, e1, e2)
+    s0, s1, s2 = _cross(Ac[t, 3], Ac[t, 4], Ac[t, 5], d[0], d[1], d[2])
+    drift = (Ac[t, 0] + s0 + k0, Ac[t, 1] + s1 + k1, Ac[t, 2] + s2 + k2)
+    pos = (px, py, pz)
     Jtdv = np.empty(m)
     tip = np.empty(m)
-    for r in range(min(m, 3)):
-        Jtdv[r] = drift[r]
-        tip[r] = pos[r]
+    for c in range(min(m, 3)):
+        Jtdv[c] = drift[c]
+        tip[c] = pos[c]
     if m == 6:
-        Jtdv[3], Jtdv[4], Jtdv[5] = Ac[3], Ac[4], Ac[5]
+        Jtdv[3], Jtdv[4], Jtdv[5] = Ac[t, 3], Ac[t, 4], Ac[t, 5]
         psi = log3(mm(R, p.R0.T))
         tip[3], tip[4], tip[5] = psi[0], psi[1], psi[2]
-    # the arm's centre of mass from its subtree's composite inertia; columns from the subtrees' composites
+    # the arm's centre of mass; column j from the composite of the arm bodies it moves (com_src), about p_j
     root = p.arm_root
-    total = w.cm[root]
+    total = cm[root]
     com = np.empty(3)
-    for r in range(3):
-        com[r] = w.ch[root, r] / total
+    for c in range(3):
+        com[c] = pw[root, c] + ch[root, c] / total
     Jc = np.zeros((3, nv))
     for j in range(nv):
         src = p.com_src[j]
         if src >= 0:
-            S = w.S[j]
-            h = w.ch[src]
-            e0, e1, e2 = _cross(S[3], S[4], S[5], h[0], h[1], h[2])
-            mc = w.cm[src]
-            Jc[0, j] = (mc * S[0] + e0) / total
-            Jc[1, j] = (mc * S[1] + e1) / total
-            Jc[2, j] = (mc * S[2] + e2) / total
+            mc = cm[src]
+            ux, uy, uz = uw[j, 0], uw[j, 1], uw[j, 2]
+            if p.kind[j] == REVOLUTE:
+                col = _cross(ux, uy, uz, ch[src, 0] + mc * (pw[src, 0] - pw[j, 0]),
+                             ch[src, 1] + mc * (pw[src, 1] - pw[j, 1]), ch[src, 2] + mc * (pw[src, 2] - pw[j, 2]))
+            else:
+                col = (mc * ux, mc * uy, mc * uz)
+            for c in range(3):
+                Jc[c, j] = col[c] / total
     Jcdv = np.zeros(3)
-    for i in range(nv):  # sum of m_i times each arm body's classical CoM acceleration
-        if p.com_src[i] == i:
-            V = w.v[i]
-            Ac = w.a[i]
-            cx, cy, cz = w.c[i, 0], w.c[i, 1], w.c[i, 2]
-            e0, e1, e2 = _cross(V[3], V[4], V[5], cx, cy, cz)
-            k0, k1, k2 = _cross(V[3], V[4], V[5], V[0] + e0, V[1] + e1, V[2] + e2)
-            e0, e1, e2 = _cross(Ac[3], Ac[4], Ac[5], cx, cy, cz)
+    for i in range(nv):
+        if p.com_src[i] == i:  # an arm body
             f = p.mass[i] / total
-            Jcdv[0] += f * (Ac[0] + e0 + k0)
-            Jcdv[1] += f * (Ac[1] + e1 + k1)
-            Jcdv[2] += f * (Ac[2] + e2 + k2)
+            for c in range(3):
+                Jcdv[c] += f * w.ac[i, c]
     return Terms(M, nle, Jt, Jtdv, tip, com, Jc, Jcdv)
 
 
