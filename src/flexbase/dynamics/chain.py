@@ -217,7 +217,7 @@ def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _kinematics(x, p):
     """Forward pass into ``p.work``: frames, axes, twists, accelerations and each body's inertia and force.
 
@@ -336,7 +336,7 @@ def _kinematics(x, p):
         cI[i, 1, 0], cI[i, 2, 0], cI[i, 2, 1] = I01, I02, I12
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mass_bias(x, p, M, nle):
     """Both passes: the mass matrix into M (nv, nv) and the bias forces with gravity into nle (nv,)."""
     _kinematics(x, p)
@@ -426,7 +426,7 @@ def chain_forward(x, tau, p):
     return f
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tip_pose(p):
     """Tip orientation (3, 3) and offset from its joint's origin (3,) [m], from the last :func:`_kinematics`."""
     w = p.work
