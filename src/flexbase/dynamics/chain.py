@@ -230,7 +230,6 @@ def _kinematics(x, p):
     mass, com, inertia = p.mass, p.com, p.inertia
     nv = x.shape[0] // 2
     gx, gy, gz = p.gravity[0], p.gravity[1], p.gravity[2]
-    A = np.empty((3, 3))  # parent orientation times the joint placement
     for i in range(nv):
         q = x[i]
         qd = x[nv + i]
@@ -240,7 +239,7 @@ def _kinematics(x, p):
                 rw[i, c] = pp[i, c]
                 pw[i, c] = 0.0
                 for e in range(3):
-                    A[c, e] = PR[i, c, e]
+                    Rw[i, c, e] = PR[i, c, e]  # A: the parent's orientation times the placement's
             vx, vy, vz, ox, oy, oz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
             ax, ay, az, bx, by, bz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         else:
@@ -248,29 +247,26 @@ def _kinematics(x, p):
                 rw[i, c] = Rw[par, c, 0] * pp[i, 0] + Rw[par, c, 1] * pp[i, 1] + Rw[par, c, 2] * pp[i, 2]
                 pw[i, c] = pw[par, c]
                 for e in range(3):
-                    A[c, e] = Rw[par, c, 0] * PR[i, 0, e] + Rw[par, c, 1] * PR[i, 1, e] + Rw[par, c, 2] * PR[i, 2, e]
+                    Rw[i, c, e] = Rw[par, c, 0] * PR[i, 0, e] + Rw[par, c, 1] * PR[i, 1, e] + Rw[par, c, 2] * PR[i, 2, e]
             vx, vy, vz, ox, oy, oz = vw[par, 0], vw[par, 1], vw[par, 2], vw[par, 3], vw[par, 4], vw[par, 5]
             ax, ay, az, bx, by, bz = aw[par, 0], aw[par, 1], aw[par, 2], aw[par, 3], aw[par, 4], aw[par, 5]
         lx, ly, lz = axis[i, 0], axis[i, 1], axis[i, 2]
-        ux = A[0, 0] * lx + A[0, 1] * ly + A[0, 2] * lz  # the axis in world axes
-        uy = A[1, 0] * lx + A[1, 1] * ly + A[1, 2] * lz
-        uz = A[2, 0] * lx + A[2, 1] * ly + A[2, 2] * lz
+        ux = Rw[i, 0, 0] * lx + Rw[i, 0, 1] * ly + Rw[i, 0, 2] * lz  # the axis in world axes
+        uy = Rw[i, 1, 0] * lx + Rw[i, 1, 1] * ly + Rw[i, 1, 2] * lz
+        uz = Rw[i, 2, 0] * lx + Rw[i, 2, 1] * ly + Rw[i, 2, 2] * lz
         uw[i, 0], uw[i, 1], uw[i, 2] = ux, uy, uz
         tx, ty, tz = ux * qd, uy * qd, uz * qd  # the joint's rate along its axis
         if kind[i] == REVOLUTE:
-            # R = A exp([l]x q) = A (cos I + sin [l]x + (1 - cos) l l^T)
+            # R = A exp([l]x q) = A (cos I + sin [l]x + (1 - cos) l l^T), row by row in place
             cq = np.cos(q)
             sq = np.sin(q)
             for c in range(3):
-                a0, a1, a2 = A[c, 0], A[c, 1], A[c, 2]
+                a0, a1, a2 = Rw[i, c, 0], Rw[i, c, 1], Rw[i, c, 2]
                 al = (1.0 - cq) * (a0 * lx + a1 * ly + a2 * lz)
                 Rw[i, c, 0] = cq * a0 + sq * (a1 * lz - a2 * ly) + al * lx
                 Rw[i, c, 1] = cq * a1 + sq * (a2 * lx - a0 * lz) + al * ly
                 Rw[i, c, 2] = cq * a2 + sq * (a0 * ly - a1 * lx) + al * lz
         else:
-            for c in range(3):
-                for e in range(3):
-                    Rw[i, c, e] = A[c, e]
             rw[i, 0] += ux * q
             rw[i, 1] += uy * q
             rw[i, 2] += uz * q
@@ -426,18 +422,15 @@ def chain_forward(x, tau, p):
     return f
 
 
-@njit(cache=True, inline="always")
-def _tip_pose(p):
-    """Tip orientation (3, 3) and offset from its joint's origin (3,) [m], from the last :func:`_kinematics`."""
-    w = p.work
-    t = p.tip_joint
+@njit(cache=True)
+def _tip_rotation(p):
+    """Tip orientation (3, 3), from the joint frames of the last :func:`_kinematics`."""
+    Rw, t, T = p.work.R, p.tip_joint, p.tip_R
     R = np.empty((3, 3))
-    d = np.empty(3)
     for c in range(3):
-        d[c] = w.R[t, c, 0] * p.tip_p[0] + w.R[t, c, 1] * p.tip_p[1] + w.R[t, c, 2] * p.tip_p[2]
         for e in range(3):
-            R[c, e] = w.R[t, c, 0] * p.tip_R[0, e] + w.R[t, c, 1] * p.tip_R[1, e] + w.R[t, c, 2] * p.tip_R[2, e]
-    return R, d
+            R[c, e] = Rw[t, c, 0] * T[0, e] + Rw[t, c, 1] * T[1, e] + Rw[t, c, 2] * T[2, e]
+    return R
 
 
 @njit(cache=True)
@@ -460,8 +453,11 @@ def chain_terms(x, p):
     nle = np.empty(nv)
     _mass_bias(x, p, M, nle)
     t = p.tip_joint
-    R, d = _tip_pose(p)
-    px, py, pz = pw[t, 0] + d[0], pw[t, 1] + d[1], pw[t, 2] + d[2]
+    Rw, tp = w.R, p.tip_p
+    dx = Rw[t, 0, 0] * tp[0] + Rw[t, 0, 1] * tp[1] + Rw[t, 0, 2] * tp[2]  # the tip's offset from its joint
+    dy = Rw[t, 1, 0] * tp[0] + Rw[t, 1, 1] * tp[1] + Rw[t, 1, 2] * tp[2]
+    dz = Rw[t, 2, 0] * tp[0] + Rw[t, 2, 1] * tp[1] + Rw[t, 2, 2] * tp[2]
+    px, py, pz = pw[t, 0] + dx, pw[t, 1] + dy, pw[t, 2] + dz
     Jt = np.zeros((m, nv))
     j = t
     while j >= 0:  # the tip's support: the velocity of the tip point, then the angular velocity
@@ -478,9 +474,9 @@ def chain_terms(x, p):
     # the tip point's classical acceleration: a + alpha x d + w x (w x d)
     V = w.v
     Ac = w.a
-    e0, e1, e2 = _cross(V[t, 3], V[t, 4], V[t, 5], d[0], d[1], d[2])
+    e0, e1, e2 = _cross(V[t, 3], V[t, 4], V[t, 5], dx, dy, dz)
     k0, k1, k2 = _cross(V[t, 3], V[t, 4], V[t, 5], e0, e1, e2)
-    s0, s1, s2 = _cross(Ac[t, 3], Ac[t, 4], Ac[t, 5], d[0], d[1], d[2])
+    s0, s1, s2 = _cross(Ac[t, 3], Ac[t, 4], Ac[t, 5], dx, dy, dz)
     drift = (Ac[t, 0] + s0 + k0, Ac[t, 1] + s1 + k1, Ac[t, 2] + s2 + k2)
     pos = (px, py, pz)
     Jtdv = np.empty(m)
@@ -490,7 +486,7 @@ def chain_terms(x, p):
         tip[c] = pos[c]
     if m == 6:
         Jtdv[3], Jtdv[4], Jtdv[5] = Ac[t, 3], Ac[t, 4], Ac[t, 5]
-        psi = log3(mm(R, p.R0.T))
+        psi = log3(mm(_tip_rotation(p), p.R0.T))
         tip[3], tip[4], tip[5] = psi[0], psi[1], psi[2]
     # the arm's centre of mass; column j from the composite of the arm bodies it moves (com_src), about p_j
     root = p.arm_root
@@ -521,11 +517,11 @@ def chain_terms(x, p):
 
 
 @njit(cache=True)
-def _tip_rotation(x, p):
+def _tip_rotation_at(x, p):
     _kinematics(x, p)
-    return _tip_pose(p)[0]
+    return _tip_rotation(p)
 
 
 def set_chain_orientation_origin(p: ChainParams, x: np.ndarray) -> None:
     """Measure the pose task's rotation vector from the tip orientation at state ``x`` (2 nv,): writes ``p.R0``."""
-    p.R0[:] = _tip_rotation(np.asarray(x, dtype=float), p)
+    p.R0[:] = _tip_rotation_at(np.asarray(x, dtype=float), p)
