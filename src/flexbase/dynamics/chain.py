@@ -205,10 +205,10 @@ def chain_params(pm) -> ChainParams:
         com=np.array([model.inertias[j].lever for j in joints]).reshape(nv, 3),
         inertia=np.array([model.inertias[j].inertia for j in joints]).reshape(nv, 3, 3),
         gravity=np.array(model.gravity.linear, dtype=float),
-        tip_joint=int(frame.parentJoint) - 1, tip_R=np.array(frame.placement.rotation),
+        tip_joint=int(frame.parentJoint) - 1, tip_R=np.array(frame.placement.rotation, order="C"),
         tip_p=np.array(frame.placement.translation), com_src=com_src, arm_root=arm,
         K_b=np.ascontiguousarray(pm.K_b, dtype=float), D_b=np.ascontiguousarray(pm.D_b, dtype=float),
-        D_m=np.array(pm.D_m, dtype=float), m=int(pm.m), R0=np.array(pm.R0, dtype=float), work=work,
+        D_m=np.array(pm.D_m, dtype=float), m=int(pm.m), R0=np.array(pm.R0, dtype=float, order="C"), work=work,
     )
 
 
@@ -447,6 +447,7 @@ def chain_terms(x, p):
     """
     w = p.work
     pw, uw, cm, ch = w.p, w.u, w.cm, w.ch
+    parent, kind, com_src = p.parent, p.kind, p.com_src
     nv = x.shape[0] // 2
     m = p.m
     M = np.empty((nv, nv))
@@ -462,7 +463,7 @@ def chain_terms(x, p):
     j = t
     while j >= 0:  # the tip's support: the velocity of the tip point, then the angular velocity
         ux, uy, uz = uw[j, 0], uw[j, 1], uw[j, 2]
-        if p.kind[j] == REVOLUTE:
+        if kind[j] == REVOLUTE:
             col = _cross(ux, uy, uz, px - pw[j, 0], py - pw[j, 1], pz - pw[j, 2])
             if m == 6:
                 Jt[3, j], Jt[4, j], Jt[5, j] = ux, uy, uz
@@ -470,7 +471,7 @@ def chain_terms(x, p):
             col = (ux, uy, uz)
         for c in range(min(m, 3)):
             Jt[c, j] = col[c]
-        j = p.parent[j]
+        j = parent[j]
     # the tip point's classical acceleration: a + alpha x d + w x (w x d)
     V = w.v
     Ac = w.a
@@ -496,11 +497,11 @@ def chain_terms(x, p):
         com[c] = pw[root, c] + ch[root, c] / total
     Jc = np.zeros((3, nv))
     for j in range(nv):
-        src = p.com_src[j]
+        src = com_src[j]
         if src >= 0:
             mc = cm[src]
             ux, uy, uz = uw[j, 0], uw[j, 1], uw[j, 2]
-            if p.kind[j] == REVOLUTE:
+            if kind[j] == REVOLUTE:
                 col = _cross(ux, uy, uz, ch[src, 0] + mc * (pw[src, 0] - pw[j, 0]),
                              ch[src, 1] + mc * (pw[src, 1] - pw[j, 1]), ch[src, 2] + mc * (pw[src, 2] - pw[j, 2]))
             else:
@@ -509,7 +510,7 @@ def chain_terms(x, p):
                 Jc[c, j] = col[c] / total
     Jcdv = np.zeros(3)
     for i in range(nv):
-        if p.com_src[i] == i:  # an arm body
+        if com_src[i] == i:  # an arm body
             f = p.mass[i] / total
             for c in range(3):
                 Jcdv[c] += f * w.ac[i, c]
