@@ -1,13 +1,15 @@
 """Per-call time of the compiled chain dynamics against Pinocchio, on flex7 (k = 4, n = 7, nv = 11).
 
-    PYTHONPATH=src NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_chain.py [--robot PATH] [--repeats 7]
+    PYTHONPATH=src NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/bench_chain.py [--robot PATH] [--repeats 400]
 
 Both run in this process over the same 64 seeded random states (gravity on,
 [0, 0, -9.81] m/s^2).  ``chain_forward`` and ``chain_terms`` are timed
 inside a compiled loop (how the closed loop calls them: no Python per call)
 and from Python; Pinocchio from Python (its only way in): ``pin.aba``
 alone and the project's ``pinocchio_forward`` / ``pinocchio_terms``.  Each
-row: best and median over the repeats of the mean per call.  The last rows
+row: best and median over the repeats of the mean per call in a short
+window (500 compiled calls, 50 from Python: short enough that the best
+window on a shared machine is rarely interrupted).  The last rows
 add one ``terms`` and four ``forward`` calls: the dynamics of one closed-loop
 control step with RK4 (issue 9 point 3 allows 20 us for the whole step).
 """
@@ -69,7 +71,7 @@ def _python_loop(fn, states):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robot", type=Path, default=FLEX7)
-    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--repeats", type=int, default=400)
     args = ap.parse_args()
     robot = dataclasses.replace(load_robot_toml(args.robot), gravity=np.array([0.0, 0.0, -9.81]))
     pm = build_pinocchio(robot)
@@ -81,7 +83,7 @@ def main() -> None:
     TAU = rng.normal(scale=5.0, size=(64, n))
     F = np.array([np.concatenate([np.zeros(k), tau]) for tau in TAU])
     model, data = pm.model, pm.data
-    fast, slow = 200_000, 20_000
+    fast, slow = 500, 50
     rows = [
         ("chain_forward", "compiled loop", _per_call(lambda c: _loop_forward(X, TAU, p, c), fast, args.repeats)),
         ("chain_terms", "compiled loop", _per_call(lambda c: _loop_terms(X, p, c), fast, args.repeats)),
@@ -90,7 +92,7 @@ def main() -> None:
         ("pin.aba", "from Python", _per_call(_python_loop(lambda x, f: pin.aba(model, data, x[:nv], x[nv:], f),
                                                           list(zip(X, F))), slow, args.repeats)),
         ("pinocchio_forward", "from Python", _per_call(_python_loop(pinocchio_forward, [(x, t, pm) for x, t in zip(X, TAU)]), slow, args.repeats)),
-        ("pinocchio_terms", "from Python", _per_call(_python_loop(pinocchio_terms, [(x, pm) for x in X]), slow // 4, args.repeats)),
+        ("pinocchio_terms", "from Python", _per_call(_python_loop(pinocchio_terms, [(x, pm) for x in X]), slow, args.repeats)),
     ]
     times = {(name, how): t for name, how, t in rows}
     for label, terms, forward in (("chain_terms + 4 chain_forward", ("chain_terms", "compiled loop"), ("chain_forward", "compiled loop")),
@@ -102,6 +104,7 @@ def main() -> None:
     print("|---|---|---|---|")
     for name, how, (best, med) in rows:
         print(f"| {name} | {how} | {1e6 * best:.2f} | {1e6 * med:.2f} |")
+
 
 if __name__ == "__main__":
     main()
