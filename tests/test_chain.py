@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flexbase.dynamics.chain import chain_forward, chain_params, chain_terms, set_chain_orientation_origin
+from flexbase.dynamics.chain import chain_forward, chain_params, chain_terms
 from flexbase.dynamics.pinocchio import (PinocchioModel, build_pinocchio, pinocchio_forward, pinocchio_terms,
                                          set_orientation_origin)
 from flexbase.errors import FlexbaseError
@@ -48,14 +48,14 @@ def robot_name(request):
 
 @pytest.fixture(params=list(GRAVITY))
 def models(request, robot_name, tmp_path):
-    """(robot, PinocchioModel, ChainParams), the pose task's orientation origin set on both at a random state."""
+    """(robot, PinocchioModel, ChainParams), the pose task's orientation origin set (on both) at a random state."""
     robot = dataclasses.replace(_robot(robot_name, tmp_path), gravity=GRAVITY[request.param])
     pm = build_pinocchio(robot)
     p = chain_params(pm)
     if robot.m == 6:
         x0 = random_states(robot, 1, seed=20)[0]
         set_orientation_origin(pm, x0)
-        set_chain_orientation_origin(p, x0)
+        assert not np.allclose(p.R0, np.eye(3))
     return robot, pm, p
 
 
@@ -65,7 +65,6 @@ def test_shipped_robots_are_covered():
 
 def test_terms_equal_pinocchio(models):
     robot, pm, p = models
-    np.testing.assert_allclose(p.R0, pm.R0, rtol=0, atol=1e-12)
     for x in random_states(robot, 20, seed=21):
         ref = pinocchio_terms(x, pm)
         fast = chain_terms(x, p)

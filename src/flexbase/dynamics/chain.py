@@ -130,8 +130,9 @@ class ChainParams(NamedTuple):
     m : int
         Task dimension (2, 3 or 6).
     R0 : ndarray, shape (3, 3)
-        Orientation the pose task's rotation vector is measured from; mutable
-        (see :func:`set_chain_orientation_origin`).
+        Orientation the pose task's rotation vector is measured from: the
+        Pinocchio model's own ``R0`` array, shared, so that
+        :func:`flexbase.dynamics.pinocchio.set_orientation_origin` sets it for both.
     work : ChainWork
     """
 
@@ -208,7 +209,7 @@ def chain_params(pm) -> ChainParams:
         tip_joint=int(frame.parentJoint) - 1, tip_R=np.array(frame.placement.rotation, order="C"),
         tip_p=np.array(frame.placement.translation), com_src=com_src, arm_root=arm,
         K_b=np.ascontiguousarray(pm.K_b, dtype=float), D_b=np.ascontiguousarray(pm.D_b, dtype=float),
-        D_m=np.array(pm.D_m, dtype=float), m=int(pm.m), R0=np.array(pm.R0, dtype=float, order="C"), work=work,
+        D_m=np.array(pm.D_m, dtype=float), m=int(pm.m), R0=pm.R0, work=work,
     )
 
 
@@ -424,7 +425,7 @@ def chain_forward(x, tau, p):
 
 @njit(cache=True)
 def _tip_rotation(p):
-    """Tip orientation (3, 3), from the joint frames of the last :func:`_kinematics`."""
+    """Tip orientation (3, 3), from the joint frames of the last :func:`_kinematics` (pose task)."""
     Rw, t, T = p.work.R, p.tip_joint, p.tip_R
     R = np.empty((3, 3))
     for c in range(3):
@@ -515,14 +516,3 @@ def chain_terms(x, p):
             for c in range(3):
                 Jcdv[c] += f * w.ac[i, c]
     return Terms(M, nle, Jt, Jtdv, tip, com, Jc, Jcdv)
-
-
-@njit(cache=True)
-def _tip_rotation_at(x, p):
-    _kinematics(x, p)
-    return _tip_rotation(p)
-
-
-def set_chain_orientation_origin(p: ChainParams, x: np.ndarray) -> None:
-    """Measure the pose task's rotation vector from the tip orientation at state ``x`` (2 nv,): writes ``p.R0``."""
-    p.R0[:] = _tip_rotation_at(np.asarray(x, dtype=float), p)
