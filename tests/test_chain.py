@@ -157,7 +157,9 @@ def test_energy_balance_along_an_rk4_trajectory():
 
     The energies come from Pinocchio's kinematics only (computeKineticEnergy,
     computePotentialEnergy); no dynamics algorithm enters the reference.  RK4
-    at 0.1 ms and Simpson's rule on the power make the balance exact to ~1e-9 J.
+    at 0.1 ms and Simpson's rule on the power close the balance to about 1e-8 J
+    of the ~40 J that flow in and out (a wrong Coriolis, gravity or spring term
+    would leave joules).
     """
     robot = load_robot_toml(TILT7)
     pm = build_pinocchio(robot)
