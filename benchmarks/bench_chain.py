@@ -12,6 +12,9 @@ window (500 compiled calls, 50 from Python: short enough that the best
 window on a shared machine is rarely interrupted).  The last rows
 add one ``terms`` and four ``forward`` calls: the dynamics of one closed-loop
 control step with RK4 (issue 9 point 3 allows 20 us for the whole step).
+First it prints the seconds of the first call of each function from Python:
+the compilation with an empty numba cache (``FLEXBASE_CACHE_DIR=<empty
+folder>``), the cache load otherwise.
 """
 
 import argparse
@@ -83,6 +86,10 @@ def main() -> None:
     TAU = rng.normal(scale=5.0, size=(64, n))
     F = np.array([np.concatenate([np.zeros(k), tau]) for tau in TAU])
     model, data = pm.model, pm.data
+    for name, call in (("chain_terms", lambda: chain_terms(X[0], p)), ("chain_forward", lambda: chain_forward(X[0], TAU[0], p))):
+        start = time.perf_counter()
+        call()
+        print(f"{name} first call: {time.perf_counter() - start:.1f} s")
     fast, slow = 500, 50
     rows = [
         ("chain_forward", "compiled loop", _per_call(lambda c: _loop_forward(X, TAU, p, c), fast, args.repeats)),
