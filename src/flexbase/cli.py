@@ -22,9 +22,12 @@ def _run(args) -> int:
     if changes:
         scenario = scenario.replace(**changes)
     out = check_out(args.out or os.path.join("results", f"{scenario.name}-{scenario.controller}-{scenario.plant}"))
+    if scenario.robot.locked:
+        print("locked joints [m or rad]: " + ", ".join(f"{j} = {v:g}" for j, v in scenario.robot.locked.items()))
     result = simulate(scenario, progress=print_progress(f"{scenario.name} {scenario.controller}"))
     summary = write_run(result, out, plots=not args.no_plots)
     print(json.dumps({k: summary[k] for k in ("status", "t_end", "peak_base_deflection_m", "residual_base_deflection_m",
+                                               "peak_base_vibration_m", "residual_base_vibration_m",
                                                "max_tip_error_m", "singularity_crossings_s")}))
     print(f"wrote {out}")
     if not result.completed:

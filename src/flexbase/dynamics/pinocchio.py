@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from ..errors import FlexbaseError
 from ..robots.model import Robot
 from ..structs import Terms
 from .planar import passive_force
@@ -27,6 +28,10 @@ BASE_GYRATION_SQ = 0.01
 #: Inertia of a planar link about its own axis, as a share of its in-plane
 #: inertia; off-plane, so it never enters the motion either.
 LINK_AXIAL_SHARE = 0.01
+#: Newton iterations of :func:`base_equilibrium` before it gives up.
+EQUILIBRIUM_ITERATIONS = 50
+#: Its stopping rule: |K_b xi + g_b| below this share of the gravity load |g| (plus 1 N).
+EQUILIBRIUM_TOLERANCE = 1e-12
 
 
 @dataclass
@@ -196,3 +201,55 @@ def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel) -> np.
     f = passive_force(x, pm.K_b, pm.D_b, pm.D_m)
     f[pm.k :] += tau
     return pin.aba(pm.model, pm.data, x[:nv], x[nv:], f).copy()
+
+
+def base_equilibrium(pm: PinocchioModel, q0: np.ndarray, xi_start: np.ndarray | None = None) -> np.ndarray:
+    """The static equilibrium of the base under gravity with the arm held at ``q0``.
+
+    Solves ``K_b xi + g_b(xi, q0) = 0`` (g_b the base rows of the
+    generalized gravity, Pinocchio's ``computeGeneralizedGravity``) by
+    Newton's method with the exact Jacobian ``K_b + dg_b/dxi``
+    (``computeGeneralizedGravityDerivatives``); nonlinear for rotation axes.
+
+    Parameters
+    ----------
+    pm : PinocchioModel
+    q0 : ndarray, shape (n,)
+        Arm joint positions [rad or m].
+    xi_start : ndarray, shape (k,), optional
+        Newton's start [m or rad] (default: undeflected, zero).
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        The deflection [m or rad]; zero without gravity.
+
+    Raises
+    ------
+    FlexbaseError
+        When Newton does not converge, or converges to an unstable
+        equilibrium (``K_b + dg_b/dxi`` not positive definite: the mount cannot hold the arm).
+    """
+    model, data, k = pm.model, pm.data, pm.k
+    xi = np.zeros(k) if xi_start is None else np.array(xi_start, dtype=float)
+    for _ in range(EQUILIBRIUM_ITERATIONS):
+        q = np.concatenate([xi, q0])
+        g = pin.computeGeneralizedGravity(model, data, q)
+        residual = pm.K_b @ xi + g[:k]
+        stiffness = pm.K_b + pin.computeGeneralizedGravityDerivatives(model, data, q)[:k, :k]
+        if not np.all(np.isfinite(residual)):
+            break
+        if np.linalg.norm(residual) <= EQUILIBRIUM_TOLERANCE * (1.0 + np.linalg.norm(g)):
+            if np.any(np.linalg.eigvalsh((stiffness + stiffness.T) / 2) <= 0):
+                raise FlexbaseError(
+                    f"initial.xi: the base's static equilibrium under gravity, xi = {np.round(xi, 6).tolist()}, is unstable "
+                    "(the mount is too soft to hold the arm at initial.q); allowed: a stiffer mount, or initial.xi given near a stable one")
+            return xi
+        try:
+            xi = xi - np.linalg.solve(stiffness, residual)
+        except np.linalg.LinAlgError:  # a singular Jacobian: no Newton step
+            break
+    raise FlexbaseError(
+        f"initial.xi: no static equilibrium of the base under gravity found in {EQUILIBRIUM_ITERATIONS} Newton steps "
+        "from xi = " + ("0" if xi_start is None else str(np.asarray(xi_start).tolist()))
+        + "; allowed: initial.xi given near the equilibrium (Newton's start), or a stiffer mount")

@@ -32,7 +32,12 @@ class Scenario:
     q0 : ndarray, shape (n,)
         Initial joint angles [rad].
     xi0, vb0 : ndarray, shape (k,)
-        Initial base deflection [m or rad] and velocity [m/s or rad/s].
+        Initial base deflection [m or rad] and velocity [m/s or rad/s]; xi0
+        defaults to ``xi_eq`` (``initial.xi`` omitted), vb0 to rest.
+    xi_eq : ndarray, shape (k,)
+        Static equilibrium of the base under gravity with the arm at q0 [m or
+        rad] (SPEC section 7; zero without gravity), found by
+        :func:`flexbase.dynamics.pinocchio.base_equilibrium` from xi0 when given.
     displacement : ndarray, shape (m,)
         Straight-line tip displacement, inertial frame [m]; for the pose
         task 3 values [m] then a rotation vector [rad] (see :func:`_displacement`).
@@ -92,6 +97,8 @@ class Scenario:
     torque_limit: np.ndarray | float | None = None
     seed: int = 0
     path_type: str = field(default="line")
+    xi_eq: np.ndarray = field(init=False)
+    xi0_given: bool = field(init=False)
 
     def __post_init__(self):
         r = self.robot
@@ -104,7 +111,10 @@ class Scenario:
             raise FlexbaseError(f"simulation.base_acceleration: unknown {self.base_acceleration!r}; allowed: {', '.join(BASE_ACCELERATION)}")
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         set_("q0", as_float_array("initial.q", self.q0, r.n))
-        set_("xi0", np.zeros(r.k) if self.xi0 is None else as_float_array("initial.xi", self.xi0, r.k))
+        set_("xi0_given", self.xi0 is not None)
+        xi0 = as_float_array("initial.xi", self.xi0, r.k) if self.xi0_given else None
+        set_("xi_eq", _equilibrium(r, self.q0, xi0))
+        set_("xi0", self.xi_eq.copy() if xi0 is None else xi0)
         set_("vb0", np.zeros(r.k) if self.vb0 is None else as_float_array("initial.vb", self.vb0, r.k))
         set_("displacement", _displacement(self.displacement, r.m))
         for name, label in (("duration", "path.duration"), ("control_rate", "control_rate"), ("b_b_threshold", "gains.b_b_threshold"), ("max_joint_speed", "simulation.max_joint_speed")):
@@ -155,8 +165,19 @@ class Scenario:
         return control_params(get_controller(self.controller), self.G_b, self.b_b_threshold, self.controller_gains)
 
     def replace(self, **changes) -> "Scenario":
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again; a defaulted xi0 is the new equilibrium)."""
+        if not self.xi0_given:
+            changes.setdefault("xi0", None)
         return dataclasses.replace(self, **changes)
+
+
+def _equilibrium(robot: Robot, q0: np.ndarray, xi_start: np.ndarray | None) -> np.ndarray:
+    """The base's static equilibrium (k,) under gravity with the arm at ``q0``; zero without gravity."""
+    if not np.any(robot.gravity):
+        return np.zeros(robot.k)
+    from ..dynamics.pinocchio import base_equilibrium, build_pinocchio
+
+    return base_equilibrium(build_pinocchio(robot), q0, xi_start)
 
 
 def _displacement(value, m: int) -> np.ndarray:

@@ -409,6 +409,7 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         wall_time_s=wall,
         params={"dt": dt, "k": k, "n": n, "m": m, "duration": scenario.duration, "t_total": scenario.t_total,
                 "prismatic": prismatic_mask(robot).tolist(), "robot": robot.name,
+                "xi_eq": scenario.xi_eq.tolist(), "locked_joints": dict(robot.locked),
                 "path_start": p0[:m].tolist(), "path_displacement": scenario.displacement.tolist()},
     )
 

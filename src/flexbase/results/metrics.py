@@ -1,4 +1,4 @@
-"""The summary metrics of SPEC section 5, from a :class:`SimulationResult`."""
+"""The summary metrics of SPEC sections 5 and 7, from a :class:`SimulationResult`."""
 
 from __future__ import annotations
 
@@ -8,14 +8,17 @@ import numpy as np
 RESIDUAL_WINDOW_S = 1.0
 
 
-def translational(result) -> np.ndarray:
+def translational(result, about=None) -> np.ndarray:
     """Norm of the translational part of the base deflection over time (N,) [m].
 
     Planar chains deflect only by translation; URDF robots mark their
-    prismatic base joints in ``result.params["prismatic"]``.
+    prismatic base joints in ``result.params["prismatic"]``.  ``about`` (k,)
+    [m or rad] measures the deflection from that base position instead of
+    from zero (the vibration about the equilibrium ``params["xi_eq"]``).
     """
     mask = result.params.get("prismatic")
-    xi = result.xi if mask is None else result.xi[:, np.asarray(mask, dtype=bool)]
+    xi = result.xi if about is None else result.xi - np.asarray(about, dtype=float)
+    xi = xi if mask is None else xi[:, np.asarray(mask, dtype=bool)]
     return np.linalg.norm(xi, axis=1) if xi.shape[1] else np.zeros(len(result.t))
 
 
@@ -59,6 +62,8 @@ def summarize(result) -> dict:
     t = result.t
     empty = len(t) == 0
     defl = translational(result)
+    xi_eq = result.params["xi_eq"]
+    vib = translational(result, about=xi_eq)
     path_err, t_arrive = path_deviation(result) if not empty else (None, None)
     window = t >= (t[-1] - RESIDUAL_WINDOW_S) if not empty else np.zeros(0, bool)
     return {
@@ -71,6 +76,10 @@ def summarize(result) -> dict:
         "t_end": float(t[-1]) if not empty else 0.0,
         "peak_base_deflection_m": float(defl.max()) if not empty else 0.0,
         "residual_base_deflection_m": float(defl[window].max()) if not empty else 0.0,
+        "base_equilibrium": [float(v) for v in xi_eq],
+        "peak_base_vibration_m": float(vib.max()) if not empty else 0.0,
+        "residual_base_vibration_m": float(vib[window].max()) if not empty else 0.0,
+        "locked_joints": dict(result.params["locked_joints"]),
         "max_tip_error_m": float(result.tip_err.max()) if not empty else 0.0,
         "rms_tip_error_m": float(np.sqrt(np.mean(result.tip_err**2))) if not empty else 0.0,
         "max_path_error_m": float(path_err.max()) if not empty else 0.0,

@@ -8,7 +8,9 @@ description exist:
 * a :class:`PlanarChain` -- a planar serial arm of revolute joints about z on a
   base that translates in the x-y plane.  ``paper-3r`` is one.  Its dynamics
   have a compiled fast path that the tests hold equal to Pinocchio.
-* a URDF file plus the names of its base joints and tip frame (SPEC section 6).
+* a URDF file plus its tip frame and either the names of its base joints
+  (SPEC section 6, ``[[base]]``) or a declared elastic mount generated under
+  its root link (SPEC section 7, ``[mount]``, a :class:`Mount`).
 
 All quantities are SI: m, kg, kg m^2, N/m, N s/m, N m s/rad.
 """
@@ -23,6 +25,15 @@ import numpy as np
 from ..errors import FlexbaseError
 
 TASKS = {"position-2d": 2, "position-3d": 3, "pose": 6}
+#: Mount axes (SPEC section 7): name -> (joint kind, unit axis in the frame left by the previous mount joint).
+MOUNT_AXES = {
+    "x": ("prismatic", (1.0, 0.0, 0.0)),
+    "y": ("prismatic", (0.0, 1.0, 0.0)),
+    "z": ("prismatic", (0.0, 0.0, 1.0)),
+    "rx": ("revolute", (1.0, 0.0, 0.0)),
+    "ry": ("revolute", (0.0, 1.0, 0.0)),
+    "rz": ("revolute", (0.0, 0.0, 1.0)),
+}
 
 
 def check_finite_positive(name: str, values, allow_zero: bool = False) -> np.ndarray:
@@ -152,6 +163,64 @@ class PlanarChain:
 
 
 @dataclass(frozen=True, eq=False)
+class Mount:
+    """A declared elastic mount (SPEC section 7): k joints from the world to a platform that carries the URDF root link.
+
+    The joints are the axes in order, each a prismatic or revolute joint
+    along or about its axis of the frame left by the previous one; the first
+    starts at ``origin``.  Only the platform, the body of the last joint, has
+    mass.  The springs and dampers are the robot's ``K_b`` and ``D_b``.
+
+    Attributes
+    ----------
+    axes : tuple of str
+        1 to 6 distinct names of :data:`MOUNT_AXES` (``x y z`` translations, ``rx ry rz`` rotations).
+    mass : float
+        Platform mass [kg].
+    inertia : ndarray, shape (3, 3)
+        Platform inertia about its origin [kg m^2] (given as 3 principal values or a 3x3 matrix).
+    origin : ndarray, shape (6,)
+        Rest pose of the mount in the world: x y z [m], roll pitch yaw [rad] (URDF ``rpy``).
+    """
+
+    axes: tuple
+    mass: float
+    inertia: np.ndarray
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+    def __post_init__(self):
+        axes = self.axes
+        if not isinstance(axes, (list, tuple)) or not 1 <= len(axes) <= 6 or not all(isinstance(a, str) for a in axes):
+            raise FlexbaseError(f"mount.axes: must be a list of 1 to 6 axis names, got {axes!r}; allowed: {', '.join(MOUNT_AXES)}")
+        for a in axes:
+            if a not in MOUNT_AXES:
+                raise FlexbaseError(f"mount.axes: unknown axis {a!r}; allowed: {', '.join(MOUNT_AXES)}")
+        if len(set(axes)) != len(axes):
+            raise FlexbaseError(f"mount.axes: each axis may appear once, got {list(axes)}")
+        object.__setattr__(self, "axes", tuple(axes))
+        object.__setattr__(self, "mass", float(check_finite_positive("mount.mass", scalar("mount.mass", self.mass))))
+        inertia = as_float_array("mount.inertia", self.inertia)
+        if inertia.shape == (3,):
+            inertia = np.diag(inertia)
+        if inertia.shape != (3, 3):
+            raise FlexbaseError(f"mount.inertia: must be 3 principal values or a 3x3 list [kg m^2], got shape {inertia.shape}")
+        if not np.allclose(inertia, inertia.T) or np.any(np.linalg.eigvalsh(inertia) <= 0):
+            raise FlexbaseError(f"mount.inertia: must be symmetric positive definite, got {inertia.tolist()}")
+        object.__setattr__(self, "inertia", inertia)
+        object.__setattr__(self, "origin", as_float_array("mount.origin", self.origin, 6))
+
+    @property
+    def joints(self) -> tuple:
+        """Names of the generated mount joints, ``mount_<axis>``, in order."""
+        return tuple(f"mount_{a}" for a in self.axes)
+
+    @property
+    def prismatic(self) -> np.ndarray:
+        """Which mount axes are translations, (k,) bool."""
+        return np.array([MOUNT_AXES[a][0] == "prismatic" for a in self.axes])
+
+
+@dataclass(frozen=True, eq=False)
 class Robot:
     """A redundant arm on an elastic base.
 
@@ -172,11 +241,17 @@ class Robot:
     planar : PlanarChain or None
         The planar chain, when the robot is one.
     urdf : Path or None
-        URDF file of a URDF-described robot.
+        URDF file of a URDF-described robot, as given (unmodified).
     base_joints : tuple of str
-        Names of the URDF joints that are the base deflection (URDF robots).
+        Names of the joints that are the base deflection (URDF robots): URDF
+        joints (``[[base]]``) or the generated mount joints (``mount``).
     tip_frame : str
         Name of the tip frame.
+    mount : Mount or None
+        The declared elastic mount the URDF stands on (SPEC section 7).
+    locked : dict
+        Moving URDF joints that are neither base nor arm joints, held fixed:
+        name -> position [m or rad].
     """
 
     name: str
@@ -191,21 +266,24 @@ class Robot:
     urdf: Path | None = None
     base_joints: tuple = ()
     tip_frame: str = "tip"
+    mount: Mount | None = None
+    locked: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.task not in TASKS:
             raise FlexbaseError(f"task: must be one of {', '.join(TASKS)}, got {self.task!r}")
-        object.__setattr__(self, "K_b", square_matrix("base.stiffness", self.K_b, self.k))
-        object.__setattr__(self, "D_b", square_matrix("base.damping", self.D_b, self.k))
+        table = "base" if self.mount is None else "mount"  # where the robot file gives K_b and D_b
+        object.__setattr__(self, "K_b", square_matrix(f"{table}.stiffness", self.K_b, self.k))
+        object.__setattr__(self, "D_b", square_matrix(f"{table}.damping", self.D_b, self.k))
         object.__setattr__(self, "D_m", check_finite_positive("joint_damping", per_axis("joint_damping", self.D_m, self.n), allow_zero=True))
         object.__setattr__(self, "gravity", as_float_array("gravity", self.gravity, 3))
-        for label, mat in (("base.stiffness", self.K_b), ("base.damping", self.D_b)):
+        for label, mat in ((f"{table}.stiffness", self.K_b), (f"{table}.damping", self.D_b)):
             if not np.allclose(mat, mat.T):
                 raise FlexbaseError(f"{label}: must be symmetric")
         if np.any(np.linalg.eigvalsh(self.K_b) <= 0):
-            raise FlexbaseError("base.stiffness: must be positive (definite), got " + str(self.K_b.tolist()))
+            raise FlexbaseError(f"{table}.stiffness: must be positive (definite), got " + str(self.K_b.tolist()))
         if np.any(np.linalg.eigvalsh(self.D_b) < 0):
-            raise FlexbaseError("base.damping: must be >= 0 (positive semi-definite), got " + str(self.D_b.tolist()))
+            raise FlexbaseError(f"{table}.damping: must be >= 0 (positive semi-definite), got " + str(self.D_b.tolist()))
         if self.n <= self.m:
             raise FlexbaseError(f"task: {self.task} needs more than {self.m} arm joints for redundancy, the arm has {self.n}")
         if self.planar is not None and self.task != "position-2d":
@@ -271,23 +349,29 @@ PRESETS = {
 
 
 def load_robot(spec: str, relative_to: Path | None = None) -> Robot:
-    """A robot from a preset name or a robot TOML path.
+    """A robot from a preset name, the name of a shipped robot TOML, or a robot TOML path.
 
     Parameters
     ----------
     spec : str
-        Preset name (see :data:`PRESETS`) or path to a robot TOML file.
+        Preset name (see :data:`PRESETS`), shipped robot file name (stem of
+        ``flexbase/data/robots/*.toml``, e.g. ``panda-mount``) or path to a robot TOML file.
     relative_to : Path, optional
         Folder that a relative TOML path is taken from.
     """
     if spec in PRESETS:
         return PRESETS[spec][0]()
+    from ..files import shipped_files
+    from .urdf import load_robot_toml
+
+    shipped = shipped_files("robots")
+    if spec in shipped:
+        return load_robot_toml(shipped[spec])
     path = Path(spec)
     if relative_to is not None and not path.is_absolute():
         path = relative_to / path
     if path.suffix != ".toml":
-        raise FlexbaseError(f"robot: unknown preset {spec!r}; allowed: {', '.join(PRESETS)} or a path to a robot .toml")
-    from .urdf import load_robot_toml
+        raise FlexbaseError(f"robot: unknown preset {spec!r}; allowed: {', '.join([*PRESETS, *sorted(shipped)])} or a path to a robot .toml")
 
     return load_robot_toml(path)
 

@@ -1,13 +1,27 @@
-"""Robots described by a URDF plus a robot TOML (SPEC section 6), and workspace reach.
+"""Robots described by a URDF plus a robot TOML (SPEC sections 6 and 7), and workspace reach.
 
-A robot TOML names a URDF file, the URDF joints that are the base's elastic
-deflection (``[[base]]`` tables, in order), the tip link and the task::
+A robot TOML names a URDF file (a path, or ``example-robot-data:NAME`` for a
+robot of that package by its loader name), the tip frame and the task, and
+the base's elasticity in one of two ways::
 
-    urdf = "arm.urdf"            # relative to the TOML file
-    tip_frame = "tool"           # a link, or a frame Pinocchio makes of the URDF (a joint's name)
+    urdf = "arm.urdf"            # relative to the TOML file, or "example-robot-data:panda"
+    tip_frame = "tool"           # a link, or a joint of the URDF (Pinocchio makes a frame of each)
     task = "position-3d"         # position-2d | position-3d | pose
     joint_damping = 0.05         # N m s/rad, a scalar or one value per arm joint (default 0.05)
     gravity = [0.0, 0.0, -9.81]  # optional, m/s^2 (default: none)
+
+    [mount]                      # SPEC section 7: an elastic platform generated under the URDF root link
+    axes = ["x", "y", "ry"]      # x y z (translations), rx ry rz (rotations), in order
+    mass = 12.0                  # kg, the platform (the only massive mount body)
+    inertia = [0.3, 0.3, 0.5]    # kg m^2 about the platform origin: 3 principal values or 3x3
+    stiffness = [8000.0, 8000.0, 1500.0]  # per axis (N/m, N m/rad) or k x k (symmetric positive definite)
+    damping = [5.0, 5.0, 1.0]    # the same for D_b (positive semi-definite)
+    origin = [0, 0, 0, 0, 0, 0]  # optional: x y z [m] roll pitch yaw [rad] of the mount's rest pose
+
+    [lock]                       # optional: positions [m or rad] of moving joints off the arm
+    panda_finger_joint1 = 0.02
+
+or, instead of ``[mount]``, ``[[base]]`` tables naming URDF joints (SPEC section 6)::
 
     [[base]]
     joint = "mount_x"            # a prismatic or revolute URDF joint
@@ -15,24 +29,29 @@ deflection (``[[base]]`` tables, in order), the tip link and the task::
                                  # a list of k numbers (this joint's row of K_b)
     damping = 2.0                # N s/m or N m s/rad, the same two forms for D_b
 
-The list form of ``stiffness``/``damping`` is this module's addition to SPEC
-section 6: it gives full (coupled) K_b and D_b matrices, which must be
-symmetric.  The MuJoCo plant takes only diagonal ones (joint springs).
+The list form of ``stiffness``/``damping`` in ``[[base]]`` is this module's
+addition to SPEC section 6: it gives full (coupled) K_b and D_b matrices,
+which must be symmetric.  The MuJoCo plant takes only diagonal ones (joint springs).
 
-What fits: a serial chain (one joint per link, no branches with moving
-joints, no closed loops) whose first k joints from the URDF root are the
-base joints, in the ``[[base]]`` order, followed by the n arm joints in URDF
-order; the tip (a link, or a frame Pinocchio makes of the URDF such as a
-joint's) lies beyond the last arm joint.  Moving joints need a non-zero
-axis.  ``continuous`` joints are read as unlimited ``revolute`` ones (one
-coordinate per joint); joint limits are ignored.  Every link moved by a
-joint needs a positive mass and a positive-definite inertia (after fixed
-links are merged into it), and the arm must be able to move the tip in every task direction.  Anything else is
+The joints: the moving joints on the path from the URDF root to the tip are
+the base joints (``[[base]]``: the first k of them, in the ``[[base]]`` order)
+then the n arm joints; with ``[mount]`` they are all arm joints and the k
+mount joints come first.  Every other moving joint (fingers, a second arm, a
+head) is locked: fixed at its ``[lock]`` value, else 0, else the limit
+nearest to 0.  Both engines read one normalised URDF (:func:`urdf_text`):
+locked joints made fixed with their position folded into the joint origin,
+``continuous`` joints read as unlimited ``revolute`` ones, geometry dropped
+(meshes are never needed), joint limits ignored.  Moving joints need a
+non-zero axis; an arm joint may not mimic another.  Every link moved by an
+arm joint needs a positive mass and a positive-definite inertia (after fixed
+links are merged into it), the mass matrix must be positive definite, and the
+arm must be able to move the tip in every task direction.  Anything else is
 a one-line :class:`~flexbase.errors.FlexbaseError` naming what is wrong.
 """
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -40,25 +59,59 @@ import numpy as np
 
 from ..errors import FlexbaseError
 from ..files import read_toml
-from .model import TASKS, Robot, as_float_array
+from .model import MOUNT_AXES, TASKS, Mount, Robot, as_float_array, scalar
 
-_KEYS = ("urdf", "tip_frame", "task", "joint_damping", "gravity", "base")
+_KEYS = ("urdf", "tip_frame", "task", "joint_damping", "gravity", "base", "mount", "lock")
 #: Arm joint damping when the robot TOML gives none [N m s/rad] (SPEC section 6).
 JOINT_DAMPING = 0.05
 _BASE_KEYS = ("joint", "stiffness", "damping")
+_MOUNT_KEYS = ("axes", "mass", "inertia", "stiffness", "damping", "origin")
+_MOUNT_REQUIRED = ("axes", "mass", "inertia", "stiffness", "damping")
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 #: Random arm configurations at which the task rank is checked.
 _RANK_SAMPLES = 8
+#: ``urdf = "example-robot-data:NAME"``: a robot of the example-robot-data package by its loader name.
+EXAMPLE_ROBOT_DATA = "example-robot-data:"
+#: Name of the generated mount's platform (a Pinocchio frame, a MuJoCo body).
+PLATFORM = "mount_platform"
+#: Pinocchio joint model per mount axis.
+_PIN_MOUNT_JOINTS = {"x": "JointModelPX", "y": "JointModelPY", "z": "JointModelPZ",
+                     "rx": "JointModelRX", "ry": "JointModelRY", "rz": "JointModelRZ"}
 
 
-def _urdf_text(path: Path, mujoco_compiler: bool = False) -> str:
-    """The URDF at ``path`` checked and normalised for both engines.
+def example_robot_data_urdf(name: str) -> Path:
+    """The URDF file of the example-robot-data robot ``name``, as that package's loader finds it.
 
-    Geometry (``visual``, ``collision``) is dropped (only inertias matter),
-    ``continuous`` joints become unlimited ``revolute`` ones, and, for MuJoCo,
-    a ``<mujoco><compiler .../></mujoco>`` element keeps every link a body
-    and the inertias as written.
+    Raises
+    ------
+    FlexbaseError
+        When the package is missing or ``name`` is not one of its URDF robots (the allowed names listed).
     """
+    try:
+        import example_robot_data as erd
+    except ImportError:
+        raise FlexbaseError("urdf: example-robot-data:NAME needs the Python package example-robot-data-loaders "
+                            "(pip install example-robot-data-loaders); allowed otherwise: a path to a URDF file") from None
+    names = sorted(n for n, loader in erd.ROBOTS.items() if getattr(loader, "urdf_filename", ""))
+    if name not in names:
+        raise FlexbaseError(f"urdf: unknown example-robot-data robot {name!r}; allowed: {', '.join(names)}")
+    loader = erd.ROBOTS[name]
+    sub = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    try:
+        return (Path(erd.getModelPath(sub)) / sub).resolve()
+    except OSError:
+        raise FlexbaseError(f"urdf: example-robot-data robot {name!r}: {sub} is not installed") from None
+
+
+def _urdf_path(spec: str, folder: Path) -> Path:
+    """``urdf`` of a robot TOML: ``example-robot-data:NAME`` or a path relative to ``folder``."""
+    if spec.startswith(EXAMPLE_ROBOT_DATA):
+        return example_robot_data_urdf(spec[len(EXAMPLE_ROBOT_DATA):])
+    return (folder / spec).resolve()
+
+
+def _read_urdf(path: Path) -> ET.Element:
+    """The ``<robot>`` element of the URDF at ``path`` after the structural checks (joint types, axes, one tree)."""
     try:
         root = ET.parse(path).getroot()
     except FileNotFoundError:
@@ -76,7 +129,7 @@ def _urdf_text(path: Path, mujoco_compiler: bool = False) -> str:
         if kind not in _JOINT_TYPES:
             raise FlexbaseError(f"urdf: joint {name!r} has type {kind!r}; allowed: {', '.join(_JOINT_TYPES)}")
         if kind != "fixed":
-            _check_axis(joint)
+            _axis(joint)
         parent, child = joint.find("parent"), joint.find("child")
         if parent is None or child is None or parent.get("link") not in links or child.get("link") not in links:
             raise FlexbaseError(f"urdf: joint {name!r} must name an existing parent and child link")
@@ -87,14 +140,131 @@ def _urdf_text(path: Path, mujoco_compiler: bool = False) -> str:
                 "(a closed chain); only serial chains are supported"
             )
         children[child] = name
-        if kind == "continuous":
+    roots = [link for link in links if link not in children]
+    if len(roots) != 1:
+        raise FlexbaseError(f"urdf: the links must form one tree with one root, found roots {roots}")
+    return root
+
+
+def _axis(joint) -> np.ndarray:
+    """Unit axis (3,) of a moving URDF joint; raise unless ``<axis xyz>`` (default 1 0 0) is three finite numbers, not all zero."""
+    axis = joint.find("axis")
+    xyz = "1 0 0" if axis is None else axis.get("xyz", "1 0 0")
+    try:
+        vec = np.array(xyz.split(), dtype=float)
+    except ValueError:
+        vec = np.zeros(0)
+    if vec.shape != (3,) or not np.all(np.isfinite(vec)) or not np.linalg.norm(vec) > 0:
+        raise FlexbaseError(f"urdf: joint {joint.get('name')!r} has axis xyz={xyz!r}; allowed: three finite numbers, not all zero")
+    return vec / np.linalg.norm(vec)
+
+
+def _moving(root: ET.Element) -> dict:
+    """The moving joints of a URDF, name -> element, in file order."""
+    return {j.get("name"): j for j in root.findall("joint") if j.get("type") != "fixed"}
+
+
+def _path_joints(root: ET.Element, tip_frame: str, file: str) -> list[str]:
+    """Names of the moving joints from the URDF root to the link of ``tip_frame`` (a link, else a joint's child link)."""
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    links = [link.get("name") for link in root.findall("link")]
+    if tip_frame in links:
+        link = tip_frame
+    elif tip_frame in joints:
+        link = joints[tip_frame].find("child").get("link")
+    else:
+        raise FlexbaseError(f"tip_frame: {tip_frame!r} is not a link or joint of {file}; allowed: {', '.join(links + list(joints))}")
+    parent_joint = {j.find("child").get("link"): j for j in joints.values()}
+    path = []
+    while link in parent_joint:
+        joint = parent_joint[link]
+        if joint.get("type") != "fixed":
+            path.append(joint.get("name"))
+        link = joint.find("parent").get("link")
+    return path[::-1]
+
+
+def _lock_values(root: ET.Element, on_path: list[str], lock: dict, file: str) -> dict:
+    """Positions [m or rad] of the moving joints off the path: ``[lock]``, else 0, else the limit nearest to 0."""
+    moving = _moving(root)
+    off_path = [name for name in moving if name not in on_path]
+    for name in lock:
+        if name in on_path:
+            raise FlexbaseError(f"lock.{name}: is a base or arm joint (on the path from the URDF root to tip_frame), "
+                                f"it cannot be locked; allowed: {', '.join(off_path) or 'none'}")
+        if name not in moving:
+            raise FlexbaseError(f"lock.{name}: not a moving joint of {file}; allowed: {', '.join(off_path) or 'none'}")
+    values = {}
+    for name in off_path:
+        if name in lock:
+            values[name] = scalar(f"lock.{name}", lock[name])
+            continue
+        limit = moving[name].find("limit")
+        if moving[name].get("type") == "continuous" or limit is None:
+            values[name] = 0.0
+        else:
+            values[name] = float(np.clip(0.0, float(limit.get("lower", 0.0)), float(limit.get("upper", 0.0))))
+    return values
+
+
+def _origin(element):
+    """The pose of a URDF ``<origin xyz rpy>`` (default identity) as a Pinocchio SE3."""
+    import pinocchio as pin
+
+    xyz, rpy = np.zeros(3), np.zeros(3)
+    if element is not None:
+        xyz = np.array(element.get("xyz", "0 0 0").split(), dtype=float)
+        rpy = np.array(element.get("rpy", "0 0 0").split(), dtype=float)
+    return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
+
+
+def _pose(pose: np.ndarray):
+    """x y z [m] roll pitch yaw [rad] (6,) as a Pinocchio SE3."""
+    import pinocchio as pin
+
+    return pin.SE3(pin.rpy.rpyToMatrix(pose[3:]), pose[:3].copy())
+
+
+def _lock(joint, value: float) -> None:
+    """Make a moving URDF joint fixed at ``value`` [m or rad]: its motion folded into its ``<origin>``."""
+    import pinocchio as pin
+
+    axis = _axis(joint)
+    if joint.get("type") == "prismatic":
+        motion = pin.SE3(np.eye(3), axis * value)
+    else:
+        motion = pin.SE3(pin.exp3(axis * value), np.zeros(3))
+    placement = _origin(joint.find("origin")) * motion
+    for tag in ("origin", "axis", "limit", "mimic", "dynamics", "calibration", "safety_controller"):
+        for el in joint.findall(tag):
+            joint.remove(el)
+    joint.set("type", "fixed")
+    rpy = pin.rpy.matrixToRpy(placement.rotation)
+    ET.SubElement(joint, "origin", xyz=" ".join(repr(float(a)) for a in placement.translation),
+                  rpy=" ".join(repr(float(a)) for a in rpy))
+
+
+def urdf_text(robot: Robot, mujoco_compiler: bool = False) -> str:
+    """The normalised URDF of a URDF robot, read by both engines (the mount is not in it).
+
+    Locked joints (``robot.locked``) become fixed joints with their position
+    folded into the joint origin, ``continuous`` joints become unlimited
+    ``revolute`` ones, geometry (``visual``, ``collision``) is dropped (only
+    inertias matter) and, for MuJoCo, a ``<mujoco><compiler .../></mujoco>``
+    element keeps every link a body and the inertias as written.
+    """
+    root = _read_urdf(robot.urdf)
+    for name, joint in _moving(root).items():
+        if name in robot.locked:
+            _lock(joint, robot.locked[name])
+        elif joint.find("mimic") is not None:
+            raise FlexbaseError(f"urdf: arm joint {name!r} mimics joint {joint.find('mimic').get('joint')!r}; "
+                                "allowed: arm joints that move on their own")
+        elif joint.get("type") == "continuous":
             joint.set("type", "revolute")
             for old in joint.findall("limit"):
                 joint.remove(old)
             ET.SubElement(joint, "limit", lower="-1e9", upper="1e9", effort="1e9", velocity="1e9")
-    roots = [link for link in links if link not in children]
-    if len(roots) != 1:
-        raise FlexbaseError(f"urdf: the links must form one tree with one root, found roots {roots}")
     for link in root.findall("link"):
         for tag in ("visual", "collision"):
             for el in link.findall(tag):
@@ -108,76 +278,60 @@ def _urdf_text(path: Path, mujoco_compiler: bool = False) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def _check_axis(joint) -> None:
-    """Raise unless a moving URDF joint's ``<axis xyz>`` (default 1 0 0) is three finite numbers, not all zero."""
-    axis = joint.find("axis")
-    xyz = "1 0 0" if axis is None else axis.get("xyz", "1 0 0")
-    try:
-        vec = np.array(xyz.split(), dtype=float)
-    except ValueError:
-        vec = np.zeros(0)
-    if vec.shape != (3,) or not np.all(np.isfinite(vec)) or not np.linalg.norm(vec) > 0:
-        raise FlexbaseError(f"urdf: joint {joint.get('name')!r} has axis xyz={xyz!r}; allowed: three finite numbers, not all zero")
-
-
 def _joint_kind(model, j: int) -> str:
     """``prismatic`` or ``revolute`` for Pinocchio joint ``j``."""
     return "prismatic" if model.joints[j].shortname().startswith("JointModelP") else "revolute"
 
 
-def _build(path: Path, base_joints: tuple, tip_frame: str):
-    """Pinocchio model of the URDF at ``path`` after every structural check.
+def _with_mount(arm, mount: Mount):
+    """Pinocchio model of ``mount``'s joints (JointModelPX ... RZ) with the arm model ``arm`` fixed to its platform."""
+    import pinocchio as pin
+
+    model = pin.Model()
+    parent, frame = 0, 0
+    for i, (axis, name) in enumerate(zip(mount.axes, mount.joints)):
+        placement = _pose(mount.origin) if i == 0 else pin.SE3.Identity()
+        parent = model.addJoint(parent, getattr(pin, _PIN_MOUNT_JOINTS[axis])(), placement, name)
+        frame = model.addJointFrame(parent, frame)
+    model.appendBodyToJoint(parent, pin.Inertia(mount.mass, np.zeros(3), mount.inertia), pin.SE3.Identity())
+    frame = model.addBodyFrame(PLATFORM, parent, pin.SE3.Identity(), frame)
+    return pin.appendModel(model, arm, frame, pin.SE3.Identity())
+
+
+def _build(robot: Robot):
+    """Pinocchio model of a URDF robot after every check of the built model.
 
     Returns
     -------
     model : pinocchio.Model
+        The k base joints first, then the n arm joints.
     tip : int
-        Frame index of the tip link.
+        Frame index of the tip.
     arm_root : int
         Joint index of the first arm joint.
     """
     import pinocchio as pin
 
-    text = _urdf_text(path)
+    path = robot.urdf
     try:
-        model = pin.buildModelFromXML(text)
+        model = pin.buildModelFromXML(urdf_text(robot))
     except (RuntimeError, ValueError) as exc:
         raise FlexbaseError(f"urdf: Pinocchio cannot read {path}: {str(exc).splitlines()[0]}") from None
-    names = list(model.names)[1:]
-    k = len(base_joints)
-    for b in base_joints:
-        if b not in names:
-            raise FlexbaseError(f"base.joint: {b!r} is not a moving joint of {path.name}; allowed: {', '.join(names)}")
-    if tuple(names[:k]) != tuple(base_joints):
-        raise FlexbaseError(
-            f"base.joint: the base joints must be the first joints from the URDF root, in [[base]] order; "
-            f"the URDF's moving joints are, from the root: {', '.join(names)}"
-        )
-    for j in range(2, model.njoints):
-        if model.parents[j] != j - 1:
-            raise FlexbaseError(
-                f"urdf: not a serial chain: joint {model.names[j]!r} hangs from {model.names[model.parents[j]]!r}, "
-                f"not from the joint before it ({model.names[j - 1]!r})"
-            )
-    for j in range(1, model.njoints):
+    if robot.mount is not None:
+        model = _with_mount(model, robot.mount)
+    k = robot.k
+    for j in range(k + 1, model.njoints):
         inertia = model.inertias[j]
         if not inertia.mass > 0 or np.any(np.linalg.eigvalsh(inertia.inertia) <= 0):
             raise FlexbaseError(
                 f"urdf: the link moved by joint {model.names[j]!r} has zero or missing inertia "
-                f"(mass {inertia.mass:g} kg); every moving link needs mass > 0 and a positive-definite inertia"
+                f"(mass {inertia.mass:g} kg); every link moved by an arm joint needs mass > 0 and a positive-definite inertia"
             )
-    last = model.njoints - 1
-    named = [i for i, f in enumerate(model.frames) if f.name == tip_frame]
-    if not named:
-        beyond = [f.name for f in model.frames if f.parentJoint == last and last > k]
-        raise FlexbaseError(f"tip_frame: {tip_frame!r} is not a link or frame of {path.name}; "
-                            f"allowed (the links and frames beyond the last arm joint): {', '.join(beyond) or 'none'}")
+    if np.any(np.linalg.eigvalsh(pin.crba(model, model.createData(), np.zeros(model.nq))) <= 0):
+        raise FlexbaseError(f"urdf: the mass matrix of {path.name} is singular at q = 0: a base joint moves no mass; "
+                            "allowed: base joints that carry a body with mass and inertia")
+    named = [i for i, f in enumerate(model.frames) if f.name == robot.tip_frame]
     tip = min(named, key=lambda i: model.frames[i].type != pin.FrameType.BODY)  # the link if a joint shares its name
-    if model.frames[tip].parentJoint != last or last <= k:
-        raise FlexbaseError(
-            f"tip_frame: {tip_frame!r} is not beyond the last arm joint {model.names[last]!r}; "
-            "the tip must be moved by every arm joint"
-        )
     return model, tip, k + 1
 
 
@@ -215,28 +369,8 @@ def _matrix_rows(label: str, rows: list, k: int) -> np.ndarray:
     return out
 
 
-def load_robot_toml(path: Path) -> Robot:
-    """A :class:`~flexbase.robots.model.Robot` from a robot TOML (see the module docstring).
-
-    Raises
-    ------
-    FlexbaseError
-        For unknown, missing or out-of-range keys, and for URDFs that do not fit.
-    """
-    path = Path(path)
-    data = read_toml(path, "robot")
-    for key in data:
-        if key not in _KEYS:
-            raise FlexbaseError(f"{key}: unknown key in robot file {path.name}; allowed: {', '.join(_KEYS)}")
-    for key in ("urdf", "tip_frame", "task", "base"):
-        if key not in data:
-            raise FlexbaseError(f"{key}: required key is missing in robot file {path.name}")
-    for key in ("urdf", "tip_frame", "task"):
-        if not isinstance(data[key], str):
-            raise FlexbaseError(f"{key}: must be a string, got {data[key]!r}")
-    if data["task"] not in TASKS:
-        raise FlexbaseError(f"task: must be one of {', '.join(TASKS)}, got {data['task']!r}")
-    base = data["base"]
+def _base_tables(base) -> tuple[tuple, np.ndarray, np.ndarray]:
+    """The ``[[base]]`` tables: the base joint names (k,), K_b and D_b (k, k)."""
     if not isinstance(base, list) or not 1 <= len(base) <= 6 or not all(isinstance(b, dict) for b in base):
         raise FlexbaseError("base: must be 1 to 6 [[base]] tables (one per deflection direction)")
     for i, b in enumerate(base):
@@ -252,28 +386,102 @@ def load_robot_toml(path: Path) -> Robot:
     if len(set(joints)) != len(joints):
         raise FlexbaseError(f"base.joint: each base joint may appear once, got {list(joints)}")
     k = len(joints)
-    urdf = (path.parent / data["urdf"]).resolve()
-    model, tip, _ = _build(urdf, joints, data["tip_frame"])
+    return (joints, _matrix_rows("stiffness", [b["stiffness"] for b in base], k),
+            _matrix_rows("damping", [b["damping"] for b in base], k))
+
+
+def _mount_table(mount) -> Mount:
+    """The ``[mount]`` table as a :class:`~flexbase.robots.model.Mount` (its stiffness and damping are read by the caller)."""
+    if not isinstance(mount, dict):
+        raise FlexbaseError("mount: must be a [mount] table")
+    for key in mount:
+        if key not in _MOUNT_KEYS:
+            raise FlexbaseError(f"mount.{key}: unknown key; allowed: {', '.join(_MOUNT_KEYS)}")
+    for key in _MOUNT_REQUIRED:
+        if key not in mount:
+            raise FlexbaseError(f"mount.{key}: required key is missing")
+    return Mount(axes=mount["axes"], mass=mount["mass"], inertia=mount["inertia"], origin=mount.get("origin", np.zeros(6)))
+
+
+def load_robot_toml(path: Path) -> Robot:
+    """A :class:`~flexbase.robots.model.Robot` from a robot TOML (see the module docstring).
+
+    Raises
+    ------
+    FlexbaseError
+        For unknown, missing or out-of-range keys, and for URDFs that do not fit.
+    """
+    path = Path(path)
+    data = read_toml(path, "robot")
+    for key in data:
+        if key not in _KEYS:
+            raise FlexbaseError(f"{key}: unknown key in robot file {path.name}; allowed: {', '.join(_KEYS)}")
+    for key in ("urdf", "tip_frame", "task"):
+        if key not in data:
+            raise FlexbaseError(f"{key}: required key is missing in robot file {path.name}")
+        if not isinstance(data[key], str):
+            raise FlexbaseError(f"{key}: must be a string, got {data[key]!r}")
+    if "mount" in data and "base" in data:
+        raise FlexbaseError(f"mount: robot file {path.name} gives both [mount] and [[base]]; allowed: one of them")
+    if "mount" not in data and "base" not in data:
+        raise FlexbaseError(f"base: required key is missing in robot file {path.name}; allowed: [[base]] tables or a [mount] table")
+    task, tip_frame = data["task"], data["tip_frame"]
+    if task not in TASKS:
+        raise FlexbaseError(f"task: must be one of {', '.join(TASKS)}, got {task!r}")
+    lock = data.get("lock", {})
+    if not isinstance(lock, dict):
+        raise FlexbaseError("lock: must be a [lock] table of joint name = position [m or rad]")
+    urdf = _urdf_path(data["urdf"], path.parent)
+    root = _read_urdf(urdf)
+    on_path = _path_joints(root, tip_frame, urdf.name)
+    mount = None
+    if "mount" in data:
+        mount = _mount_table(data["mount"])
+        joints, K_b, D_b = mount.joints, data["mount"]["stiffness"], data["mount"]["damping"]
+        taken = {el.get("name") for el in (*root.findall("link"), *root.findall("joint"))}
+        for name in (*joints, PLATFORM):
+            if name in taken:
+                raise FlexbaseError(f"mount.axes: the generated mount name {name!r} is already a link or joint of {urdf.name}; "
+                                    "allowed: a URDF without links or joints named mount_*")
+        arm = on_path
+    else:
+        joints, K_b, D_b = _base_tables(data["base"])
+        moving = list(_moving(root))
+        for b in joints:
+            if b not in moving:
+                raise FlexbaseError(f"base.joint: {b!r} is not a moving joint of {urdf.name}; allowed: {', '.join(moving)}")
+        if tuple(on_path[: len(joints)]) != joints:
+            raise FlexbaseError(
+                f"base.joint: the base joints must be the first joints from the URDF root, in [[base]] order; "
+                f"the URDF's moving joints from the root to tip_frame {tip_frame!r} are: {', '.join(on_path)}"
+            )
+        arm = on_path[len(joints):]
+    if len(arm) <= TASKS[task]:
+        raise FlexbaseError(f"task: {task} needs more than {TASKS[task]} arm joints for redundancy; the arm joints (the moving "
+                            f"joints from the URDF root to tip_frame {tip_frame!r}) are {len(arm)}: {', '.join(arm) or 'none'}")
     robot = Robot(
         name=str(path.resolve()),
-        k=k,
-        n=model.nv - k,
-        task=data["task"],
-        K_b=_matrix_rows("stiffness", [b["stiffness"] for b in base], k),
-        D_b=_matrix_rows("damping", [b["damping"] for b in base], k),
+        k=len(joints),
+        n=len(arm),
+        task=task,
+        K_b=K_b,
+        D_b=D_b,
         D_m=data.get("joint_damping", JOINT_DAMPING),
         gravity=data.get("gravity", np.zeros(3)),
         urdf=urdf,
         base_joints=joints,
-        tip_frame=data["tip_frame"],
+        tip_frame=tip_frame,
+        mount=mount,
+        locked=_lock_values(root, on_path, lock, urdf.name),
     )
-    _check_task_rank(model, tip, k, robot.task)
+    model, tip, _ = _build(robot)
+    _check_task_rank(model, tip, robot.k, robot.task)
     return robot
 
 
 def urdf_model(robot: Robot):
     """Pinocchio model of a URDF robot: ``(pin.Model, tip frame index, arm root joint index)``."""
-    return _build(robot.urdf, robot.base_joints, robot.tip_frame)
+    return _build(robot)
 
 
 def prismatic_mask(robot: Robot) -> np.ndarray:
@@ -284,13 +492,42 @@ def prismatic_mask(robot: Robot) -> np.ndarray:
     return np.array([_joint_kind(model, j) == "prismatic" for j in range(1, robot.k + 1)])
 
 
+def _mount_mujoco(arm, mount: Mount):
+    """A MuJoCo spec of ``mount`` with the spec ``arm`` (of the normalised URDF) attached to its platform.
+
+    MuJoCo applies the joints of one body in order, each along or about its
+    axis of the frame left by the previous one: the platform body carries all
+    k mount joints, the chain Pinocchio builds of k bodies (massless but the last).
+    """
+    import mujoco
+    import pinocchio as pin
+
+    host = mujoco.MjSpec()
+    origin = _pose(mount.origin)
+    quat = pin.Quaternion(origin.rotation)
+    I = mount.inertia
+    platform = host.worldbody.add_body(name=PLATFORM, pos=origin.translation, quat=[quat.w, quat.x, quat.y, quat.z],
+                                       mass=mount.mass, ipos=[0.0, 0.0, 0.0], explicitinertial=True,
+                                       fullinertia=[I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
+    for axis, name in zip(mount.axes, mount.joints):
+        kind, direction = MOUNT_AXES[axis]
+        platform.add_joint(name=name, axis=direction,
+                           type=mujoco.mjtJoint.mjJNT_SLIDE if kind == "prismatic" else mujoco.mjtJoint.mjJNT_HINGE)
+    prefix = "urdf:"  # MuJoCo warns about (and logs to a file) an empty one; the URDF's names are restored below
+    host.attach(arm, frame=platform.add_frame(), prefix=prefix)
+    for element in (*host.bodies, *host.joints):
+        element.name = element.name.removeprefix(prefix)
+    return host
+
+
 def urdf_mujoco(robot: Robot, timestep: float):
     """The MuJoCo model of a URDF robot, integrating at ``timestep`` [s] by RK4.
 
-    Built from the same (normalised) URDF; the base joints get their
-    springs (``stiffness``, ``springref = 0``) and dampers, the arm joints
-    their damping, joint limits, friction, armature and contacts are off, and
-    a site named like the tip frame marks the tip (on the link that carries
+    Built from the same normalised URDF (:func:`urdf_text`) on the same
+    mount (:func:`_mount_mujoco`); the base joints get their springs
+    (``stiffness``, ``springref = 0``) and dampers, the arm joints their
+    damping, joint limits, friction, armature and contacts are off, and a
+    site named like the tip frame marks the tip (on the link that carries
     it, at the frame's placement).  K_b and D_b must be diagonal (checked by
     :func:`flexbase.plants.mujoco_plant.build_mujoco`).
     """
@@ -298,7 +535,9 @@ def urdf_mujoco(robot: Robot, timestep: float):
     import pinocchio as pin
 
     model, tip, _ = urdf_model(robot)
-    spec = mujoco.MjSpec.from_string(_urdf_text(robot.urdf, mujoco_compiler=True))
+    spec = mujoco.MjSpec.from_string(urdf_text(robot, mujoco_compiler=True))
+    if robot.mount is not None:
+        spec = _mount_mujoco(spec, robot.mount)
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.option.gravity = robot.gravity
@@ -321,7 +560,12 @@ def urdf_mujoco(robot: Robot, timestep: float):
     offset = link.placement.actInv(frame.placement)
     quat = pin.Quaternion(offset.rotation)
     spec.body(link.name).add_site(name=robot.tip_frame, pos=offset.translation, quat=[quat.w, quat.x, quat.y, quat.z])
-    return spec.compile()
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise FlexbaseError(f"plant: MuJoCo cannot build {robot.urdf.name}: {str(exc).splitlines()[0]} "
+                            "(MuJoCo needs mass on every moving body; allowed: declare the base with [mount], "
+                            "or plant = pinocchio)") from None
 
 
 def reach_of(robot: Robot) -> tuple[np.ndarray, float, float]:
