@@ -72,11 +72,8 @@ _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 _RANK_SAMPLES = 8
 #: ``urdf = "example-robot-data:NAME"``: a robot of the example-robot-data package by its loader name.
 EXAMPLE_ROBOT_DATA = "example-robot-data:"
-#: Name of the generated mount's platform (a Pinocchio frame, a MuJoCo body).
+#: Name of the generated mount's platform (a link of the normalised URDF, a MuJoCo body).
 PLATFORM = "mount_platform"
-#: Pinocchio joint model per mount axis.
-_PIN_MOUNT_JOINTS = {"x": "JointModelPX", "y": "JointModelPY", "z": "JointModelPZ",
-                     "rx": "JointModelRX", "ry": "JointModelRY", "rz": "JointModelRZ"}
 
 
 def example_robot_data_urdf(name: str) -> Path:
@@ -244,14 +241,58 @@ def _lock(joint, value: float) -> None:
                   rpy=" ".join(repr(float(a)) for a in rpy))
 
 
-def urdf_text(robot: Robot, mujoco_compiler: bool = False) -> str:
-    """The normalised URDF of a URDF robot, read by both engines (the mount is not in it).
+def mount_names(mount: Mount) -> tuple:
+    """The links and joints :func:`urdf_text` generates for ``mount``: (world link, joint and link per axis, fixed joint)."""
+    return ("mount_world", *mount.joints, *(f"{j}_link" for j in mount.joints[:-1]), PLATFORM, f"{PLATFORM}_fixed")
+
+
+def _prepend_mount(root: ET.Element, mount: Mount) -> None:
+    """Add ``mount`` to a URDF as joints from a new root link to the platform link, fixed to the old root link.
+
+    Each mount joint is a prismatic or unlimited revolute joint along or
+    about its axis of its parent link's frame, the first at ``mount.origin``;
+    the links between them are massless (no ``<inertial>``), the platform
+    (the last one's) has the mount's mass and inertia.
+    """
+    children = {j.find("child").get("link") for j in root.findall("joint")}
+    old_root = next(link.get("name") for link in root.findall("link") if link.get("name") not in children)
+    num = lambda values: " ".join(repr(float(v)) for v in values)  # noqa: E731
+    ET.SubElement(root, "link", name="mount_world")
+    parent = "mount_world"
+    for i, (axis, name) in enumerate(zip(mount.axes, mount.joints)):
+        kind, direction = MOUNT_AXES[axis]
+        child = PLATFORM if i == len(mount.axes) - 1 else f"{name}_link"
+        joint = ET.SubElement(root, "joint", name=name, type=kind)
+        ET.SubElement(joint, "parent", link=parent)
+        ET.SubElement(joint, "child", link=child)
+        ET.SubElement(joint, "origin", xyz=num(mount.origin[:3] if i == 0 else np.zeros(3)),
+                      rpy=num(mount.origin[3:] if i == 0 else np.zeros(3)))
+        ET.SubElement(joint, "axis", xyz=num(direction))
+        ET.SubElement(joint, "limit", lower="-1e9", upper="1e9", effort="1e9", velocity="1e9")
+        link = ET.SubElement(root, "link", name=child)
+        parent = child
+    inertial = ET.SubElement(link, "inertial")
+    ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=num([mount.mass]))
+    I = mount.inertia
+    ET.SubElement(inertial, "inertia", ixx=num([I[0, 0]]), ixy=num([I[0, 1]]), ixz=num([I[0, 2]]),
+                  iyy=num([I[1, 1]]), iyz=num([I[1, 2]]), izz=num([I[2, 2]]))
+    fixed = ET.SubElement(root, "joint", name=f"{PLATFORM}_fixed", type="fixed")
+    ET.SubElement(fixed, "parent", link=PLATFORM)
+    ET.SubElement(fixed, "child", link=old_root)
+
+
+def urdf_text(robot: Robot, mujoco_compiler: bool = False, with_mount: bool = False) -> str:
+    """The normalised URDF of a URDF robot, read by both engines.
 
     Locked joints (``robot.locked``) become fixed joints with their position
     folded into the joint origin, ``continuous`` joints become unlimited
     ``revolute`` ones, geometry (``visual``, ``collision``) is dropped (only
     inertias matter) and, for MuJoCo, a ``<mujoco><compiler .../></mujoco>``
     element keeps every link a body and the inertias as written.
+    ``with_mount`` adds the robot's mount as URDF joints (for Pinocchio,
+    whose URDF reader makes them JointModelPX ... RZ; MuJoCo, which needs
+    mass on every moving body, gets it from :func:`_mount_mujoco`).
     """
     root = _read_urdf(robot.urdf)
     for name, joint in _moving(root).items():
@@ -269,6 +310,8 @@ def urdf_text(robot: Robot, mujoco_compiler: bool = False) -> str:
         for tag in ("visual", "collision"):
             for el in link.findall(tag):
                 link.remove(el)
+    if with_mount and robot.mount is not None:
+        _prepend_mount(root, robot.mount)
     if mujoco_compiler:
         for el in root.findall("mujoco"):
             root.remove(el)
@@ -281,21 +324,6 @@ def urdf_text(robot: Robot, mujoco_compiler: bool = False) -> str:
 def _joint_kind(model, j: int) -> str:
     """``prismatic`` or ``revolute`` for Pinocchio joint ``j``."""
     return "prismatic" if model.joints[j].shortname().startswith("JointModelP") else "revolute"
-
-
-def _with_mount(arm, mount: Mount):
-    """Pinocchio model of ``mount``'s joints (JointModelPX ... RZ) with the arm model ``arm`` fixed to its platform."""
-    import pinocchio as pin
-
-    model = pin.Model()
-    parent, frame = 0, 0
-    for i, (axis, name) in enumerate(zip(mount.axes, mount.joints)):
-        placement = _pose(mount.origin) if i == 0 else pin.SE3.Identity()
-        parent = model.addJoint(parent, getattr(pin, _PIN_MOUNT_JOINTS[axis])(), placement, name)
-        frame = model.addJointFrame(parent, frame)
-    model.appendBodyToJoint(parent, pin.Inertia(mount.mass, np.zeros(3), mount.inertia), pin.SE3.Identity())
-    frame = model.addBodyFrame(PLATFORM, parent, pin.SE3.Identity(), frame)
-    return pin.appendModel(model, arm, frame, pin.SE3.Identity())
 
 
 def _build(robot: Robot):
@@ -314,11 +342,9 @@ def _build(robot: Robot):
 
     path = robot.urdf
     try:
-        model = pin.buildModelFromXML(urdf_text(robot))
+        model = pin.buildModelFromXML(urdf_text(robot, with_mount=True))
     except (RuntimeError, ValueError) as exc:
         raise FlexbaseError(f"urdf: Pinocchio cannot read {path}: {str(exc).splitlines()[0]}") from None
-    if robot.mount is not None:
-        model = _with_mount(model, robot.mount)
     k = robot.k
     for j in range(k + 1, model.njoints):
         inertia = model.inertias[j]
@@ -439,7 +465,7 @@ def load_robot_toml(path: Path) -> Robot:
         mount = _mount_table(data["mount"])
         joints, K_b, D_b = mount.joints, data["mount"]["stiffness"], data["mount"]["damping"]
         taken = {el.get("name") for el in (*root.findall("link"), *root.findall("joint"))}
-        for name in (*joints, PLATFORM):
+        for name in mount_names(mount):
             if name in taken:
                 raise FlexbaseError(f"mount.axes: the generated mount name {name!r} is already a link or joint of {urdf.name}; "
                                     "allowed: a URDF without links or joints named mount_*")
@@ -497,7 +523,7 @@ def _mount_mujoco(arm, mount: Mount):
 
     MuJoCo applies the joints of one body in order, each along or about its
     axis of the frame left by the previous one: the platform body carries all
-    k mount joints, the chain Pinocchio builds of k bodies (massless but the last).
+    k mount joints, the chain of k links (massless but the last) Pinocchio reads from :func:`urdf_text`.
     """
     import mujoco
     import pinocchio as pin
