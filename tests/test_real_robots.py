@@ -1,6 +1,7 @@
 """Real robots as they come (issue 8): unmodified example-robot-data URDFs on a declared [mount], locked grippers,
 gravity with the base started at its static equilibrium; both plants."""
 
+import functools
 import json
 import re
 import textwrap
@@ -217,10 +218,16 @@ def test_example_robot_data_name_is_the_loaders_urdf():
         assert model.nq == {"panda": 9, "xarm7": 7}[name]
 
 
-@pytest.fixture(scope="module", params=REAL_SCENARIOS)
-def real_runs(request):
-    scenario = load_scenario(request.param)
+@functools.cache
+def runs_of(name):
+    """A shipped real-robot scenario and its runs on both plants (once per test session)."""
+    scenario = load_scenario(name)
     return scenario, {plant: simulate(scenario.replace(plant=plant)) for plant in ("pinocchio", "mujoco")}
+
+
+@pytest.fixture(params=REAL_SCENARIOS)
+def real_runs(request):
+    return runs_of(request.param)
 
 
 def test_shipped_real_robot_completes_with_pinv_on_both_plants_and_the_plants_agree(real_runs):
@@ -262,10 +269,8 @@ def test_equilibrium_is_mujocos_static_equilibrium(name):
     np.testing.assert_array_equal(scenario.xi0, scenario.xi_eq)
 
 
-def test_panda_sags_on_its_vertical_spring_and_the_sag_is_not_vibration(real_runs):
-    scenario, results = real_runs
-    if scenario.name != "panda-mount-line":
-        pytest.skip("the panda preset has the vertical axis")
+def test_panda_sags_on_its_vertical_spring_and_the_sag_is_not_vibration():
+    scenario, results = runs_of("panda-mount-line")
     robot = scenario.robot
     weight = 9.81 * sum(i.mass for i in build_pinocchio(robot).model.inertias)
     z = robot.mount.axes.index("z")

@@ -212,10 +212,9 @@ def _error(tmp_path, capsys, **kw) -> str:
 @pytest.mark.parametrize("urdf_kw, kw, expected", [
     ({}, {"base": [('"rail_z"', "800.0", "1.0")]}, "base.joint: 'rail_z' is not a moving joint"),
     ({}, {"base": [('"elbow"', "800.0", "1.0")]}, "base.joint: the base joints must be the first joints from the URDF root"),
-    ({}, {"tip_frame": '"pen"'}, "tip_frame: 'pen' is not a link or frame of my_arm.urdf; allowed .*: finger, finger_link, pen_mount, pen_tip$"),
-    ({}, {"tip_frame": '"forearm"'}, "tip_frame: 'forearm' is not beyond the last arm joint"),
+    ({}, {"tip_frame": '"pen"'}, "tip_frame: 'pen' is not a link or joint of my_arm.urdf; allowed: ground, sled, .*, pen_tip, rail, .*, pen_mount$"),
+    ({}, {"tip_frame": '"forearm"'}, r"task: position-2d needs more than 2 arm joints .* tip_frame 'forearm'\) are 2: shoulder_yaw, elbow$"),
     ({"extra": _joint("loop", "fixed", "hand", "upper_arm")}, {}, "^flexbase: error: urdf: link 'upper_arm' is the child of joints .* closed chain"),
-    ({"extra": _link("camera") + _joint("pan", "revolute", "upper_arm", "camera")}, {}, "not a serial chain"),
     ({"drop_inertia": "forearm"}, {}, "zero or missing inertia"),
     ({"extra": _link("camera") + _joint("float", "floating", "pen_tip", "camera")}, {}, "urdf: joint 'float' has type 'floating'; allowed: revolute, continuous, prismatic, fixed"),
     ({"extra": _link("camera") + _joint("slide", "planar", "pen_tip", "camera")}, {}, "urdf: joint 'slide' has type 'planar'; allowed: "),
