@@ -331,3 +331,17 @@ def test_bad_real_robot_input_is_one_line_naming_the_field(tmp_path, capsys, kw,
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert re.search(expected, err), err
+
+
+def test_reproduce_reports_the_real_robots_on_both_plants(tmp_path):
+    from flexbase.analysis.reproduce import reproduce
+
+    report = reproduce(tmp_path, controllers=(), scenarios=(), beyond=(), progress=False).read_text()
+    section = report[report.index("## Real robots"):]
+    for name in REAL_SCENARIOS:
+        assert f"### {name}" in section and (tmp_path / name / "vibration.png").stat().st_size > 10_000
+        for plant, folder in (("pinocchio", "pinv"), ("mujoco", "pinv-mujoco")):
+            summary = json.loads((tmp_path / name / folder / "summary.json").read_text())
+            assert summary["plant"] == plant and summary["completed"]
+            row = f"| pinv | {plant} | True | 4.000 | {1e3 * summary['peak_base_vibration_m']:.4f} |"
+            assert row in section, (row, section)

@@ -1,4 +1,4 @@
-"""``flexbase reproduce``: the paper's two simulations with the paper's method and its baselines."""
+"""``flexbase reproduce``: the paper's two simulations with the paper's method and its baselines, and real robots."""
 
 from __future__ import annotations
 
@@ -13,6 +13,9 @@ SCENARIOS = ("paper-slow", "paper-fast")
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
 #: The methods of README "Beyond the paper", compared with the paper's pinv-vs.
 BEYOND = ("pinv-vs", "pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
+#: Real robots (example-robot-data arms on an elastic mount, gravity on), each with its own controller on both plants.
+REAL = ("panda-mount-line", "xarm7-mount-line")
+PLANTS = ("pinocchio", "mujoco")
 
 #: report.md columns: (summary key, header, scale, format)
 TABLE = (
@@ -31,6 +34,11 @@ BEYOND_TABLE = TABLE[:6] + (
     ("max_path_error_m", "max distance from path [mm]", 1e3, "{:.2e}"),
     ("path_end_time_s", "end point reached [s]", 1.0, "{:.3f}"),
 ) + TABLE[7:]
+#: The real-robot table: both plants, the vibration about the equilibrium next to the deflection.
+REAL_TABLE = TABLE[:1] + (("plant", "plant", None, "{}"),) + TABLE[1:3] + (
+    ("peak_base_vibration_m", "peak vibration [mm]", 1e3, "{:.4f}"),
+    ("residual_base_vibration_m", "residual vibration [mm]", 1e3, "{:.4f}"),
+) + TABLE[3:4] + TABLE[5:8]
 
 
 def _cell(summary: dict, key: str, scale, fmt: str) -> str:
@@ -50,11 +58,14 @@ def table(summaries: list[dict], columns=TABLE) -> str:
     return "\n".join([head, rule, *rows])
 
 
-def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, progress: bool = True, beyond=BEYOND) -> Path:
+def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, progress: bool = True, beyond=BEYOND,
+              real=REAL) -> Path:
     """Run every scenario with every controller; write runs, comparison figures and ``report.md``.
 
     ``beyond`` (the methods of README "Beyond the paper") get their own
     section, table and figure per scenario; runs shared with ``controllers`` are not repeated.
+    ``real`` scenarios run with their own controller on both plants (folders ``CONTROLLER`` and
+    ``CONTROLLER-mujoco``), in a section of their own with a vibration figure.
 
     Returns
     -------
@@ -62,9 +73,15 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         The report's path.
     """
     root = prepare_dir(out)
+    def folder(name: str, ctrl: str, plant: str) -> Path:
+        return root / name / (ctrl if plant == "pinocchio" else f"{ctrl}-{plant}")
+
     for name in scenarios:  # every run folder checked before the first run, not after it
         for ctrl in (*controllers, *beyond):
-            check_out(root / name / ctrl)
+            check_out(folder(name, ctrl, "pinocchio"))
+    for name in real:
+        for plant in PLANTS:
+            check_out(folder(name, load_scenario(name).controller, plant))
     lines = [
         "# flexbase reproduction of Hara, Fukazu, Kanamiya and Sato",
         "",
@@ -75,12 +92,12 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
     ]
     runs = {}
 
-    def run(name: str, ctrl: str):
-        if (name, ctrl) not in runs:
-            scenario = load_scenario(name).replace(controller=ctrl)
-            result = simulate(scenario, progress=print_progress(f"{name} {ctrl}") if progress else None)
-            runs[name, ctrl] = result, write_run(result, root / name / ctrl)
-        return runs[name, ctrl]
+    def run(name: str, ctrl: str, plant: str = "pinocchio"):
+        if (name, ctrl, plant) not in runs:
+            scenario = load_scenario(name).replace(controller=ctrl, plant=plant)
+            result = simulate(scenario, progress=print_progress(f"{name} {ctrl} {plant}") if progress else None)
+            runs[name, ctrl, plant] = result, write_run(result, folder(name, ctrl, plant))
+        return runs[name, ctrl, plant]
 
     def section(name: str, ctrls, figure: str, title: str, heading: str, caption: str, columns) -> list[str]:
         T = load_scenario(name).duration
@@ -98,6 +115,22 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         for name in scenarios:
             lines += section(name, beyond, "beyond_deflection.png", "beyond the paper", "###",
                              "base deflection, beyond the paper", BEYOND_TABLE)
+    if real:
+        lines += ["## Real robots", "",
+                  "Unmodified example-robot-data arms on a declared elastic mount (`[mount]`, SPEC section 7), gravity on,",
+                  "started at the base's static equilibrium xi_eq; grippers locked.  Each scenario's controller on both plants.",
+                  "Vibration: the translational part of xi - xi_eq (the deflection includes the static sag).", ""]
+        for name in real:
+            scenario = load_scenario(name)
+            results, summaries = zip(*(run(name, scenario.controller, plant) for plant in PLANTS))
+            comparison_figure(results, root / name / "vibration.png", f"{name}: base vibration (T = {scenario.duration:g} s)",
+                              vibration=True)
+            robot = scenario.robot
+            locked = ", ".join(f"{j} = {v:g}" for j, v in robot.locked.items()) or "none"
+            lines += [f"### {name} (T = {scenario.duration:g} s)", "",
+                      f"Mount axes {', '.join(robot.mount.axes)}; base equilibrium xi_eq = "
+                      f"[{', '.join(f'{v:.6g}' for v in scenario.xi_eq)}] (m or rad); locked joints: {locked}.", "",
+                      table(summaries, REAL_TABLE), "", f"![base vibration]({name}/vibration.png)", ""]
     report = root / "report.md"
     report.write_text("\n".join(lines))
     return report

@@ -61,19 +61,26 @@ def run_figure(result, path: Path) -> None:
     plt.close(fig)
 
 
-def comparison_figure(results, path: Path, title: str) -> None:
-    """Base deflection (norm of the translational part) of several runs on one axis [mm]."""
+def comparison_figure(results, path: Path, title: str, vibration: bool = False) -> None:
+    """Base deflection (norm of the translational part) of several runs on one axis [mm].
+
+    ``vibration``: the deflection about the static equilibrium (``params["xi_eq"]``) instead,
+    each run labelled with its controller and plant.
+    """
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    curve = lambda r: translational(r, about=r.params["xi_eq"] if vibration else None) * 1e3  # noqa: E731
     for r in results:
-        label = r.controller + ("" if r.completed else f" (diverged at {r.t[-1]:.2f} s: x)")
-        line, = ax.plot(r.t, translational(r) * 1e3, lw=1, label=label)
+        label = (f"{r.controller}, {r.plant} plant" if vibration else r.controller) + (
+            "" if r.completed else f" (diverged at {r.t[-1]:.2f} s: x)")
+        line, = ax.plot(r.t, curve(r), lw=1, label=label)
         if not r.completed and len(r.t):
             ax.plot(r.t[-1], 0.0, "x", color=line.get_color(), ms=9, mew=2)
-    finished = [translational(r).max() * 1e3 for r in results if r.completed and len(r.t)]
+    finished = [curve(r).max() for r in results if r.completed and len(r.t)]
     if finished:  # keep the completed runs readable; a diverged one leaves the axis upwards
         ax.set_ylim(0.0, 1.4 * max(finished))
     ax.axvline(results[0].params["duration"], color="grey", ls=":", lw=1, label="path ends")
-    ax.set(xlabel="t [s]", ylabel="|base deflection| [mm]", title=title)
+    ax.set(xlabel="t [s]", ylabel="|base vibration| (about the equilibrium) [mm]" if vibration else "|base deflection| [mm]",
+           title=title)
     ax.grid(alpha=0.3)
     ax.legend()
     fig.savefig(path, dpi=110)
