@@ -218,6 +218,16 @@ def test_example_robot_data_name_is_the_loaders_urdf():
         assert model.nq == {"panda": 9, "xarm7": 7}[name]
 
 
+def test_shipped_real_robots_are_presets_by_name():
+    presets = {p["name"] for p in cli.catalogue()["presets"]}
+    assert {"panda-mount", "xarm7-mount", "paper-3r"} <= presets
+    from flexbase.robots.model import load_robot
+
+    panda = load_robot("panda-mount")
+    assert panda.urdf == PANDA and panda.mount.axes == ("x", "y", "z", "ry") and set(panda.locked) == {
+        "panda_finger_joint1", "panda_finger_joint2"}
+
+
 @functools.cache
 def runs_of(name):
     """A shipped real-robot scenario and its runs on both plants (once per test session)."""

@@ -102,11 +102,13 @@ def _robustness(args) -> int:
 def catalogue() -> dict:
     """Presets, scenarios and controllers, as ``flexbase list --json`` prints them."""
     from .controllers import CONTROLLERS
+    from .files import shipped_files
     from .robots.model import PRESETS
     from .loop.scenario import builtin_scenarios, scenario_description
 
     return {
-        "presets": [{"name": n, "description": d} for n, (_, d) in PRESETS.items()],
+        "presets": [{"name": n, "description": d} for n, (_, d) in PRESETS.items()]
+        + [{"name": n, "description": scenario_description(p)} for n, p in sorted(shipped_files("robots").items())],
         "scenarios": [{"name": n, "description": scenario_description(p)} for n, p in sorted(builtin_scenarios().items())],
         "controllers": [{"name": n, "description": m.DESCRIPTION} for n, m in CONTROLLERS.items()],
     }
