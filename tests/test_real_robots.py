@@ -355,3 +355,17 @@ def test_reproduce_reports_the_real_robots_on_both_plants(tmp_path):
             assert summary["plant"] == plant and summary["completed"]
             row = f"| pinv | {plant} | True | 4.000 | {1e3 * summary['peak_base_vibration_m']:.4f} |"
             assert row in section, (row, section)
+
+
+def test_controller_object_at_the_equilibrium_gives_the_arms_gravity_torques():
+    """At rest at xi_eq, q0 and t = 0 every controller's torque is the gravity load of the arm joints (Pinocchio's g)."""
+    import flexbase
+
+    scenario = load_scenario("panda-mount-line")
+    ctrl = flexbase.Controller.from_scenario(scenario)
+    k, n = scenario.robot.k, scenario.robot.n
+    tau = ctrl.step(0.0, scenario.xi_eq, scenario.q0, np.zeros(k), np.zeros(n))
+    pm = build_pinocchio(scenario.robot)
+    g = pin.computeGeneralizedGravity(pm.model, pm.data, np.concatenate([scenario.xi_eq, scenario.q0]))
+    assert np.abs(g[k:]).max() > 1.0
+    np.testing.assert_allclose(tau, g[k:], rtol=0, atol=1e-9)
