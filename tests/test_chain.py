@@ -19,6 +19,8 @@ from flexbase.dynamics.chain import chain_forward, chain_params, chain_terms
 from flexbase.dynamics.pinocchio import (PinocchioModel, build_pinocchio, pinocchio_forward, pinocchio_terms,
                                          set_orientation_origin)
 from flexbase.errors import FlexbaseError
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
 from flexbase.robots.model import paper_3r, planar_4r_xy
 from flexbase.robots.urdf import load_robot_toml
 from flexbase.structs import Terms
@@ -197,3 +199,18 @@ def test_energy_balance_along_an_rk4_trajectory():
     exchanged = np.abs(P).sum() * h
     assert exchanged > 1.0  # the check means something: joules flow in and out
     assert abs(energy(x) - E0 - work) < 1e-8 * exchanged
+
+
+@pytest.mark.parametrize("name, changes", [
+    ("flex7-line", {"settle": 0.2}),
+    ("panda-mount-line", {"settle": 0.2}),  # gravity on, started at the equilibrium, fingers locked
+    ("xarm7-mount-line", {"settle": 0.2, "controller": "pinv-vs"}),
+])
+def test_compiled_loop_equals_python_loop_on_pinocchio(name, changes):
+    """The closed loop run as machine code on the compiled chain and as Python around Pinocchio agree to 1e-8."""
+    scenario = load_scenario(name).replace(**changes)
+    fast = simulate(scenario)
+    ref = simulate(scenario, compiled=False)
+    assert fast.completed and ref.completed
+    for signal in ("xi", "q", "dq", "tau", "det_jvs"):
+        np.testing.assert_allclose(getattr(fast, signal), getattr(ref, signal), rtol=0, atol=1e-8, err_msg=signal)

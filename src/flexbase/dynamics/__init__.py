@@ -36,11 +36,18 @@ class Model:
 
 
 def model_for(robot, compiled: bool = True) -> Model:
-    """The dynamics of ``robot``: compiled (planar chains) when ``compiled``, else Pinocchio."""
+    """The dynamics of ``robot``: compiled when ``compiled``, else Pinocchio from Python.
+
+    Compiled: planar chains without gravity by :mod:`flexbase.dynamics.planar`, every other
+    robot by :mod:`flexbase.dynamics.chain` (both held equal to Pinocchio by the tests).
+    """
+    from .chain import chain_forward, chain_params, chain_terms
     from .pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
     from .planar import planar_forward, planar_params, planar_terms
 
     pm = build_pinocchio(robot)
-    if compiled and robot.compiled:
+    if compiled and robot.planar is not None and not robot.gravity.any():
         return Model(planar_terms, planar_forward, planar_params(robot), True, pm)
+    if compiled:
+        return Model(chain_terms, chain_forward, chain_params(pm), True, pm)
     return Model(pinocchio_terms, pinocchio_forward, pm, False, pm)

@@ -23,18 +23,48 @@ def det_small(A):
     return np.linalg.det(A)
 
 
-@njit(cache=True)
-def adjugate(A):
-    """Adjugate (transposed cofactor matrix) of a square A (n, n), exact also where A is singular.
+#: Below this |det A| / prod(row norms of A) (Hadamard's bound) the adjugate is taken from cofactors, not det A^-1.
+ADJ_COFACTOR_BELOW = 1e-6
 
-    ``A @ adjugate(A) = det(A) I`` for every A, so ``adjugate(A) / det(A)`` is
-    the inverse where it exists.
-    """
+
+@njit(cache=True)
+def _det_inverse(A):
+    """det A and A^-1 of a square A (n, n) by Gaussian elimination with partial pivoting (det 0: inverse unset)."""
+    n = A.shape[0]
+    a = A.copy()
+    inv = np.eye(n)
+    det = 1.0
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(a[r, c]) > abs(a[p, c]):
+                p = r
+        if a[p, c] == 0.0:
+            return 0.0, inv
+        if p != c:
+            det = -det
+            for j in range(n):
+                a[c, j], a[p, j] = a[p, j], a[c, j]
+                inv[c, j], inv[p, j] = inv[p, j], inv[c, j]
+        piv = a[c, c]
+        det *= piv
+        for j in range(n):
+            a[c, j] /= piv
+            inv[c, j] /= piv
+        for r in range(n):
+            if r != c and a[r, c] != 0.0:
+                f = a[r, c]
+                for j in range(n):
+                    a[r, j] -= f * a[c, j]
+                    inv[r, j] -= f * inv[c, j]
+    return det, inv
+
+
+@njit(cache=True)
+def _cofactor_adjugate(A):
+    """Adjugate of A (n >= 2) from its (n-1) x (n-1) minors: exact at any rank, n^2 determinants."""
     n = A.shape[0]
     adj = np.empty((n, n))
-    if n == 1:
-        adj[0, 0] = 1.0
-        return adj
     minor = np.empty((n - 1, n - 1))
     for i in range(n):
         for j in range(n):
@@ -52,6 +82,30 @@ def adjugate(A):
             sign = 1.0 if (i + j) % 2 == 0 else -1.0
             adj[j, i] = sign * det_small(minor)
     return adj
+
+
+@njit(cache=True)
+def adjugate(A):
+    """Adjugate (transposed cofactor matrix) of a square A (n, n), exact also where A is singular.
+
+    ``A @ adjugate(A) = det(A) I`` for every A, so ``adjugate(A) / det(A)`` is
+    the inverse where it exists.  Up to 3 x 3 from cofactors in closed form;
+    larger ones as det(A) A^-1 from one elimination, except within
+    :data:`ADJ_COFACTOR_BELOW` of singular (relative to Hadamard's bound),
+    where the cofactors keep it exact.
+    """
+    n = A.shape[0]
+    if n == 1:
+        return np.ones((1, 1))
+    if n <= 3:
+        return _cofactor_adjugate(A)
+    det, inv = _det_inverse(A)
+    bound = 1.0
+    for i in range(n):
+        bound *= np.sqrt(np.sum(A[i] * A[i]))
+    if abs(det) <= ADJ_COFACTOR_BELOW * bound:
+        return _cofactor_adjugate(A)
+    return det * inv
 
 
 @njit(cache=True)

@@ -7,9 +7,10 @@ obtains the base acceleration (model-predicted: the algebraic loop between
 the controller and the base row of eq. (1) solved exactly; or measured: the
 last sample's plant value plus noise), and applies the inverse dynamics of
 eq. (19).  The plant then integrates eq. (1) over one step with that torque
-held.  For planar robots on the default plant every piece is compiled and
-the whole loop runs in machine code; otherwise the same loop body runs as
-Python around Pinocchio or MuJoCo.
+held.  The robot's dynamics are compiled (:func:`flexbase.dynamics.model_for`),
+so on the default plant the whole loop runs in machine code; on MuJoCo a
+Python loop calls the compiled control step; with ``compiled=False`` the same
+bodies run as Python around Pinocchio (the reference the tests compare with).
 """
 
 from __future__ import annotations

@@ -299,11 +299,6 @@ class Robot:
         """Generalized velocities: k base directions then n arm joints."""
         return self.k + self.n
 
-    @property
-    def compiled(self) -> bool:
-        """Whether the compiled planar fast path applies (planar chain, no gravity)."""
-        return self.planar is not None and not np.any(self.gravity)
-
     def reach(self) -> tuple[float, float]:
         """Inner and outer reach of the tip from joint 1 [m] (planar chains only)."""
         lengths = self.planar.link_lengths
