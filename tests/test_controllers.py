@@ -27,7 +27,7 @@ def _nonsingular_states(robot, count, seed, min_det=10.0 / THRESHOLD):
 
 def test_adjugate_identity_including_singular_matrices():
     rng = np.random.default_rng(20)
-    for n in (1, 2, 3, 4, 5):
+    for n in (1, 2, 3, 4, 5, 6, 7):
         A = rng.normal(size=(n, n))
         np.testing.assert_allclose(A @ adjugate(A), det_small(A) * np.eye(n), atol=1e-12)
         assert det_small(A) == pytest.approx(np.linalg.det(A), rel=1e-12, abs=1e-14)
