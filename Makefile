@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test reproduce bench clean
+.PHONY: test browser three-bundle reproduce bench clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (flexbase needs Python 3.11)"; exit 1; }
@@ -13,8 +13,26 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -q
+
+# Headless Chromium and its driver for tests/test_view.py (Debian packages; installed once, as root).
+browser:
+	@test -x /usr/bin/chromium -a -x /usr/bin/chromedriver || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver; }
+
+# Regenerates the vendored src/flexbase/data/viewer/three.min.js (three.js + OrbitControls, one minified script
+# that sets window.THREE) from the npm registry; needs node and npm. Not run by the other targets.
+THREE_VERSION := 0.187.0
+ESBUILD_VERSION := 0.28.2
+three-bundle:
+	rm -rf build/three-bundle && mkdir -p build/three-bundle
+	cp src/flexbase/data/viewer/bundle-entry.js build/three-bundle/
+	cd build/three-bundle && npm init -y >/dev/null && npm install --silent three@$(THREE_VERSION) esbuild@$(ESBUILD_VERSION) \
+	  && npx esbuild bundle-entry.js --bundle --minify --format=iife --legal-comments=none \
+	     --banner:js='/* three.js $(THREE_VERSION) with OrbitControls (MIT License, see three-LICENSE); written by make three-bundle */' \
+	     --outfile=three.min.js \
+	  && cp node_modules/three/LICENSE three-LICENSE
+	cp build/three-bundle/three.min.js build/three-bundle/three-LICENSE src/flexbase/data/viewer/
 
 reproduce: $(STAMP)
 	$(BIN)/flexbase reproduce --out results
