@@ -48,6 +48,15 @@ def _animate(args) -> int:
     return 0
 
 
+def _view(args) -> int:
+    from .results.view import write_view
+
+    out, data = write_view(args.result_dir, args.out, args.exaggerate)
+    print(f"wrote {out} ({len(data['t'])} frames, base deflection x {data['factor']:g}"
+          + (f"; {len(data['unresolved'])} meshes not found, drawn as inertia boxes" if data["unresolved"] else "") + ")")
+    return 0
+
+
 def _reproduce(args) -> int:
     from .analysis.reproduce import reproduce
 
@@ -162,6 +171,11 @@ def parser() -> argparse.ArgumentParser:
     ani.add_argument("--out", help="FILE.gif or FILE.mp4 (default RESULT_DIR/animation.gif); FILE.png with --at")
     ani.add_argument("--at", type=float, metavar="T", help="write a PNG still of time T [s] instead")
     ani.set_defaults(func=_animate)
+    viw = sub.add_parser("view", help="a self-contained HTML page replaying a run in 3-D (meshes, slider, play)")
+    viw.add_argument("result_dir", metavar="RESULT_DIR", help="a folder written by flexbase run")
+    viw.add_argument("--out", help="FILE.html (default RESULT_DIR/view.html)")
+    viw.add_argument("--exaggerate", type=float, metavar="F", help="base deflection drawn F times (default: visible)")
+    viw.set_defaults(func=_view)
     smap = sub.add_parser("singularity-map", help="det J_vs maps in joint space and over the workspace, with a run's path")
     smap.add_argument("robot", nargs="?", default="paper-3r", help="preset or robot TOML (a planar 3R arm; default paper-3r)")
     smap.add_argument("--scenario", default="paper-slow", help="the run drawn over the maps (default paper-slow)")

@@ -186,6 +186,17 @@ class Scene:
         return fig, draw
 
 
+def sample_indices(t: np.ndarray, fps: float, max_frames: int | None = None) -> np.ndarray:
+    """Indices of the samples shown at ``fps`` frames per second of simulated time ``t`` (N,) [s], ends included.
+
+    At most ``max_frames`` (if given) and never more than N; returns an increasing int array.
+    """
+    count = max(1, np.floor((t[-1] - t[0]) * fps) + 1)
+    if max_frames is not None:
+        count = min(max_frames, count)
+    return np.unique(np.searchsorted(t, np.linspace(t[0], t[-1], int(count))).clip(0, len(t) - 1))
+
+
 def _title(summary: dict, factor: float) -> str:
     return f"{summary.get('scenario')} - {summary.get('controller')} - {summary.get('plant')}  (base deflection x {factor:g})"
 
@@ -224,9 +235,7 @@ def animate(folder: str | Path, out: str | Path, fps: float = 15.0, max_frames: 
         raise FlexbaseError("--out: .mp4 needs ffmpeg on PATH, which is not installed; allowed without it: .gif")
     robot, cols, summary = load_run(folder)
     scene = Scene(robot, cols)
-    t = scene.t
-    count = int(min(max_frames, max(1, np.floor((t[-1] - t[0]) * fps) + 1)))
-    frames = np.unique(np.searchsorted(t, np.linspace(t[0], t[-1], count)).clip(0, len(t) - 1))
+    frames = sample_indices(scene.t, fps, max_frames)
     fig, draw = scene.figure(_title(summary, scene.factor))
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
     writer = animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
