@@ -37,6 +37,23 @@ MAX_SHOWN_ROTATION = 0.2
 BASE_BAR = 0.1
 
 
+def exaggeration(xi: np.ndarray, robot, share: float = SHOWN_SHARE) -> float:
+    """A round factor (1, 2, 5, 10, 20, 50, ...) for the base deflection ``xi`` (N, k) [m or rad]: peak translation
+    shown as at most ``share`` of the arm's reach, base rotations at most MAX_SHOWN_ROTATION; never below 1."""
+    prismatic = prismatic_mask(robot)
+    trans = np.linalg.norm(xi[:, prismatic], axis=1).max() if prismatic.any() else 0.0
+    rot = np.abs(xi[:, ~prismatic]).max() if (~prismatic).any() else 0.0
+    reach = reach_of(robot)[2]
+    reach = reach if np.isfinite(reach) else 1.0
+    factor = share * reach / trans if trans > 0 else 1.0
+    if rot > 0:
+        factor = min(factor, MAX_SHOWN_ROTATION / rot)
+    if factor <= 1.0:
+        return 1.0
+    decade = 10 ** np.floor(np.log10(factor))
+    return float(decade * max(step for step in (1, 2, 5) if step <= factor / decade))
+
+
 def _robot_of(folder: Path, summary: dict):
     spec = summary.get("robot")
     if spec is None:
@@ -46,6 +63,8 @@ def _robot_of(folder: Path, summary: dict):
             raise FlexbaseError(f"RESULT_DIR: {folder}/summary.json names no robot and {summary.get('scenario')!r} "
                                 "is not a shipped scenario; re-run it with this version of flexbase")
         return load_scenario(summary["scenario"]).robot
+    if not isinstance(spec, str):
+        raise FlexbaseError(f"RESULT_DIR: {folder}/summary.json has robot = {spec!r}; allowed: a preset name or a robot TOML path")
     return load_robot(spec)
 
 
@@ -67,8 +86,16 @@ def load_run(folder: str | Path):
             raise FlexbaseError(f"RESULT_DIR: {folder} has no {name} (a folder written by flexbase run)")
     summary = read_summary(folder / "summary.json")
     robot = _robot_of(folder, summary)
-    data = np.genfromtxt(folder / "timeseries.csv", delimiter=",", names=True, ndmin=1)
-    cols = {name: np.atleast_1d(data[name]) for name in data.dtype.names}
+    if not (folder / "timeseries.csv").stat().st_size:
+        raise FlexbaseError(f"RESULT_DIR: {folder}/timeseries.csv is empty (a folder written by flexbase run)")
+    try:
+        data = np.genfromtxt(folder / "timeseries.csv", delimiter=",", names=True, ndmin=1)
+    except ValueError as exc:
+        raise FlexbaseError(f"RESULT_DIR: {folder}/timeseries.csv cannot be read as numbers ({str(exc).splitlines()[0]})") from None
+    cols = {name: np.atleast_1d(data[name]) for name in data.dtype.names or ()}
+    missing = [c for c in ("t", "tip_x", "tip_y", "tip_des_x", "tip_des_y") if c not in cols]
+    if missing:
+        raise FlexbaseError(f"RESULT_DIR: {folder}/timeseries.csv lacks the columns {', '.join(missing)} (SPEC section 5)")
     k = sum(1 for c in cols if c.startswith("xi_"))
     n = sum(1 for c in cols if c.startswith("q_"))
     if (k, n) != (robot.k, robot.n):
@@ -99,19 +126,7 @@ class Scene:
         self.tip = np.column_stack([cols[f"tip_{a}"] for a in axes])
         self.tip_des = np.column_stack([cols[f"tip_des_{a}"] for a in axes])
         self.dims = 2 if robot.task == "position-2d" else 3
-        self.factor = self._factor(prismatic_mask(robot), reach_of(robot)[2])
-
-    def _factor(self, prismatic, reach: float) -> float:
-        """A round exaggeration factor: peak translation shown as SHOWN_SHARE of the reach, rotations capped."""
-        trans = np.linalg.norm(self.xi[:, prismatic], axis=1).max() if prismatic.any() else 0.0
-        rot = np.abs(self.xi[:, ~prismatic]).max() if (~prismatic).any() else 0.0
-        reach = reach if np.isfinite(reach) else 1.0
-        factor = SHOWN_SHARE * reach / trans if trans > 0 else 1.0
-        if rot > 0:
-            factor = min(factor, MAX_SHOWN_ROTATION / rot)
-        if factor <= 1.0:
-            return 1.0
-        return float(10 ** np.floor(np.log10(factor)) * (5 if factor / 10 ** np.floor(np.log10(factor)) >= 5 else 1))
+        self.factor = exaggeration(self.xi, robot)
 
     def points(self, i: int):
         """Drawn points at sample ``i``, base deflection exaggerated.

@@ -68,5 +68,12 @@ def write_run(result, out: str | Path, plots: bool = True) -> dict:
 
 
 def read_summary(path: str | Path) -> dict:
-    """A run's summary.json."""
-    return json.loads(Path(path).read_text())
+    """A run's summary.json; a one-line error if it is not a JSON object."""
+    try:
+        summary = json.loads(Path(path).read_text())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise FlexbaseError(f"RESULT_DIR: {path} is not valid JSON ({exc}); allowed: a summary.json written by flexbase run") from None
+    if not isinstance(summary, dict):
+        raise FlexbaseError(f"RESULT_DIR: {path} holds a JSON {type(summary).__name__}, not an object; "
+                            "allowed: a summary.json written by flexbase run")
+    return summary

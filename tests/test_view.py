@@ -1,0 +1,304 @@
+"""flexbase view: the HTML replay opened in headless Chromium (selenium + Debian's chromedriver; `make browser`).
+
+Checked against references outside the page: the tip of the drawn arm (base deflection not exaggerated) against
+the simulation's logged tip, mesh poses against Pinocchio's frame placements, the planar base against F xi, the
+mesh files against the URDF; plus no console errors, no network request, slider and play, a non-blank screenshot,
+and one-line errors for bad input.
+"""
+
+import json
+import shutil
+import struct
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from PIL import Image
+
+from flexbase import cli
+from flexbase.dynamics.pinocchio import build_pinocchio
+from flexbase.files import shipped_files
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
+from flexbase.results.animate import load_run
+from flexbase.results.io import write_run
+from flexbase.results.view import SHOWN_FPS, SHOWN_SHARE, _erd_share, inertia_box, resolve_mesh, write_view
+from flexbase.robots.model import load_robot
+from flexbase.robots.urdf import reach_of
+
+CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
+FLEX7 = Path(str(shipped_files("robots")["flex7"]))
+BACKGROUND = np.array([244, 245, 247])  # the page's background colour (view.html)
+
+
+def _run(tmp_path_factory, scenario, name):
+    out = tmp_path_factory.mktemp(name)
+    result = simulate(scenario, compiled=False)
+    assert result.completed, result.message
+    write_run(result, out, plots=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def flex7_run(tmp_path_factory):
+    """A short spatial run (0.8 s path, 0.1 s settle)."""
+    return _run(tmp_path_factory, load_scenario("flex7-line").replace(duration=0.8, settle=0.1), "flex7")
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    """A short planar run of paper-3r."""
+    return _run(tmp_path_factory, load_scenario("paper-slow").replace(duration=0.8, settle=0.1), "paper")
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    """Headless Chromium driven by the system chromedriver, console log kept."""
+    if not (CHROMIUM.is_file() and CHROMEDRIVER.is_file()):
+        pytest.fail("headless Chromium is missing: `make browser` installs Debian's chromium and chromium-driver")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
+                 "--disable-dev-shm-usage", "--window-size=1000,700", f"--user-data-dir={tmp_path_factory.mktemp('chromium')}"):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
+    yield driver
+    driver.quit()
+
+
+def _open(driver, page: Path) -> dict:
+    """Load ``page``; return window.flexbaseView's plain values, after checking the console and the network."""
+    driver.get(page.resolve().as_uri())
+    view = driver.execute_script("const v = window.flexbaseView; return v && {meshCount: v.meshCount, "
+                                 "meshFileCount: v.meshFileCount, frameCount: v.frameCount, factor: v.factor, "
+                                 "names: v.shapeNames, unresolved: v.unresolved};")
+    errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert not errors, errors
+    assert view is not None, "the page did not set window.flexbaseView"
+    assert driver.execute_script("return performance.getEntriesByType('resource').length") == 0  # nothing fetched
+    return view
+
+
+def _set(driver, i: int) -> tuple[float, list]:
+    return driver.execute_script(f"flexbaseView.setFrame({i}); return [flexbaseView.time(), flexbaseView.tipPosition()];")
+
+
+def _row(cols, t: float) -> int:
+    i = int(np.argmin(np.abs(cols["t"] - t)))
+    assert abs(cols["t"][i] - t) < 1e-6
+    return i
+
+
+def test_flex7_page_follows_the_run(flex7_run, browser, tmp_path):
+    page, data = write_view(flex7_run, tmp_path / "flex7.html", exaggerate=1.0)
+    view = _open(browser, page)
+    urdf = ET.parse(FLEX7.parent / "flex7.urdf").getroot()
+    visual = [l.get("name") for l in urdf.findall("link") if l.find("visual") is not None]
+    massive = [l.get("name") for l in urdf.findall("link") if l.find("inertial") is not None and l.get("name") not in visual]
+    assert view["meshCount"] == len(visual) + len(massive) == len(view["names"])  # every link drawn once
+    assert view["meshFileCount"] == 0  # flex7's visuals are cylinders
+    _, cols, _ = load_run(flex7_run)
+    t = cols["t"]
+    assert view["frameCount"] == int(np.floor((t[-1] - t[0]) * SHOWN_FPS)) + 1  # 60 frames per simulated second
+    for i in (0, view["frameCount"] // 2, view["frameCount"] - 1):
+        time, tip = _set(browser, i)
+        row = _row(cols, time)
+        # the drawn arm's tip, base deflection shown as it was, is where the simulation logged it
+        assert np.allclose(tip, [cols["tip_x"][row], cols["tip_y"][row], cols["tip_z"][row]], atol=2e-6)
+
+
+def test_slider_play_and_screenshot(flex7_run, browser, tmp_path):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    page, _ = write_view(flex7_run, tmp_path / "view.html")
+    view = _open(browser, page)
+    robot, cols, _ = load_run(flex7_run)
+    xi = np.column_stack([cols[f"xi_{j + 1}"] for j in range(robot.k)])
+    shown = view["factor"] * np.linalg.norm(xi[:, :2], axis=1).max()  # flex7's mount translates in x, y
+    assert view["factor"] > 1 and SHOWN_SHARE / 2.5 < shown / reach_of(robot)[2] <= SHOWN_SHARE  # visible, not beyond the share
+    assert f"\u00d7 {view['factor']:g}" in browser.find_element(By.ID, "factor").text
+    link = view["names"].index("link_7_0")
+    before = browser.execute_script(f"return flexbaseView.worldPosition({link})")
+    browser.find_element(By.ID, "slider").send_keys(Keys.END)  # a user's key press on the slider
+    assert browser.execute_script("return flexbaseView.frame()") == view["frameCount"] - 1
+    after = browser.execute_script(f"return flexbaseView.worldPosition({link})")
+    assert np.linalg.norm(np.subtract(after, before)) > 0.05  # the arm moved with the slider
+    browser.find_element(By.ID, "slider").send_keys(Keys.HOME)
+    assert browser.execute_script("return flexbaseView.frame()") == 0
+    play = browser.find_element(By.ID, "play")
+    play.click()
+    seen = set()
+    for _ in range(100):  # play runs through the frames and stops at the last (0.9 s of simulated time in real time)
+        seen.add(browser.execute_script("return flexbaseView.frame()"))
+        if view["frameCount"] - 1 in seen and play.text == "Play":
+            break
+        time.sleep(0.05)
+    last = view["frameCount"] - 1
+    assert last in seen and any(0 < f < last for f in seen) and play.text == "Play"
+    browser.find_element(By.ID, "slider").send_keys(Keys.PAGE_DOWN * 3)  # back towards the start, mid-motion
+    browser.save_screenshot(str(tmp_path / "flex7.png"))
+    pixels = np.asarray(Image.open(tmp_path / "flex7.png").convert("RGB")).astype(int)
+    drawn = np.abs(pixels - BACKGROUND).sum(axis=2) > 30
+    assert drawn.mean() > 0.05  # robot, grid and panels, not a blank page
+    orange = (pixels[..., 0] > 180) & (pixels[..., 2] < 120)  # the inertia boxes of the arm links' colour family
+    green = (pixels[..., 1] > pixels[..., 0] + 40) & (pixels[..., 1] > pixels[..., 2] + 40)  # the mount
+    assert green.mean() > 0.002 and orange.mean() + green.mean() > 0.002
+
+
+def test_planar_base_is_drawn_exaggerated(paper_run, browser, tmp_path):
+    _, cols, _ = load_run(paper_run)
+    for factor in (1.0, 20.0):
+        page, _ = write_view(paper_run, tmp_path / f"paper-{factor:g}.html", exaggerate=factor)
+        view = _open(browser, page)
+        assert view["names"] == ["base", "link_1", "link_2", "link_3"]  # boxes from the link lengths
+        for i in (0, view["frameCount"] // 3, view["frameCount"] - 1):
+            time, tip = _set(browser, i)
+            row = _row(cols, time)
+            base = browser.execute_script("return flexbaseView.worldPosition(0)")
+            assert np.allclose(base, [factor * cols["xi_1"][row], 0, 0], atol=2e-6)  # paper-3r's base moves along x
+            if factor == 1.0:
+                assert np.allclose(tip, [cols["tip_x"][row], cols["tip_y"][row], 0], atol=2e-6)
+    assert abs(cols["xi_1"]).max() > 1e-4  # the base did move
+
+
+def _write_stl(path: Path, vertices: np.ndarray, triangles) -> None:
+    with open(path, "wb") as fh:
+        fh.write(b"\0" * 80 + struct.pack("<I", len(triangles)))
+        for tri in triangles:
+            fh.write(struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *vertices[i]) for i in tri) + b"\0\0")
+
+
+@pytest.fixture(scope="module")
+def mesh_robot_run(flex7_run, tmp_path_factory):
+    """flex7 with meshes: link_1 a package:// STL (scale 2), link_2 a relative OBJ, link_3 a mesh that does not
+    exist; the flex7 run replayed on it."""
+    root = tmp_path_factory.mktemp("meshes")
+    (root / "meshpkg" / "urdf").mkdir(parents=True)
+    (root / "meshpkg" / "meshes").mkdir()
+    vertices = np.array([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0, 0, 0.1]])
+    triangles = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    _write_stl(root / "meshpkg" / "meshes" / "a.stl", vertices, triangles)
+    (root / "meshpkg" / "meshes" / "b.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in vertices)
+                                                       + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in triangles))
+    tree = ET.parse(FLEX7.parent / "flex7.urdf")
+    links = {l.get("name"): l for l in tree.getroot().findall("link")}
+    for name, filename, scale in (("link_1", "package://meshpkg/meshes/a.stl", "2 2 2"),
+                                  ("link_2", "../meshes/b.obj", "1 1 1"), ("link_3", "package://nope/x.stl", "1 1 1")):
+        geometry = links[name].find("visual/geometry")
+        geometry.remove(geometry[0])
+        ET.SubElement(geometry, "mesh", filename=filename, scale=scale)
+    tree.write(root / "meshpkg" / "urdf" / "robot.urdf")
+    toml = root / "meshpkg" / "urdf" / "robot.toml"
+    toml.write_text(FLEX7.read_text().replace("flex7.urdf", "robot.urdf"))
+    run = root / "run"
+    shutil.copytree(flex7_run, run)
+    summary = json.loads((run / "summary.json").read_text())
+    summary["robot"] = str(toml)
+    (run / "summary.json").write_text(json.dumps(summary))
+    return run, root
+
+
+def test_meshes_resolve_embed_and_fall_back(mesh_robot_run, browser, tmp_path):
+    run, root = mesh_robot_run
+    urdf = root / "meshpkg" / "urdf" / "robot.urdf"
+    assert resolve_mesh("package://meshpkg/meshes/a.stl", urdf) == root / "meshpkg" / "meshes" / "a.stl"
+    assert resolve_mesh("../meshes/b.obj", urdf) == root / "meshpkg" / "urdf" / ".." / "meshes" / "b.obj"
+    assert resolve_mesh(f"file://{root}/meshpkg/meshes/b.obj", urdf) is not None
+    assert resolve_mesh("package://nope/x.stl", urdf) is None
+    page, data = write_view(run, tmp_path / "meshes.html", exaggerate=1.0)
+    view = _open(browser, page)
+    assert view["meshFileCount"] == 2 and view["unresolved"] == ["package://nope/x.stl"]
+    names = view["names"]
+    assert "link_3_inertia" in names and "link_3_0" not in names  # the missing mesh: its link's inertia box
+    stl, obj = names.index("link_1_0"), names.index("link_2_0")
+    assert np.allclose(browser.execute_script(f"return flexbaseView.shapeExtent({stl})"), [0.1, 0.1, 0.2], atol=1e-7)
+    assert np.allclose(browser.execute_script(f"return flexbaseView.shapeExtent({obj})"), [0.05, 0.05, 0.1], atol=1e-7)
+    robot, cols, _ = load_run(run)
+    pm = build_pinocchio(load_robot(str(FLEX7)))  # the mesh-less original: same kinematics
+    k, n = robot.k, robot.n
+    for i in (0, view["frameCount"] - 1):
+        time, _ = _set(browser, i)
+        row = _row(cols, time)
+        q = np.array([cols[f"xi_{j + 1}"][row] for j in range(k)] + [cols[f"q_{j + 1}"][row] for j in range(n)])
+        pin.framesForwardKinematics(pm.model, pm.data, q)
+        for shape, link in ((stl, "link_1"), (obj, "link_2")):
+            expected = pm.data.oMf[pm.model.getFrameId(link)].translation
+            assert np.allclose(browser.execute_script(f"return flexbaseView.worldPosition({shape})"), expected, atol=2e-6)
+
+
+def test_real_robot_meshes_from_example_robot_data(browser, tmp_path_factory, tmp_path):
+    """Franka Panda of example-robot-data (fingers fixed) on an x/tilt mount: its DAE meshes resolve through
+    package://example-robot-data/... in the package's share folder and are drawn."""
+    share = _erd_share()
+    if share is None:
+        pytest.skip("example-robot-data is not installed")
+    source = share / "example-robot-data" / "robots" / "panda_description" / "urdf" / "panda.urdf"
+    folder = tmp_path_factory.mktemp("panda")
+    text = source.read_text().replace('type="prismatic"', 'type="fixed"')
+    mount = ('<link name="world"/><joint name="mount_x" type="prismatic"><parent link="world"/><child link="carriage"/>'
+             '<axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint><link name="carriage">'
+             '<inertial><mass value="5"/><inertia ixx="0.05" ixy="0" ixz="0" iyy="0.05" iyz="0" izz="0.05"/></inertial>'
+             '</link><joint name="mount_ry" type="revolute"><parent link="carriage"/><child link="plate"/><axis xyz="0 1 0"/>'
+             '<limit lower="-1" upper="1" effort="0" velocity="1"/></joint><link name="plate"><inertial><mass value="10"/>'
+             '<inertia ixx="0.2" ixy="0" ixz="0" iyy="0.2" iyz="0" izz="0.3"/></inertial></link>'
+             '<joint name="plate_panda" type="fixed"><parent link="plate"/><child link="panda_link0"/></joint>')
+    at = text.index('<link name="panda_link0">')
+    (folder / "panda_mount.urdf").write_text(text[:at] + mount + text[at:])
+    (folder / "panda_mount.toml").write_text('urdf = "panda_mount.urdf"\ntip_frame = "panda_hand_tcp"\ntask = "position-3d"\n'
+                                             '[[base]]\njoint = "mount_x"\nstiffness = 3000.0\ndamping = 5.0\n'
+                                             '[[base]]\njoint = "mount_ry"\nstiffness = 6000.0\ndamping = 5.0\n')
+    (folder / "line.toml").write_text('robot = "panda_mount.toml"\ncontroller = "pinv-vs"\nsettle = 0.1\n'
+                                      '[initial]\nq = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]\n'
+                                      '[path]\ntype = "line"\ndisplacement = [0.0, -0.1, -0.05]\nduration = 0.5\n'
+                                      '[gains]\nkp = 20000.0\nkv = 200.0\ng_b = 30.0\nb_b_threshold = 1.0e6\n')
+    run = _run(tmp_path_factory, load_scenario(str(folder / "line.toml")), "panda-run")
+    page, data = write_view(run, tmp_path / "panda.html")
+    view = _open(browser, page)
+    meshes = ET.parse(source).getroot().findall("link/visual/geometry/mesh")
+    assert view["meshFileCount"] == len(meshes) > 8 and view["unresolved"] == []
+    assert {s["file"] for s in data["shapes"] if s["file"]} == {Path(m.get("filename")).name for m in meshes}
+    browser.save_screenshot(str(tmp_path / "panda.png"))
+    pixels = np.asarray(Image.open(tmp_path / "panda.png").convert("RGB")).astype(int)
+    grey = (np.abs(pixels - pixels.mean(axis=2, keepdims=True)).max(axis=2) < 12) & (pixels.mean(axis=2) < 225)
+    assert grey.mean() > 0.01  # the grey meshes cover a part of the picture
+
+
+def test_inertia_box_has_the_links_inertia():
+    for sides in ([0.3, 0.1, 0.05], [0.2, 0.2, 0.2]):
+        inertia = pin.Inertia.FromBox(4.0, *sides).inertia  # Pinocchio's box of 4 kg
+        rotation = pin.rpy.rpyToMatrix(0.3, -0.2, 1.1)
+        got, axes = inertia_box(4.0, rotation @ inertia @ rotation.T, min_side=0.01)
+        assert np.allclose(sorted(got), sorted(sides), atol=1e-12)
+        assert np.allclose(axes @ np.diag(got ** 2) @ axes.T, rotation @ np.diag(np.square(sides)) @ rotation.T, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", ["missing", "no-files", "bad-json", "unknown-robot", "bad-out", "bad-factor"])
+def test_bad_input_is_one_line_exit_2(case, flex7_run, tmp_path, capsys):
+    folder = tmp_path / "run"
+    args = []
+    if case != "missing":
+        folder.mkdir()
+    if case not in ("missing", "no-files"):
+        shutil.copy(flex7_run / "timeseries.csv", folder)
+        summary = json.loads((flex7_run / "summary.json").read_text())
+        if case == "unknown-robot":
+            summary["robot"] = "no-such-robot"
+        (folder / "summary.json").write_text('{"robot": ' if case == "bad-json" else json.dumps(summary))
+    if case == "bad-out":
+        args = ["--out", str(tmp_path / "view.png")]
+    if case == "bad-factor":
+        args = ["--exaggerate", "0"]
+    assert cli.main(["view", str(folder), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("flexbase: error: ")
+    field = {"unknown-robot": "robot:", "bad-out": "--out:", "bad-factor": "--exaggerate:"}.get(case, "RESULT_DIR:")
+    assert field in err
