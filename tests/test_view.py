@@ -159,6 +159,7 @@ def test_planar_base_is_drawn_exaggerated(paper_run, browser, tmp_path):
     for factor in (1.0, 20.0):
         page, _ = write_view(paper_run, tmp_path / f"paper-{factor:g}.html", exaggerate=factor)
         view = _open(browser, page)
+        assert f"\u00d7 {factor:g} " in browser.execute_script("return document.getElementById('factor').textContent")
         assert view["names"] == ["base", "link_1", "link_2", "link_3"]  # boxes from the link lengths
         for i in (0, view["frameCount"] // 3, view["frameCount"] - 1):
             time, tip = _set(browser, i)
@@ -196,6 +197,7 @@ def mesh_robot_run(flex7_run, tmp_path_factory):
         geometry = links[name].find("visual/geometry")
         geometry.remove(geometry[0])
         ET.SubElement(geometry, "mesh", filename=filename, scale=scale)
+    ET.SubElement(ET.SubElement(links["link_1"].find("visual"), "material", name="red"), "color", rgba="1 0 0 1")
     tree.write(root / "meshpkg" / "urdf" / "robot.urdf")
     toml = root / "meshpkg" / "urdf" / "robot.toml"
     toml.write_text(FLEX7.read_text().replace("flex7.urdf", "robot.urdf"))
@@ -220,6 +222,7 @@ def test_meshes_resolve_embed_and_fall_back(mesh_robot_run, browser, tmp_path):
     names = view["names"]
     assert "link_3_inertia" in names and "link_3_0" not in names  # the missing mesh: its link's inertia box
     stl, obj = names.index("link_1_0"), names.index("link_2_0")
+    assert data["shapes"][stl]["color"] == [1, 0, 0, 1]  # the URDF's material
     assert np.allclose(browser.execute_script(f"return flexbaseView.shapeExtent({stl})"), [0.1, 0.1, 0.2], atol=1e-7)
     assert np.allclose(browser.execute_script(f"return flexbaseView.shapeExtent({obj})"), [0.05, 0.05, 0.1], atol=1e-7)
     robot, cols, _ = load_run(run)
