@@ -284,6 +284,13 @@ def test_inertia_box_has_the_links_inertia():
         assert np.allclose(axes @ np.diag(got ** 2) @ axes.T, rotation @ np.diag(np.square(sides)) @ rotation.T, atol=1e-12)
 
 
+def test_cli_writes_the_page(paper_run, capsys):
+    assert cli.main(["view", str(paper_run), "--exaggerate", "3"]) == 0
+    assert capsys.readouterr().out.startswith(f"wrote {paper_run / 'view.html'} (")
+    page = (paper_run / "view.html").read_text()
+    assert '"factor": 3.0' in page and "<script src" not in page and "<link" not in page  # one file, nothing loaded
+
+
 @pytest.mark.parametrize("case", ["missing", "no-files", "bad-json", "unknown-robot", "bad-out", "bad-factor"])
 def test_bad_input_is_one_line_exit_2(case, flex7_run, tmp_path, capsys):
     folder = tmp_path / "run"

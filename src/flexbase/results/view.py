@@ -243,7 +243,7 @@ def _shape(obj: pin.GeometryObject) -> dict:
     return out
 
 
-def view_data(folder: str | Path, exaggerate: float | None = None) -> tuple[dict, list[str]]:
+def view_data(folder: str | Path, exaggerate: float | None = None) -> dict:
     """What the page shows of the run in ``folder``.
 
     Parameters
@@ -256,11 +256,10 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> tuple[dict
     Returns
     -------
     data : dict
-        ``title``, ``robot`` (preset or TOML file name), ``factor``, ``t`` (F,) [s], ``shapes`` (G dicts), ``poses`` (base64 float32,
-        (F, G, 7): position [m] and quaternion x y z w per shape), ``tipShown`` (F, 3) [m] (the tip of the
-        drawn, exaggerated arm), ``tip`` and ``tipDesired`` (F, 3) [m] as simulated, ``unresolved``.
-    unresolved : list of str
-        Mesh file names that did not resolve.
+        ``title``, ``robot`` (preset or TOML file name), ``factor``, ``t`` (F,) [s], ``shapes`` (G dicts),
+        ``poses`` (base64 float32, (F, G, 7): position [m] and quaternion x y z w per shape), ``tipShown`` (F, 3) [m] (the tip of the
+        drawn, exaggerated arm), ``tip`` and ``tipDesired`` (F, 3) [m] as simulated, ``unresolved`` (the mesh
+        file names that did not resolve).
     """
     if exaggerate is not None and not (np.isfinite(exaggerate) and exaggerate > 0):
         raise FlexbaseError(f"--exaggerate: must be a finite number > 0 (1 shows the true deflection), got {exaggerate:g}")
@@ -297,7 +296,7 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> tuple[dict
         "tipDesired": xyz(scene.tip_des),
         "unresolved": unresolved,
     }
-    return data, unresolved
+    return data
 
 
 def write_view(folder: str | Path, out: str | Path | None = None, exaggerate: float | None = None) -> tuple[Path, dict]:
@@ -312,7 +311,7 @@ def write_view(folder: str | Path, out: str | Path | None = None, exaggerate: fl
     out = Path(out) if out is not None else Path(folder) / "view.html"
     if out.suffix.lower() != ".html":
         raise FlexbaseError(f"--out: the page is written as .html, got {out.name!r}")
-    data, _ = view_data(folder, exaggerate)
+    data = view_data(folder, exaggerate)
     if not out.parent.is_dir():
         raise FlexbaseError(f"--out: folder {out.parent} does not exist")
     viewer = resources.files("flexbase") / "data" / "viewer"
