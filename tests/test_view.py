@@ -98,7 +98,7 @@ def _row(cols, t: float) -> int:
 
 
 def test_flex7_page_follows_the_run(flex7_run, browser, tmp_path):
-    page, data = write_view(flex7_run, tmp_path / "flex7.html", exaggerate=1.0)
+    page, _ = write_view(flex7_run, tmp_path / "flex7.html", exaggerate=1.0)
     view = _open(browser, page)
     urdf = ET.parse(FLEX7.parent / "flex7.urdf").getroot()
     visual = [l.get("name") for l in urdf.findall("link") if l.find("visual") is not None]
@@ -174,8 +174,8 @@ def test_planar_base_is_drawn_exaggerated(paper_run, browser, tmp_path):
 def _write_stl(path: Path, vertices: np.ndarray, triangles) -> None:
     with open(path, "wb") as fh:
         fh.write(b"\0" * 80 + struct.pack("<I", len(triangles)))
-        for tri in triangles:
-            fh.write(struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *vertices[i]) for i in tri) + b"\0\0")
+        fh.writelines(struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *vertices[i]) for i in tri) + b"\0\0"
+                      for tri in triangles)
 
 
 @pytest.fixture(scope="module")
