@@ -25,7 +25,8 @@ from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.results.animate import load_run
 from flexbase.results.io import write_run
-from flexbase.results.view import SHOWN_FPS, SHOWN_SHARE, _erd_share, inertia_box, resolve_mesh, write_view
+from flexbase.results.view import (SHOWN_FPS, SHOWN_SHARE, _erd_share, inertia_box, resolve_mesh, robot_geometry,
+                                   write_view)
 from flexbase.robots.model import load_robot
 from flexbase.robots.urdf import reach_of
 
@@ -156,16 +157,22 @@ def test_slider_play_and_screenshot(flex7_run, browser, tmp_path):
 
 def test_planar_base_is_drawn_exaggerated(paper_run, browser, tmp_path):
     _, cols, _ = load_run(paper_run)
-    for factor in (1.0, 20.0):
-        page, _ = write_view(paper_run, tmp_path / f"paper-{factor:g}.html", exaggerate=factor)
+    about = tmp_path / "about"  # the run as if it had an equilibrium xi_eq = 5 mm (summary.json base_equilibrium)
+    shutil.copytree(paper_run, about)
+    summary = json.loads((about / "summary.json").read_text())
+    (about / "summary.json").write_text(json.dumps({**summary, "base_equilibrium": [0.005]}))
+    for folder, rest, factor in ((paper_run, 0.0, 1.0), (paper_run, 0.0, 20.0), (about, 0.005, 20.0)):
+        page, _ = write_view(folder, tmp_path / f"paper-{factor:g}-{rest:g}.html", exaggerate=factor)
         view = _open(browser, page)
-        assert f"\u00d7 {factor:g} " in browser.execute_script("return document.getElementById('factor').textContent")
+        label = browser.execute_script("return document.getElementById('factor').textContent")
+        assert f"\u00d7 {factor:g} " in label and ("equilibrium" in label) == (rest != 0)
         assert view["names"] == ["base", "link_1", "link_2", "link_3"]  # boxes from the link lengths
         for i in (0, view["frameCount"] // 3, view["frameCount"] - 1):
             time, tip = _set(browser, i)
             row = _row(cols, time)
             base = browser.execute_script("return flexbaseView.worldPosition(0)")
-            assert np.allclose(base, [factor * cols["xi_1"][row], 0, 0], atol=2e-6)  # paper-3r's base moves along x
+            shown = rest + factor * (cols["xi_1"][row] - rest)
+            assert np.allclose(base, [shown, 0, 0], atol=2e-6)  # paper-3r's base moves along x
             if factor == 1.0:
                 assert np.allclose(tip, [cols["tip_x"][row], cols["tip_y"][row], 0], atol=2e-6)
     assert abs(cols["xi_1"]).max() > 1e-4  # the base did move
@@ -273,6 +280,20 @@ def test_real_robot_meshes_from_example_robot_data(browser, tmp_path_factory, tm
     pixels = np.asarray(Image.open(tmp_path / "panda.png").convert("RGB")).astype(int)
     grey = (np.abs(pixels - pixels.mean(axis=2, keepdims=True)).max(axis=2) < 12) & (pixels.mean(axis=2) < 225)
     assert grey.mean() > 0.01  # the grey meshes cover a part of the picture
+
+
+def test_mass_beyond_the_urdf_file_is_drawn():
+    """A body the model has and the URDF file has not (as a generated mount's platform) gets its inertia box."""
+    robot = load_robot(str(FLEX7))
+    pm = build_pinocchio(robot)
+    plain = {o.name for o in robot_geometry(robot, pm, 1.2)[0].geometryObjects}
+    assert not any(name.endswith("_body") for name in plain)  # flex7's file holds all its bodies
+    platform = pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.05])).act(pin.Inertia.FromBox(12.0, 0.6, 0.4, 0.05))
+    pm.model.inertias[robot.k] = pm.model.inertias[robot.k] + platform  # onto the last mount joint
+    added = [o for o in robot_geometry(robot, pm, 1.2)[0].geometryObjects if o.name not in plain]
+    assert [o.name for o in added] == ["mount_ry_body"]
+    assert np.allclose(sorted(2 * added[0].geometry.halfSide), [0.05, 0.4, 0.6], atol=1e-9)
+    assert np.allclose(added[0].placement.translation, [0.1, 0.0, 0.05], atol=1e-12)
 
 
 def test_inertia_box_has_the_links_inertia():

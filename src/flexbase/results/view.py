@@ -12,14 +12,19 @@ page, so it opens offline):
   ``example-robot-data`` package), ``file://``, absolute, or relative to the
   URDF's folder.  A link whose visuals do not resolve (or that has none) is
   drawn as its equivalent-inertia box: the box of the link's mass with the
-  same principal moments, at its centre of mass.
+  same principal moments, at its centre of mass.  Mass that the model has
+  beyond the URDF file's links (a generated mount's platform) is drawn the
+  same way, one box per joint.
 * Planar chains: one box per link along its length, and the base body.
 
 Link poses come from Pinocchio per shown frame (at most :data:`SHOWN_FPS`
-frames per second of simulated time), with the base deflection ``xi``
-multiplied by a shown factor (default: the peak translation shown as
-:data:`SHOWN_SHARE` of the reach, rounded down to 1, 2, 5, 10, 20, ...; rotations capped as in ``flexbase animate``).
-The tip trace and the desired path are drawn as simulated (not exaggerated).
+frames per second of simulated time), with the base's motion about its
+equilibrium ``xi_eq`` (``base_equilibrium`` in summary.json under gravity,
+else 0) multiplied by a shown factor F: ``xi_eq + F (xi - xi_eq)``.  By
+default the peak translation is shown as :data:`SHOWN_SHARE` of the reach
+(F rounded down to 1, 2, 5, 10, 20, ...; rotations capped as in
+``flexbase animate``).  The tip trace and the desired path are drawn as
+simulated (not exaggerated).
 
 The page sets ``window.flexbaseView`` (``meshCount``, ``meshFileCount``,
 ``frameCount``, ``factor``, ``setFrame(i)``, ``frame()``, ``worldPosition(j)``,
@@ -38,6 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import FlexbaseError
+from ..robots.model import as_float_array
 from ..robots.urdf import reach_of
 from .animate import Scene, exaggeration, load_run, sample_indices
 
@@ -205,14 +211,26 @@ def robot_geometry(robot, pm, reach: float) -> tuple[pin.GeometryModel, list[str
         if not obj.overrideMaterial:
             obj.meshColor = np.array(VISUAL_COLOUR)
     frames = {f.name: f for f in model.frames if f.type == pin.FrameType.BODY}
+    in_file = [pin.Inertia.Zero() for _ in range(model.njoints)]  # per joint: its links that the URDF file holds
+
+    def box(name: str, joint: int, inertia: pin.Inertia) -> None:
+        """The equivalent box of ``inertia`` (in joint ``joint``'s frame)."""
+        sides, axes = inertia_box(inertia.mass, inertia.inertia, MIN_SIDE_SHARE * reach)
+        colour = BASE_COLOUR if joint <= robot.k else ARM_BOX_COLOUR
+        _add(gmodel, name, joint, pin.SE3(axes, inertia.lever), coal.Box(*sides), colour)
+
     for name, (mass, inertial, inertia) in inertias.items():
-        if name in drawn or name not in frames:
+        if name not in frames:
             continue
-        sides, axes = inertia_box(mass, inertia, MIN_SIDE_SHARE * reach)
         frame = frames[name]
-        placement = frame.placement * inertial * pin.SE3(axes, np.zeros(3))
-        colour = BASE_COLOUR if frame.parentJoint <= robot.k else ARM_BOX_COLOUR
-        _add(gmodel, f"{name}_inertia", frame.parentJoint, placement, coal.Box(*sides), colour)
+        link = (frame.placement * inertial).act(pin.Inertia(mass, np.zeros(3), inertia))
+        in_file[frame.parentJoint] += link
+        if name not in drawn:
+            box(f"{name}_inertia", frame.parentJoint, link)
+    for j in range(1, model.njoints):  # bodies the model has beyond the URDF file's links (e.g. a generated mount)
+        rest = model.inertias[j] - in_file[j]
+        if rest.mass > 1e-9 * model.inertias[j].mass:
+            box(f"{model.names[j]}_body", j, rest)
     return gmodel, unresolved
 
 
@@ -256,7 +274,7 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> dict:
     Returns
     -------
     data : dict
-        ``title``, ``robot`` (preset or TOML file name), ``factor``, ``t`` (F,) [s], ``shapes`` (G dicts),
+        ``title``, ``robot`` (preset or TOML file name), ``factor``, ``equilibrium`` (k,), ``t`` (F,) [s], ``shapes`` (G dicts),
         ``poses`` (base64 float32, (F, G, 7): position [m] and quaternion x y z w per shape), ``tipShown`` (F, 3) [m] (the tip of the
         drawn, exaggerated arm), ``tip`` and ``tipDesired`` (F, 3) [m] as simulated, ``unresolved`` (the mesh
         file names that did not resolve).
@@ -265,7 +283,8 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> dict:
         raise FlexbaseError(f"--exaggerate: must be a finite number > 0 (1 shows the true deflection), got {exaggerate:g}")
     robot, cols, summary = load_run(folder)
     scene = Scene(robot, cols)
-    factor = exaggeration(scene.xi, robot, SHOWN_SHARE) if exaggerate is None else float(exaggerate)
+    rest = as_float_array("RESULT_DIR: summary.json base_equilibrium", summary.get("base_equilibrium", np.zeros(robot.k)), robot.k)
+    factor = exaggeration(scene.xi - rest, robot, SHOWN_SHARE) if exaggerate is None else float(exaggerate)
     reach = reach_of(robot)[2]
     reach = reach if np.isfinite(reach) else 1.0
     pm = scene.pm
@@ -275,7 +294,7 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> dict:
     poses = np.zeros((len(frames), gmodel.ngeoms, 7))
     tip_shown = np.zeros((len(frames), 3))
     for row, i in enumerate(frames):
-        pin.framesForwardKinematics(pm.model, pm.data, np.concatenate([factor * scene.xi[i], scene.q[i]]))
+        pin.framesForwardKinematics(pm.model, pm.data, np.concatenate([rest + factor * (scene.xi[i] - rest), scene.q[i]]))
         pin.updateGeometryPlacements(pm.model, pm.data, gmodel, gdata)
         for g, placement in enumerate(gdata.oMg):
             poses[row, g] = pin.SE3ToXYZQUAT(placement)
@@ -288,6 +307,7 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> dict:
         "title": f"{summary.get('scenario')} - {summary.get('controller')} - {summary.get('plant')}",
         "robot": Path(robot.name).name,
         "factor": factor,
+        "equilibrium": rest.tolist(),
         "t": scene.t[frames].round(7).tolist(),
         "shapes": [_shape(obj) for obj in gmodel.geometryObjects],
         "poses": _b64(poses, "<f4"),
