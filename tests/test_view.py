@@ -25,8 +25,15 @@ from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.results.animate import load_run
 from flexbase.results.io import write_run
-from flexbase.results.view import (SHOWN_FPS, SHOWN_SHARE, _erd_share, inertia_box, resolve_mesh, robot_geometry,
-                                   write_view)
+from flexbase.results.view import (
+    SHOWN_FPS,
+    SHOWN_SHARE,
+    _erd_share,
+    inertia_box,
+    resolve_mesh,
+    robot_geometry,
+    write_view,
+)
 from flexbase.robots.model import load_robot
 from flexbase.robots.urdf import reach_of
 
