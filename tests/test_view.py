@@ -88,8 +88,9 @@ def _open(driver, page: Path) -> dict:
     view = driver.execute_script("const v = window.flexbaseView; return v && {meshCount: v.meshCount, "
                                  "meshFileCount: v.meshFileCount, frameCount: v.frameCount, factor: v.factor, "
                                  "names: v.shapeNames, unresolved: v.unresolved};")
-    errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
-    assert not errors, errors
+    log = driver.get_log("browser")
+    # no error, and no warning but the software GL driver's own ("GPU stall due to ReadPixels")
+    assert not [e for e in log if e["level"] == "SEVERE" or (e["level"] == "WARNING" and e["source"] != "rendering")], log
     assert view is not None, "the page did not set window.flexbaseView"
     assert driver.execute_script("return performance.getEntriesByType('resource').length") == 0  # nothing fetched
     return view
