@@ -28,7 +28,6 @@ from flexbase.results.io import write_run
 from flexbase.results.view import (
     SHOWN_FPS,
     SHOWN_SHARE,
-    _erd_share,
     inertia_box,
     resolve_mesh,
     robot_geometry,
@@ -254,36 +253,21 @@ def test_meshes_resolve_embed_and_fall_back(mesh_robot_run, browser, tmp_path):
 
 
 def test_real_robot_meshes_from_example_robot_data(browser, tmp_path_factory, tmp_path):
-    """Franka Panda of example-robot-data (fingers fixed) on an x/tilt mount: its DAE meshes resolve through
-    package://example-robot-data/... in the package's share folder and are drawn."""
-    share = _erd_share()
-    if share is None:
-        pytest.skip("example-robot-data is not installed")
-    source = share / "example-robot-data" / "robots" / "panda_description" / "urdf" / "panda.urdf"
-    folder = tmp_path_factory.mktemp("panda")
-    text = source.read_text().replace('type="prismatic"', 'type="fixed"')
-    mount = ('<link name="world"/><joint name="mount_x" type="prismatic"><parent link="world"/><child link="carriage"/>'
-             '<axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint><link name="carriage">'
-             '<inertial><mass value="5"/><inertia ixx="0.05" ixy="0" ixz="0" iyy="0.05" iyz="0" izz="0.05"/></inertial>'
-             '</link><joint name="mount_ry" type="revolute"><parent link="carriage"/><child link="plate"/><axis xyz="0 1 0"/>'
-             '<limit lower="-1" upper="1" effort="0" velocity="1"/></joint><link name="plate"><inertial><mass value="10"/>'
-             '<inertia ixx="0.2" ixy="0" ixz="0" iyy="0.2" iyz="0" izz="0.3"/></inertial></link>'
-             '<joint name="plate_panda" type="fixed"><parent link="plate"/><child link="panda_link0"/></joint>')
-    at = text.index('<link name="panda_link0">')
-    (folder / "panda_mount.urdf").write_text(text[:at] + mount + text[at:])
-    (folder / "panda_mount.toml").write_text('urdf = "panda_mount.urdf"\ntip_frame = "panda_hand_tcp"\ntask = "position-3d"\n'
-                                             '[[base]]\njoint = "mount_x"\nstiffness = 3000.0\ndamping = 5.0\n'
-                                             '[[base]]\njoint = "mount_ry"\nstiffness = 6000.0\ndamping = 5.0\n')
-    (folder / "line.toml").write_text('robot = "panda_mount.toml"\ncontroller = "pinv-vs"\nsettle = 0.1\n'
-                                      '[initial]\nq = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]\n'
-                                      '[path]\ntype = "line"\ndisplacement = [0.0, -0.1, -0.05]\nduration = 0.5\n'
-                                      '[gains]\nkp = 20000.0\nkv = 200.0\ng_b = 30.0\nb_b_threshold = 1.0e6\n')
-    run = _run(tmp_path_factory, load_scenario(str(folder / "line.toml")), "panda-run")
+    """panda-mount (Franka Panda of example-robot-data, unmodified, fingers locked, on a generated mount, gravity on):
+    its DAE meshes resolve through package://example-robot-data/... and are drawn, the platform as its inertia box,
+    the base's motion exaggerated about the equilibrium."""
+    scenario = load_scenario("panda-mount-line").replace(duration=0.5, settle=0.1)
+    run = _run(tmp_path_factory, scenario, "panda-run")
     page, data = write_view(run, tmp_path / "panda.html")
     view = _open(browser, page)
-    meshes = ET.parse(source).getroot().findall("link/visual/geometry/mesh")
+    meshes = ET.parse(scenario.robot.urdf).getroot().findall("link/visual/geometry/mesh")
     assert view["meshFileCount"] == len(meshes) > 8 and view["unresolved"] == []
     assert {s["file"] for s in data["shapes"] if s["file"]} == {Path(m.get("filename")).name for m in meshes}
+    assert view["names"][-1] == f"{scenario.robot.mount.joints[-1]}_body"  # the 12 kg platform
+    summary = json.loads((run / "summary.json").read_text())
+    assert data["equilibrium"] == summary["base_equilibrium"] and any(summary["base_equilibrium"])
+    label = browser.execute_script("return document.getElementById('factor').textContent")
+    assert f"\u00d7 {data['factor']:g} about its equilibrium" in label
     browser.save_screenshot(str(tmp_path / "panda.png"))
     pixels = np.asarray(Image.open(tmp_path / "panda.png").convert("RGB")).astype(int)
     grey = (np.abs(pixels - pixels.mean(axis=2, keepdims=True)).max(axis=2) < 12) & (pixels.mean(axis=2) < 225)
