@@ -1,0 +1,1 @@
+"""What a run leaves: metrics, result files, figures and animations."""
