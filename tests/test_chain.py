@@ -81,7 +81,10 @@ def test_forward_equal_pinocchio(models):
     rng = np.random.default_rng(22)
     for x in random_states(robot, 20, seed=23):
         tau = rng.normal(scale=5.0, size=robot.n)
-        np.testing.assert_allclose(chain_forward(x, tau, p), pinocchio_forward(x, tau, pm), rtol=0, atol=1e-10)
+        ref = pinocchio_forward(x, tau, pm)
+        # 1e-10 in absolute terms up to unit size, relative beyond: a light wrist reaches 3e4 rad/s^2 at these
+        # random states, where 1e-10 absolute would be 1.5 ulp (both engines round differently)
+        np.testing.assert_allclose(chain_forward(x, tau, p), ref, rtol=0, atol=1e-10 * max(1.0, np.abs(ref).max()))
 
 
 def test_terms_are_not_overwritten_by_forward():

@@ -20,7 +20,7 @@ def det_small(A):
         return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
                 - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
                 + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
-    return np.linalg.det(A)
+    return _det_inverse(A, False)[0]
 
 
 #: Below this |det A| / prod(row norms of A) (Hadamard's bound) the adjugate is taken from cofactors, not det A^-1.
@@ -28,11 +28,14 @@ ADJ_COFACTOR_BELOW = 1e-6
 
 
 @njit(cache=True)
-def _det_inverse(A):
-    """det A and A^-1 of a square A (n, n) by Gaussian elimination with partial pivoting (det 0: inverse unset)."""
+def _det_inverse(A, with_inverse=True):
+    """det A and A^-1 of a square A (n, n) by Gauss-Jordan elimination with partial pivoting.
+
+    The inverse is unset where det A = 0, and not computed (identity) unless ``with_inverse``.
+    """
     n = A.shape[0]
     a = A.copy()
-    inv = np.eye(n)
+    inv = np.eye(n if with_inverse else 1)
     det = 1.0
     for c in range(n):
         p = c
@@ -45,18 +48,21 @@ def _det_inverse(A):
             det = -det
             for j in range(n):
                 a[c, j], a[p, j] = a[p, j], a[c, j]
-                inv[c, j], inv[p, j] = inv[p, j], inv[c, j]
+                if with_inverse:
+                    inv[c, j], inv[p, j] = inv[p, j], inv[c, j]
         piv = a[c, c]
         det *= piv
         for j in range(n):
             a[c, j] /= piv
-            inv[c, j] /= piv
-        for r in range(n):
+            if with_inverse:
+                inv[c, j] /= piv
+        for r in range(0 if with_inverse else c + 1, n):  # the determinant needs only the rows below
             if r != c and a[r, c] != 0.0:
                 f = a[r, c]
                 for j in range(n):
                     a[r, j] -= f * a[c, j]
-                    inv[r, j] -= f * inv[c, j]
+                    if with_inverse:
+                        inv[r, j] -= f * inv[c, j]
     return det, inv
 
 
@@ -110,10 +116,13 @@ def adjugate(A):
 
 @njit(cache=True)
 def inv_small(A):
-    """Inverse of a square A (n, n); by the adjugate for n <= 3."""
+    """Inverse of a square A (n, n); by the adjugate for n <= 3, else by elimination (inf where singular)."""
     if A.shape[0] <= 3:
         return adjugate(A) / det_small(A)
-    return np.linalg.inv(A)
+    det, inv = _det_inverse(A)
+    if det == 0.0:
+        inv[:] = np.inf
+    return inv
 
 
 @njit(cache=True)
