@@ -1,0 +1,506 @@
+"""The elastic mount identified from a measured log: ``flexbase identify``.
+
+**Forced response** (:func:`identify`).  The base rows of eq. (1),
+
+    H_b(xi, q) ab + H_bm(xi, q) ddq + c_b(xi, q, vb, dq) + D_b vb + K_b xi = 0,
+
+are linear in the entries of K_b and D_b.  With the arm's terms from
+Pinocchio (``-rnea(xi, q, vb, dq, ab, ddq)`` over the base rows: masses,
+Coriolis terms and gravity of the robot model) as the left-hand side ``y``,
+every sample gives k equations ``K_b xi + D_b vb = y``, solved for the
+entries of K_b and D_b by linear least squares (full symmetric: one parameter
+per upper-triangle entry; ``diagonal``: the k diagonal ones).  The mount's
+mass and inertia are those of the robot model (not identified).
+
+Signals.  Every measured column is smoothed, and the derivatives that are not
+measured (vb and ab from xi; ddq from dq) are taken, by one Savitzky-Golay
+filter (:data:`POLYORDER`, a window of :data:`WINDOW_S` seconds rounded to an
+odd number of samples); the half window at each end of the log is dropped.
+
+Standard errors.  Each measured column is taken to carry white noise whose
+standard deviation is estimated from the log (what the filter removes from
+it).  That noise is propagated, to first order, through the filter, the
+Pinocchio terms and the least-squares solution: the covariance of the
+estimate is ``B (sum_c sigma_c^2 h_c h_c^T) B`` with ``B = (A^T A)^-1`` and
+``h_c`` the sensitivity of ``A^T r`` to each sample of column c.  This is what
+the (strongly coloured, after differentiation) noise really does; a
+residual-variance formula for white residuals would not be.  When the fit's
+residual is larger than the propagated noise explains (an arm model that does
+not match, or signals the filter distorts), the covariance is scaled by the
+ratio of the two, and the report says so.
+
+Excitation.  The estimate is refused, naming the parameter combination, when
+the log cannot determine it: when the combination's standard error exceeds
+:data:`MAX_RELATIVE_STD` of the estimates' own scale (the diagonal entries),
+or a diagonal entry is not positive.  The condition number is that of the
+regressor with unit-norm columns.
+
+**Free decay** (:func:`free_decay`).  The arm held still and the base
+released: each ``xi_i`` is fitted (nonlinear least squares) by a decaying
+sinusoid ``exp(-sigma t) (a cos(w_d t) + b sin(w_d t)) + c``, giving the
+axis' natural frequency ``f = sqrt(w_d^2 + sigma^2) / (2 pi)`` [Hz] and
+damping ratio ``zeta = sigma / (2 pi f)``, and with the model's H_b at the
+held pose the per-axis ``K_ii = H_b,ii (2 pi f)^2`` and ``D_ii = 2 zeta (2 pi
+f) H_b,ii`` (exact for decoupled axes, such as planar translations).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FlexbaseError
+from ..robots.model import PRESETS, Robot
+
+#: Standard deviation of the Gaussian smoothing kernel [s] and where it is cut [kernel widths].
+WIDTH_S = 0.01
+KERNEL_CUT = 5.0
+#: Savitzky-Golay window [samples] and polynomial order of the noise estimate.
+NOISE_WINDOW = 15
+POLYORDER = 4
+#: A parameter combination whose standard error exceeds this share of the estimates' scale is refused.
+MAX_RELATIVE_STD = 1.0 / 3.0
+#: Measured columns: prefix -> (size attribute of the robot, required).
+MEASURED = {"xi": ("k", True), "vb": ("k", False), "ab": ("k", False), "q": ("n", True), "dq": ("n", True),
+            "tau": ("n", False)}
+#: timeseries.csv columns that a log may carry but identification does not use (computed, not measured).
+IGNORED = re.compile(r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$")
+#: Largest joint-angle range [rad] over a free-decay log ("the arm held still").
+HELD_RANGE_RAD = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredLog:
+    """The measured columns of a log.  Time-first arrays, SI units.
+
+    Attributes
+    ----------
+    t : (N,) time [s], evenly spaced
+    xi : (N, k) base deflection [m or rad]
+    q, dq : (N, n) joint angles [rad] and velocities [rad/s]
+    vb, ab : (N, k) or None
+        Measured base velocity and acceleration, when logged.
+    tau : (N, n) or None
+        Joint torques [N m] (read, not needed by the base rows).
+    source : str
+        Where the log came from (for messages and the written robot file).
+    """
+
+    t: np.ndarray
+    xi: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    vb: np.ndarray | None = None
+    ab: np.ndarray | None = None
+    tau: np.ndarray | None = None
+    source: str = "log"
+
+    @property
+    def dt(self) -> float:
+        """Sample interval [s]."""
+        return float(self.t[1] - self.t[0])
+
+
+def read_log(path, robot: Robot) -> MeasuredLog:
+    """Read and check a CSV log (header row; the timeseries.csv names) for ``robot``.
+
+    Raises
+    ------
+    FlexbaseError
+        For a missing or unreadable file, unknown or missing columns, columns
+        that do not match the robot's k and n, text or NaN values, and time
+        that does not increase evenly.
+    """
+    import pandas as pd
+
+    path = Path(path)
+    try:
+        frame = pd.read_csv(path)
+    except FileNotFoundError:
+        raise FlexbaseError(f"LOG: file not found: {path}") from None
+    except (IsADirectoryError, PermissionError) as exc:
+        raise FlexbaseError(f"LOG: cannot read {path}: {exc.strerror}; allowed: a readable CSV file") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise FlexbaseError(f"LOG: {path} is not a CSV table: {str(exc).splitlines()[0]}") from None
+    return log_from_columns({str(c).strip(): frame[c].to_numpy() for c in frame.columns}, robot, str(path))
+
+
+def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> MeasuredLog:
+    """A :class:`MeasuredLog` from named columns (name -> (N,) array), checked as :func:`read_log` says."""
+    groups = {p: {} for p in MEASURED}
+    if "t" not in columns:
+        raise FlexbaseError(f"LOG: required column 't' is missing in {source}")
+    for name in columns:
+        m = re.match(r"^(xi|vb|ab|q|dq|tau)_([1-9][0-9]*)$", name)
+        if m:
+            groups[m.group(1)][int(m.group(2))] = name
+        elif name != "t" and not IGNORED.match(name):
+            raise FlexbaseError(f"LOG: unknown column {name!r}; allowed: t, xi_i, vb_i, ab_i (i = 1..k), q_j, dq_j, tau_j "
+                                "(j = 1..n) and the other timeseries.csv columns")
+    arrays = {}
+    for prefix, (size, required) in MEASURED.items():
+        want = getattr(robot, size)
+        got = sorted(groups[prefix])
+        if not got and not required:
+            continue
+        if got != list(range(1, want + 1)):
+            have = ", ".join(groups[prefix][i] for i in got) or "none"
+            raise FlexbaseError(f"LOG: columns {prefix}_*: the robot {Path(robot.name).name} has {size} = {want} "
+                                f"({prefix}_1..{prefix}_{want}), the log has {have}")
+        arrays[prefix] = np.column_stack([_numbers(columns[groups[prefix][i]], groups[prefix][i]) for i in got])
+    t = _numbers(columns["t"], "t")
+    if t.size < 2:
+        raise FlexbaseError(f"LOG: {source} has {t.size} rows; allowed: at least 2")
+    step = np.diff(t)
+    if np.any(step <= 0):
+        i = int(np.argmax(step <= 0)) + 1
+        raise FlexbaseError(f"t: must increase from row to row; row {i + 1} has t = {t[i]:.9g} s after t = {t[i - 1]:.9g} s")
+    if np.max(np.abs(step - step.mean())) > 1e-6 * step.mean():
+        raise FlexbaseError(f"t: the samples must be evenly spaced (the filter assumes it); steps from {step.min():.6g} "
+                            f"to {step.max():.6g} s")
+    return MeasuredLog(t=t, source=source, **arrays)
+
+
+def _numbers(values, name: str) -> np.ndarray:
+    """A column as finite floats, or a one-line error naming the first bad row (row 1 = first data row)."""
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        bad = next(i for i, v in enumerate(values) if not _is_number(v))
+        raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {values[bad]!r} is not a number") from None
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argmax(~np.isfinite(arr)))
+        raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {arr[bad]} (empty or not finite); allowed: finite numbers")
+    return arr
+
+
+def _is_number(value) -> bool:
+    try:
+        float(value)
+        return True
+    except (TypeError, ValueError):
+        return False
+
+
+class _Filter:
+    """The signal filter of a log (Gaussian kernel and its exact derivatives, interior rows only) and its noise estimate.
+
+    The smoothed signal is ``x~(t) = sum_s kappa(t - t_s) x_s`` with a Gaussian ``kappa`` of standard deviation
+    ``width_s`` [s] (normalised to unit sum, cut at +-:data:`KERNEL_CUT` widths); velocities and accelerations are
+    the derivatives of that one function (with the cut kernel's moments, so exact on parabolas).  So the linear terms of eq. (1) stay balanced however fast the
+    base vibrates: every term is smoothed alike.
+    """
+
+    def __init__(self, dt: float, rows: int, width_s: float):
+        from scipy.signal import savgol_coeffs
+
+        self.h = max(1, int(math.ceil(KERNEL_CUT * width_s / dt)))
+        self.w = 2 * self.h + 1
+        if rows < 3 * self.w:
+            raise FlexbaseError(f"LOG: {rows} rows are too few for the filter window of {self.w} samples "
+                                f"({self.w * dt:.4g} s); allowed: at least {3 * self.w} rows")
+        tau = (self.h - np.arange(self.w)) * dt  # t - t_s for the samples of a window, oldest first
+        kappa = np.exp(-0.5 * (tau / width_s) ** 2)
+        kappa /= kappa.sum()
+        # the cut kernel's own moments (not the Gaussian's), so that constants, ramps and parabolas come out exactly
+        m2, m4 = kappa @ tau**2, kappa @ tau**4
+        self.coeffs = [kappa, -tau / m2 * kappa, 2 * (tau**2 - m2) / (m4 - m2**2) * kappa]
+        self.gram = np.array([[a @ b for b in self.coeffs] for a in self.coeffs])
+        self.noise_coeffs = savgol_coeffs(NOISE_WINDOW, POLYORDER, use="dot")
+
+    def apply(self, x: np.ndarray, deriv: int) -> np.ndarray:
+        """Filtered ``x`` (N, c) -> (N - 2h, c): the smoothed value or its ``deriv``-th time derivative."""
+        from numpy.lib.stride_tricks import sliding_window_view
+
+        return sliding_window_view(x, self.w, axis=0) @ self.coeffs[deriv]
+
+    def noise_std(self, x: np.ndarray) -> np.ndarray:
+        """Standard deviation (c,) of white noise on the columns of ``x``: what a short Savitzky-Golay smoothing removes.
+
+        The median absolute value (times 1.4826, exact for Gaussian noise) ignores the few samples
+        where the signal itself changes faster than the smoothing follows (a switch of the controller).
+        """
+        from numpy.lib.stride_tricks import sliding_window_view
+
+        h = NOISE_WINDOW // 2
+        removed = x[h:-h] - sliding_window_view(x, NOISE_WINDOW, axis=0) @ self.noise_coeffs
+        return 1.4826 * np.median(np.abs(removed), axis=0) / np.sqrt(1.0 - self.noise_coeffs[h])
+
+    def transpose(self, g: np.ndarray, deriv: int, rows: int) -> np.ndarray:
+        """``F_d^T g``: g (N - 2h, p) on the interior rows -> (rows, p) on the raw samples."""
+        out = np.zeros((rows, g.shape[1]))
+        for j, c in enumerate(self.coeffs[deriv]):
+            out[j : j + g.shape[0]] += c * g
+        return out
+
+
+def _parameters(k: int, diagonal: bool) -> list[tuple[str, int, int]]:
+    pairs = [(i, i) for i in range(k)] if diagonal else [(i, j) for i in range(k) for j in range(i, k)]
+    return [(kind, i, j) for kind in ("stiffness", "damping") for i, j in pairs]
+
+
+def _label(param) -> str:
+    kind, i, j = param
+    return f"{kind}[{i + 1}][{j + 1}]"
+
+
+def _matrices(theta: np.ndarray, params, k: int) -> tuple[np.ndarray, np.ndarray]:
+    out = {"stiffness": np.zeros((k, k)), "damping": np.zeros((k, k))}
+    for value, (kind, i, j) in zip(theta, params):
+        out[kind][i, j] = out[kind][j, i] = value
+    return out["stiffness"], out["damping"]
+
+
+@dataclass
+class Identification:
+    """K_b and D_b identified from a log, with standard errors.
+
+    Attributes
+    ----------
+    stiffness, damping : ndarray, shape (k, k)
+        K_b [N/m, N m/rad], D_b [N s/m, N m s/rad].
+    stiffness_std, damping_std : ndarray, shape (k, k)
+        Their standard errors (0 for entries not fitted, with ``diagonal``).
+    residual_rms : float
+        RMS of the base-row residual of the fit [N or N m].
+    condition_number : float
+        Of the regressor with unit-norm columns.
+    noise_std : dict
+        Estimated noise standard deviation of each measured column, SI.
+    noise_ratio : float
+        Residual variance over the variance the propagated noise explains; the covariance was scaled by it when > 1.
+    window : int
+        Filter window [samples]; ``dt`` the sample interval [s]; ``rows`` the samples fitted.
+    """
+
+    stiffness: np.ndarray
+    damping: np.ndarray
+    stiffness_std: np.ndarray
+    damping_std: np.ndarray
+    residual_rms: float
+    condition_number: float
+    noise_std: dict
+    noise_ratio: float
+    window: int
+    dt: float
+    rows: int
+    diagonal: bool
+    source: str = "log"
+
+    def as_json(self) -> dict:
+        """The ``--json`` object (SPEC section 7)."""
+        return {"stiffness": self.stiffness.tolist(), "damping": self.damping.tolist(),
+                "stiffness_std": self.stiffness_std.tolist(), "damping_std": self.damping_std.tolist(),
+                "residual_rms": self.residual_rms, "condition_number": self.condition_number}
+
+
+def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: float = WIDTH_S) -> Identification:
+    """Fit K_b and D_b to the base rows of eq. (1) over ``log`` (module docstring).
+
+    Parameters
+    ----------
+    log : MeasuredLog
+    robot : Robot
+        The arm's model (its K_b and D_b are not used).
+    diagonal : bool
+        Fit diagonal K_b and D_b only.
+    window_s : float
+        Savitzky-Golay window [s].
+
+    Raises
+    ------
+    FlexbaseError
+        When the log does not excite some parameter combination enough to determine it.
+    """
+    import pinocchio as pin
+
+    from ..dynamics.pinocchio import build_pinocchio
+
+    k, n, N = robot.k, robot.n, log.t.size
+    filt = _Filter(log.dt, N, width_s)
+    # channels: (name, raw (N, c), [(deriv, signal)]) with signal one of xi, vb, ab, q, dq, ddq
+    raw = {"xi": log.xi, "q": log.q, "dq": log.dq}
+    uses = {"xi": [(0, "xi")] + ([] if log.vb is not None else [(1, "vb")]) + ([] if log.ab is not None else [(2, "ab")]),
+            "q": [(0, "q")], "dq": [(0, "dq"), (1, "ddq")]}
+    for name in ("vb", "ab"):
+        if getattr(log, name) is not None:
+            raw[name], uses[name] = getattr(log, name), [(0, name)]
+    sig = {s: filt.apply(raw[c], d) for c, ds in uses.items() for d, s in ds}
+    T = N - 2 * filt.h
+    pm = build_pinocchio(robot)
+    y = np.empty((T, k))
+    dq_, dv_, M_ = np.empty((T, k, k + n)), np.empty((T, k, k + n)), np.empty((T, k, k + n))
+    for t in range(T):
+        x = np.concatenate([sig["xi"][t], sig["q"][t]])
+        v = np.concatenate([sig["vb"][t], sig["dq"][t]])
+        a = np.concatenate([sig["ab"][t], sig["ddq"][t]])
+        y[t] = -pin.rnea(pm.model, pm.data, x, v, a)[:k]
+        dtq, dtv, M = pin.computeRNEADerivatives(pm.model, pm.data, x, v, a)
+        dq_[t], dv_[t], M_[t] = dtq[:k], dtv[:k], M[:k]
+    params = _parameters(k, diagonal)
+    p = len(params)
+    A = np.zeros((T, k, p))
+    for col, (kind, i, j) in enumerate(params):
+        z = sig["xi"] if kind == "stiffness" else sig["vb"]
+        A[:, i, col] += z[:, j]
+        if i != j:
+            A[:, j, col] += z[:, i]
+    A2, y2 = A.reshape(T * k, p), y.reshape(T * k)
+    norms = np.linalg.norm(A2, axis=0)
+    if np.any(norms == 0):
+        raise FlexbaseError(f"LOG: not enough excitation: {_label(params[int(np.argmin(norms))])} has an all-zero regressor "
+                            "(the base does not move in that direction); nothing identified")
+    condition = float(np.linalg.cond(A2 / norms))
+    B = np.linalg.inv(A2.T @ A2)
+    theta = B @ (A2.T @ y2)
+    K, D = _matrices(theta, params, k)
+    # sensitivities of the base-row residual r = rnea_b + K xi + D vb to each filtered signal, (T, k, width)
+    sens = {"xi": dq_[:, :, :k] + K, "q": dq_[:, :, k:], "vb": dv_[:, :, :k] + D, "dq": dv_[:, :, k:],
+            "ab": M_[:, :, :k], "ddq": M_[:, :, k:]}
+    sigma = {c: filt.noise_std(raw[c]) for c in uses}
+    # the noise of the regressor (xi, vb) correlates with the noise of r it causes: E[dA^T dr], removed from A^T r
+    vb_from = ("vb", 0) if "vb" in uses else ("xi", 1)
+    expected = np.zeros(p)
+    for col, (kind, i, j) in enumerate(params):
+        c, dz = ("xi", 0) if kind == "stiffness" else vb_from
+        for row, l in {(i, j), (j, i)}:
+            expected[col] += sigma[c][l] ** 2 * sum(filt.gram[dz, d] * sens[s][:, row, l].sum() for d, s in uses[c])
+    theta = theta + B @ expected
+    K, D = _matrices(theta, params, k)
+    sens["xi"], sens["vb"] = dq_[:, :, :k] + K, dv_[:, :, :k] + D
+    resid = y - np.einsum("tip,p->ti", A, theta)
+    info = np.zeros((p, p))
+    predicted = np.zeros((T, k))
+    noise = {}
+    for c, ds in uses.items():
+        for j in range(raw[c].shape[1]):
+            noise[f"{c}_{j + 1}"] = float(sigma[c][j])
+            h = sum(filt.transpose(np.einsum("tip,ti->tp", A, sens[s][:, :, j]), d, N) for d, s in ds)
+            info += sigma[c][j] ** 2 * h.T @ h
+            S = np.stack([sens[s][:, :, j] for _, s in ds], axis=-1)  # (T, k, len(ds))
+            G = filt.gram[np.ix_([d for d, _ in ds], [d for d, _ in ds])]
+            predicted += sigma[c][j] ** 2 * np.einsum("tia,ab,tib->ti", S, G, S)
+    ratio = float(np.sum(resid**2) / max(np.sum(predicted), 1e-300))
+    cov = B @ info @ B * max(1.0, ratio)
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    K_std, D_std = _matrices(std, params, k)
+    _check_identified(theta, cov, params, K, D, condition)
+    return Identification(stiffness=K, damping=D, stiffness_std=K_std, damping_std=D_std,
+                          residual_rms=float(np.sqrt(np.mean(resid**2))), condition_number=condition, noise_std=noise,
+                          noise_ratio=ratio, window=filt.w, dt=log.dt, rows=T, diagonal=diagonal, source=log.source)
+
+
+def _check_identified(theta, cov, params, K, D, condition) -> None:
+    """Refuse (one line, naming the combination) what the log does not determine (module docstring)."""
+    diag = {"stiffness": np.diag(K), "damping": np.diag(D)}
+    for kind, values in diag.items():
+        for i, value in enumerate(values):
+            col = params.index((kind, i, i))
+            if value <= MAX_RELATIVE_STD ** -1 * math.sqrt(cov[col, col]):
+                raise FlexbaseError(
+                    f"LOG: not enough excitation: {kind}[{i + 1}][{i + 1}] = {value:.4g} +- {math.sqrt(cov[col, col]):.3g} "
+                    f"is not determined (base direction {i + 1} barely moves; condition number {condition:.3g}); nothing identified")
+    scale = np.array([math.sqrt(diag[kind][i] * diag[kind][j]) for kind, i, j in params])
+    rel = cov / np.outer(scale, scale)
+    vals, vecs = np.linalg.eigh(rel)
+    if math.sqrt(max(vals[-1], 0.0)) > MAX_RELATIVE_STD:
+        u = vecs[:, -1] / np.max(np.abs(vecs[:, -1]))
+        combo = " ".join(f"{'+' if c > 0 else '-'} {abs(c):.2f} {_label(par)}" for c, par in zip(u, params) if abs(c) > 0.05)
+        raise FlexbaseError(
+            f"LOG: not enough excitation: the combination {combo.lstrip('+ ')} has a standard error of "
+            f"{100 * math.sqrt(vals[-1]):.0f}% of the stiffness/damping scale (condition number {condition:.3g}); nothing identified")
+
+
+@dataclass
+class FreeDecay:
+    """Per-axis natural frequency and damping ratio from a free-decay log.
+
+    Attributes
+    ----------
+    frequency_hz, frequency_hz_std, damping_ratio, damping_ratio_std : ndarray, shape (k,)
+    stiffness, damping : ndarray, shape (k, k)
+        Diagonal K_b, D_b implied with the model's H_b at the held pose.
+    stiffness_std, damping_std : ndarray, shape (k, k)
+    residual_rms : float
+        RMS of the sinusoid fits' residual [m or rad].
+    """
+
+    frequency_hz: np.ndarray
+    frequency_hz_std: np.ndarray
+    damping_ratio: np.ndarray
+    damping_ratio_std: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    stiffness_std: np.ndarray
+    damping_std: np.ndarray
+    residual_rms: float
+    source: str = "log"
+
+    def as_json(self) -> dict:
+        """The ``--json --free-decay`` object."""
+        return {key: (value.tolist() if isinstance(value, np.ndarray) else value)
+                for key, value in self.__dict__.items() if key != "source"}
+
+
+def free_decay(log: MeasuredLog, robot: Robot) -> FreeDecay:
+    """Fit a decaying sinusoid to each base axis of a free-decay log (module docstring).
+
+    Raises
+    ------
+    FlexbaseError
+        When the arm moves (a joint's range exceeds :data:`HELD_RANGE_RAD`) or an axis does not oscillate.
+    """
+    import pinocchio as pin
+    from scipy.optimize import curve_fit
+
+    from ..dynamics.pinocchio import build_pinocchio
+
+    span = np.ptp(log.q, axis=0)
+    if np.max(span) > HELD_RANGE_RAD:
+        j = int(np.argmax(span))
+        raise FlexbaseError(f"q_{j + 1}: the arm must be held still for --free-decay; the joint moves over {span[j]:.3g} rad "
+                            f"(allowed: at most {HELD_RANGE_RAD:g} rad)")
+    pm = build_pinocchio(robot)
+    H_b = pin.crba(pm.model, pm.data, np.concatenate([np.zeros(robot.k), log.q.mean(axis=0)]))[: robot.k, : robot.k]
+    t = log.t - log.t[0]
+    out = {key: np.zeros(robot.k) for key in ("f", "f_std", "z", "z_std", "K_std", "D_std")}
+    K, D = np.zeros((robot.k, robot.k)), np.zeros((robot.k, robot.k))
+    squares = 0.0
+
+    def model(t, a, b, c, sigma, wd):
+        return np.exp(-sigma * t) * (a * np.cos(wd * t) + b * np.sin(wd * t)) + c
+
+    for i in range(robot.k):
+        x = log.xi[:, i]
+        spectrum = np.abs(np.fft.rfft(x - x.mean()))
+        freqs = np.fft.rfftfreq(x.size, log.dt)
+        peak = int(np.argmax(spectrum[1:])) + 1
+        if peak >= freqs.size - 1 or spectrum[peak] < 10 * np.median(spectrum[1:]):
+            raise FlexbaseError(f"xi_{i + 1}: base direction {i + 1} does not oscillate in the log; --free-decay needs a released, "
+                                "decaying oscillation on every axis")
+        guess = (x[0] - x.mean(), 0.0, x.mean(), 1.0 / max(t[-1], 1e-9), 2 * np.pi * freqs[peak])
+        try:
+            theta, cov = curve_fit(model, t, x, p0=guess, maxfev=20000)
+        except RuntimeError:
+            raise FlexbaseError(f"xi_{i + 1}: no decaying sinusoid fits base direction {i + 1}") from None
+        sigma, wd = theta[3], abs(theta[4])
+        wn = math.hypot(wd, sigma)
+        jac = np.array([[0.0, 0.0, 0.0, sigma / wn, wd / wn], [0.0, 0.0, 0.0, wd**2 / wn**3, -sigma * wd / wn**3]])
+        c2 = jac @ cov @ jac.T  # (wn, zeta) covariance, delta method
+        out["f"][i], out["f_std"][i] = wn / (2 * np.pi), math.sqrt(c2[0, 0]) / (2 * np.pi)
+        out["z"][i], out["z_std"][i] = sigma / wn, math.sqrt(c2[1, 1])
+        m = H_b[i, i]
+        gk, gd = np.array([2 * m * wn, 0.0]), np.array([2 * m * sigma / wn, 2 * m * wn])
+        K[i, i], D[i, i] = m * wn**2, 2 * m * sigma
+        out["K_std"][i] = math.sqrt(gk @ c2 @ gk)
+        out["D_std"][i] = math.sqrt(gd @ c2 @ gd)
+        squares += float(np.sum((x - model(t, *theta)) ** 2))
+    return FreeDecay(frequency_hz=out["f"], frequency_hz_std=out["f_std"], damping_ratio=out["z"],
+                     damping_ratio_std=out["z_std"], stiffness=K, damping=D, stiffness_std=np.diag(out["K_std"]),
+                     damping_std=np.diag(out["D_std"]), residual_rms=math.sqrt(squares / (robot.k * t.size)),
+                     source=log.source)
