@@ -108,6 +108,25 @@ def _robustness(args) -> int:
     return 0
 
 
+def _identify(args) -> int:
+    from .analysis.identify import free_decay, identify, read_log, report, write_identified
+    from .robots.model import load_robot
+
+    robot = load_robot(args.robot)
+    log = read_log(args.log, robot)
+    if args.free_decay:
+        if args.diagonal:
+            raise FlexbaseError("--diagonal: --free-decay fits each base direction alone (diagonal) already; give one of the two")
+        result = free_decay(log, robot)
+    else:
+        result = identify(log, robot, diagonal=args.diagonal, width_s=args.width)
+    written = write_identified(robot, result, args.out) if args.out else None
+    print(json.dumps(result.as_json()) if args.json else report(result, robot))
+    if written and not args.json:
+        print(f"wrote {written}")
+    return 0
+
+
 def catalogue() -> dict:
     """Presets, scenarios and controllers, as ``flexbase list --json`` prints them."""
     from .controllers import CONTROLLERS
@@ -205,6 +224,15 @@ def parser() -> argparse.ArgumentParser:
     _add_executor_options(rob)
     rob.add_argument("--no-plots", action="store_true", help="skip distributions.png")
     rob.set_defaults(func=_robustness)
+    idf = sub.add_parser("identify", help="fit the mount's K_b and D_b to a measured log (the base rows of eq. (1))")
+    idf.add_argument("log", metavar="LOG.csv", help="CSV with t, xi_*, q_*, dq_* (vb_*, ab_*, tau_* optional; timeseries.csv names)")
+    idf.add_argument("--robot", required=True, help="the arm's model: preset or robot TOML (its K_b, D_b are not used)")
+    idf.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+    idf.add_argument("--out", metavar="FILE.toml", help="write the robot TOML with the identified K_b, D_b")
+    idf.add_argument("--diagonal", action="store_true", help="fit diagonal K_b, D_b only")
+    idf.add_argument("--free-decay", action="store_true", help="the arm held still, base released: per-axis frequency and damping ratio")
+    idf.add_argument("--width", type=float, metavar="S", help="standard deviation of the Gaussian smoothing kernel [s] (default 0.01)")
+    idf.set_defaults(func=_identify)
     lst = sub.add_parser("list", help="presets, scenarios and controllers")
     lst.add_argument("--json", action="store_true")
     lst.set_defaults(func=_list)

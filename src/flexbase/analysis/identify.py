@@ -12,28 +12,40 @@ entries of K_b and D_b by linear least squares (full symmetric: one parameter
 per upper-triangle entry; ``diagonal``: the k diagonal ones).  The mount's
 mass and inertia are those of the robot model (not identified).
 
-Signals.  Every measured column is smoothed, and the derivatives that are not
-measured (vb and ab from xi; ddq from dq) are taken, by one Savitzky-Golay
-filter (:data:`POLYORDER`, a window of :data:`WINDOW_S` seconds rounded to an
-odd number of samples); the half window at each end of the log is dropped.
+Signals.  Every measured column is smoothed by one Gaussian kernel (standard
+deviation :data:`WIDTH_S`), and the derivatives that are not measured (vb and
+ab from xi; ddq from q) are the derivatives of the same smoothed signals, so
+every term of the equation is smoothed alike; the kernel's half width at each
+end of the log is dropped.  Accelerations come from positions (twice
+differentiated), not from velocities: a sampled, zero-order-held run has
+velocities with a kink at every sample, and differentiating them once leaves a
+sampling error (0.1 % of K_b on flex7) that positions (smooth to the first
+derivative) do not.
 
 Standard errors.  Each measured column is taken to carry white noise whose
 standard deviation is estimated from the log (what the filter removes from
-it).  That noise is propagated, to first order, through the filter, the
+it: the median of what a short Savitzky-Golay smoothing removes).  That noise is propagated, to first order, through the filter, the
 Pinocchio terms and the least-squares solution: the covariance of the
 estimate is ``B (sum_c sigma_c^2 h_c h_c^T) B`` with ``B = (A^T A)^-1`` and
-``h_c`` the sensitivity of ``A^T r`` to each sample of column c.  This is what
+``h_c`` the sensitivity of ``A^T r`` to each sample of column c (r the base-row residual).  This is what
 the (strongly coloured, after differentiation) noise really does; a
-residual-variance formula for white residuals would not be.  When the fit's
+residual-variance formula for white residuals would not be.  The same noise
+model gives the bias that noise on the regressor (xi, vb) causes, by itself (``E[dA^T dA]``)
+and correlated with the noise of the left-hand side (``E[dA^T dy]``: ab
+from the same xi); the estimate solves the compensated normal equations
+``(A^T A - E[dA^T dA]) theta = A^T y - E[dA^T dy]``.  When the fit's
 residual is larger than the propagated noise explains (an arm model that does
 not match, or signals the filter distorts), the covariance is scaled by the
 ratio of the two, and the report says so.
 
 Excitation.  The estimate is refused, naming the parameter combination, when
-the log cannot determine it: when the combination's standard error exceeds
-:data:`MAX_RELATIVE_STD` of the estimates' own scale (the diagonal entries),
-or a diagonal entry is not positive.  The condition number is that of the
-regressor with unit-norm columns.
+the log cannot determine it: when the regressor's signal part (``A^T A`` less
+its expected noise part ``E[dA^T dA]``, columns scaled to unit norm) is not
+positive definite or its condition number (the square root of the Gram's,
+reported as ``condition_number``) exceeds :data:`MAX_CONDITION`; when a
+combination's standard error exceeds :data:`MAX_RELATIVE_STD` of the
+estimates' own scale (the diagonal entries); or when a diagonal entry is not
+more than 1 / MAX_RELATIVE_STD standard errors above zero.
 
 **Free decay** (:func:`free_decay`).  The arm held still and the base
 released: each ``xi_i`` is fitted (nonlinear least squares) by a decaying
@@ -49,7 +61,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -59,12 +71,14 @@ from ..robots.model import PRESETS, Robot
 
 #: Standard deviation of the Gaussian smoothing kernel [s] and where it is cut [kernel widths].
 WIDTH_S = 0.01
-KERNEL_CUT = 5.0
+KERNEL_CUT = 8.0
 #: Savitzky-Golay window [samples] and polynomial order of the noise estimate.
 NOISE_WINDOW = 15
 POLYORDER = 4
 #: A parameter combination whose standard error exceeds this share of the estimates' scale is refused.
 MAX_RELATIVE_STD = 1.0 / 3.0
+#: Largest condition number of the excitation (the regressor's signal part, unit-norm columns) accepted.
+MAX_CONDITION = 1.0e3
 #: Measured columns: prefix -> (size attribute of the robot, required).
 MEASURED = {"xi": ("k", True), "vb": ("k", False), "ab": ("k", False), "q": ("n", True), "dq": ("n", True),
             "tau": ("n", False)}
@@ -269,13 +283,14 @@ class Identification:
     residual_rms : float
         RMS of the base-row residual of the fit [N or N m].
     condition_number : float
-        Of the regressor with unit-norm columns.
+        Of the regressor's signal part, unit-norm columns (module docstring).
     noise_std : dict
         Estimated noise standard deviation of each measured column, SI.
     noise_ratio : float
         Residual variance over the variance the propagated noise explains; the covariance was scaled by it when > 1.
-    window : int
-        Filter window [samples]; ``dt`` the sample interval [s]; ``rows`` the samples fitted.
+    width_s : float
+        Standard deviation of the Gaussian kernel [s]; ``window`` its cut length [samples]; ``dt`` the sample
+        interval [s]; ``rows`` the samples fitted.
     """
 
     stiffness: np.ndarray
@@ -286,6 +301,7 @@ class Identification:
     condition_number: float
     noise_std: dict
     noise_ratio: float
+    width_s: float
     window: int
     dt: float
     rows: int
@@ -299,7 +315,7 @@ class Identification:
                 "residual_rms": self.residual_rms, "condition_number": self.condition_number}
 
 
-def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: float = WIDTH_S) -> Identification:
+def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: float | None = None) -> Identification:
     """Fit K_b and D_b to the base rows of eq. (1) over ``log`` (module docstring).
 
     Parameters
@@ -322,17 +338,25 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     from ..dynamics.pinocchio import build_pinocchio
 
     k, n, N = robot.k, robot.n, log.t.size
+    width_s = WIDTH_S if width_s is None else width_s
+    if not width_s > 0:
+        raise FlexbaseError(f"--width: must be > 0 s, got {width_s}")
     filt = _Filter(log.dt, N, width_s)
     # channels: (name, raw (N, c), [(deriv, signal)]) with signal one of xi, vb, ab, q, dq, ddq
     raw = {"xi": log.xi, "q": log.q, "dq": log.dq}
     uses = {"xi": [(0, "xi")] + ([] if log.vb is not None else [(1, "vb")]) + ([] if log.ab is not None else [(2, "ab")]),
-            "q": [(0, "q")], "dq": [(0, "dq"), (1, "ddq")]}
+            "q": [(0, "q"), (2, "ddq")], "dq": [(0, "dq")]}
     for name in ("vb", "ab"):
         if getattr(log, name) is not None:
             raw[name], uses[name] = getattr(log, name), [(0, name)]
     sig = {s: filt.apply(raw[c], d) for c, ds in uses.items() for d, s in ds}
     T = N - 2 * filt.h
     pm = build_pinocchio(robot)
+    gravity = np.any(robot.gravity != 0)
+    if gravity:  # the gravity force of the measured poses, smoothed: the same smoothing as K_b xi gets
+        g_raw = np.array([pin.computeGeneralizedGravity(pm.model, pm.data, np.concatenate([a, b]))[:k]
+                          for a, b in zip(log.xi, log.q)])
+        g_smooth = filt.apply(g_raw, 0)
     y = np.empty((T, k))
     dq_, dv_, M_ = np.empty((T, k, k + n)), np.empty((T, k, k + n)), np.empty((T, k, k + n))
     for t in range(T):
@@ -340,6 +364,8 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
         v = np.concatenate([sig["vb"][t], sig["dq"][t]])
         a = np.concatenate([sig["ab"][t], sig["ddq"][t]])
         y[t] = -pin.rnea(pm.model, pm.data, x, v, a)[:k]
+        if gravity:
+            y[t] += pin.computeGeneralizedGravity(pm.model, pm.data, x)[:k] - g_smooth[t]
         dtq, dtv, M = pin.computeRNEADerivatives(pm.model, pm.data, x, v, a)
         dq_[t], dv_[t], M_[t] = dtq[:k], dtv[:k], M[:k]
     params = _parameters(k, diagonal)
@@ -355,24 +381,35 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     if np.any(norms == 0):
         raise FlexbaseError(f"LOG: not enough excitation: {_label(params[int(np.argmin(norms))])} has an all-zero regressor "
                             "(the base does not move in that direction); nothing identified")
-    condition = float(np.linalg.cond(A2 / norms))
-    B = np.linalg.inv(A2.T @ A2)
-    theta = B @ (A2.T @ y2)
-    K, D = _matrices(theta, params, k)
-    # sensitivities of the base-row residual r = rnea_b + K xi + D vb to each filtered signal, (T, k, width)
-    sens = {"xi": dq_[:, :, :k] + K, "q": dq_[:, :, k:], "vb": dv_[:, :, :k] + D, "dq": dv_[:, :, k:],
-            "ab": M_[:, :, :k], "ddq": M_[:, :, k:]}
+    # sensitivities of y = -rnea_b to each filtered signal, (T, k, width)
+    dy = {"xi": -dq_[:, :, :k], "q": -dq_[:, :, k:], "vb": -dv_[:, :, :k], "dq": -dv_[:, :, k:], "ab": -M_[:, :, :k],
+          "ddq": -M_[:, :, k:]}
     sigma = {c: filt.noise_std(raw[c]) for c in uses}
-    # the noise of the regressor (xi, vb) correlates with the noise of r it causes: E[dA^T dr], removed from A^T r
+    # noise on the regressor: its expected Gram E[dA^T dA] and its correlation with the noise of y, E[dA^T dy]
     vb_from = ("vb", 0) if "vb" in uses else ("xi", 1)
-    expected = np.zeros(p)
+    source = {}  # (column, row) -> (raw column, its index, derivative) of the regressor entry
     for col, (kind, i, j) in enumerate(params):
         c, dz = ("xi", 0) if kind == "stiffness" else vb_from
         for row, l in {(i, j), (j, i)}:
-            expected[col] += sigma[c][l] ** 2 * sum(filt.gram[dz, d] * sens[s][:, row, l].sum() for d, s in uses[c])
-    theta = theta + B @ expected
+            source[col, row] = (c, l, dz)
+    E_AA, E_Ay = np.zeros((p, p)), np.zeros(p)
+    for (col, row), (c, l, dz) in source.items():
+        E_Ay[col] += sigma[c][l] ** 2 * sum(filt.gram[dz, d] * dy[s][:, row, l].sum() for d, s in uses[c])
+        for (col2, row2), (c2, l2, dz2) in source.items():
+            if row2 == row and (c2, l2) == (c, l):
+                E_AA[col, col2] += T * sigma[c][l] ** 2 * filt.gram[dz, dz2]
+    gram = A2.T @ A2 - E_AA  # what the signal, not the noise, contributes
+    scaled = gram / np.outer(norms, norms)
+    vals, vecs = np.linalg.eigh(scaled)
+    if vals[0] <= 0 or vals[0] < vals[-1] / MAX_CONDITION**2:
+        raise FlexbaseError(f"LOG: not enough excitation: the log does not move the base along {_combination(vecs[:, 0], params)} "
+                            f"above the measurement noise (columns scaled to unit norm; condition number "
+                            f"{math.sqrt(vals[-1] / vals[0]) if vals[0] > 0 else math.inf:.3g}); nothing identified")
+    condition = float(math.sqrt(vals[-1] / vals[0]))
+    B = np.linalg.inv(gram)
+    theta = B @ (A2.T @ y2 - E_Ay)
     K, D = _matrices(theta, params, k)
-    sens["xi"], sens["vb"] = dq_[:, :, :k] + K, dv_[:, :, :k] + D
+    sens = {**{s: -v for s, v in dy.items()}, "xi": K - dy["xi"], "vb": D - dy["vb"]}  # of r = A theta - y
     resid = y - np.einsum("tip,p->ti", A, theta)
     info = np.zeros((p, p))
     predicted = np.zeros((T, k))
@@ -389,13 +426,21 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     cov = B @ info @ B * max(1.0, ratio)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     K_std, D_std = _matrices(std, params, k)
-    _check_identified(theta, cov, params, K, D, condition)
+    _check_identified(cov, params, K, D, condition)
     return Identification(stiffness=K, damping=D, stiffness_std=K_std, damping_std=D_std,
                           residual_rms=float(np.sqrt(np.mean(resid**2))), condition_number=condition, noise_std=noise,
-                          noise_ratio=ratio, window=filt.w, dt=log.dt, rows=T, diagonal=diagonal, source=log.source)
+                          noise_ratio=ratio, width_s=width_s, window=filt.w, dt=log.dt, rows=T, diagonal=diagonal, source=log.source)
 
 
-def _check_identified(theta, cov, params, K, D, condition) -> None:
+def _combination(u: np.ndarray, params) -> str:
+    """A parameter direction as text: its (at most four) largest coefficients, scaled to a largest of 1, with their names."""
+    u = u / u[np.argmax(np.abs(u))]
+    top = sorted(np.argsort(-np.abs(u))[:4])
+    text = " ".join(f"{'+' if u[i] > 0 else '-'} {abs(u[i]):.2f} {_label(params[i])}" for i in top if abs(u[i]) > 0.05)
+    return text.lstrip("+ ") + (" + ..." if np.sum(np.abs(u) > 0.05) > 4 else "")
+
+
+def _check_identified(cov, params, K, D, condition) -> None:
     """Refuse (one line, naming the combination) what the log does not determine (module docstring)."""
     diag = {"stiffness": np.diag(K), "damping": np.diag(D)}
     for kind, values in diag.items():
@@ -404,15 +449,14 @@ def _check_identified(theta, cov, params, K, D, condition) -> None:
             if value <= MAX_RELATIVE_STD ** -1 * math.sqrt(cov[col, col]):
                 raise FlexbaseError(
                     f"LOG: not enough excitation: {kind}[{i + 1}][{i + 1}] = {value:.4g} +- {math.sqrt(cov[col, col]):.3g} "
-                    f"is not determined (base direction {i + 1} barely moves; condition number {condition:.3g}); nothing identified")
+                    f"is not determined by this log (base direction {i + 1} is not excited enough above the measurement noise; "
+                    f"condition number {condition:.3g}); nothing identified")
     scale = np.array([math.sqrt(diag[kind][i] * diag[kind][j]) for kind, i, j in params])
     rel = cov / np.outer(scale, scale)
     vals, vecs = np.linalg.eigh(rel)
     if math.sqrt(max(vals[-1], 0.0)) > MAX_RELATIVE_STD:
-        u = vecs[:, -1] / np.max(np.abs(vecs[:, -1]))
-        combo = " ".join(f"{'+' if c > 0 else '-'} {abs(c):.2f} {_label(par)}" for c, par in zip(u, params) if abs(c) > 0.05)
         raise FlexbaseError(
-            f"LOG: not enough excitation: the combination {combo.lstrip('+ ')} has a standard error of "
+            f"LOG: not enough excitation: the combination {_combination(vecs[:, -1], params)} has a standard error of "
             f"{100 * math.sqrt(vals[-1]):.0f}% of the stiffness/damping scale (condition number {condition:.3g}); nothing identified")
 
 
@@ -504,3 +548,97 @@ def free_decay(log: MeasuredLog, robot: Robot) -> FreeDecay:
                      damping_ratio_std=out["z_std"], stiffness=K, damping=D, stiffness_std=np.diag(out["K_std"]),
                      damping_std=np.diag(out["D_std"]), residual_rms=math.sqrt(squares / (robot.k * t.size)),
                      source=log.source)
+
+
+def report(result, robot: Robot) -> str:
+    """The text ``flexbase identify`` prints: estimates +- standard errors, the fit residual and how it was obtained."""
+    from ..robots.urdf import prismatic_mask
+
+    prismatic = prismatic_mask(robot)
+    units = {"stiffness": ["N/m" if p else "N m/rad" for p in prismatic], "damping": ["N s/m" if p else "N m s/rad" for p in prismatic]}
+    lines = []
+    if isinstance(result, FreeDecay):
+        lines.append(f"free decay of {result.source}: a decaying sinusoid per base direction (arm held still)")
+        for i in range(robot.k):
+            lines.append(f"  base {i + 1}: f = {result.frequency_hz[i]:.5g} +- {result.frequency_hz_std[i]:.2g} Hz, "
+                         f"damping ratio {result.damping_ratio[i]:.4g} +- {result.damping_ratio_std[i]:.2g}; with H_b of the "
+                         f"model: K = {result.stiffness[i, i]:.6g} +- {result.stiffness_std[i, i]:.3g}, "
+                         f"D = {result.damping[i, i]:.4g} +- {result.damping_std[i, i]:.3g} "
+                         f"({units['stiffness'][i]}, {units['damping'][i]})")
+        lines.append(f"residual rms of the fits: {result.residual_rms:.3g} (m or rad)")
+        return "\n".join(lines)
+    lines.append(f"{result.source}: {result.rows} samples fitted ({'diagonal' if result.diagonal else 'full symmetric'} K_b, D_b), "
+                 f"Gaussian kernel of {result.width_s:.3g} s standard deviation "
+                 f"({result.window} samples); vb, ab, ddq not logged are its derivatives")
+    lines.append("  noise std estimated per column: " + ", ".join(f"{c} {v:.2g}" for c, v in result.noise_std.items()))
+    for kind, value, std in (("stiffness", result.stiffness, result.stiffness_std), ("damping", result.damping, result.damping_std)):
+        lines.append(f"{kind} (estimate +- standard error; rows in {', '.join(units[kind])}):")
+        for i in range(robot.k):
+            lines.append("  " + "  ".join(f"{value[i, j]:12.6g} +- {std[i, j]:<9.2g}" for j in range(robot.k)))
+    lines.append(f"residual rms {result.residual_rms:.3g} (N or N m): its variance is {result.noise_ratio:.2f} times what "
+                 f"the measurement noise explains{' (standard errors scaled up to match)' if result.noise_ratio > 1 else ''}; "
+                 f"condition number {result.condition_number:.3g}")
+    return "\n".join(lines)
+
+
+def write_identified(robot: Robot, result, out, command: str = "flexbase identify") -> Path:
+    """Write a robot TOML: ``robot`` with the identified K_b and D_b (an :class:`Identification` or :class:`FreeDecay`).
+
+    A preset becomes ``preset = NAME`` with one ``[[base]]`` table per direction; a robot TOML is copied with its
+    ``[[base]]`` rows replaced (its ``urdf`` path made to work from the new file's folder).  The file is written
+    whole or not at all.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    from ..files import read_toml
+
+    out = Path(out)
+    if out.suffix != ".toml":
+        raise FlexbaseError(f"--out: {out} must be a .toml file (a robot TOML)")
+    if not out.parent.is_dir():
+        raise FlexbaseError(f"--out: the folder {out.parent} does not exist")
+    rows = [{"stiffness": result.stiffness[i].tolist(), "damping": result.damping[i].tolist()} for i in range(robot.k)]
+    data = {"preset": robot.name}
+    if robot.name not in PRESETS:
+        source = Path(robot.name)
+        data = read_toml(source, "robot")
+    if "preset" in data:
+        data = {"preset": data["preset"], "base": rows}
+    else:
+        urdf = str(data["urdf"])
+        if not Path(urdf).is_absolute() and ":" not in urdf:
+            data["urdf"] = os.path.relpath((source.parent / urdf).resolve(), out.resolve().parent)
+        if "mount" in data:  # SPEC section 7: the mount's k x k matrices
+            data["mount"].update(stiffness=result.stiffness.tolist(), damping=result.damping.tolist())
+        else:
+            data["base"] = [{**old, **new} for old, new in zip(data["base"], rows)]
+    header = (f"# {Path(robot.name).name} with the mount identified by {command} from {result.source}\n"
+              f"# stiffness std: {np.asarray(result.stiffness_std).tolist()}\n# damping std: {np.asarray(result.damping_std).tolist()}\n")
+    tmp = out.with_name(out.name + ".partial")
+    tmp.write_text(header + _toml(data))
+    os.replace(tmp, out)
+    return out
+
+
+def _toml(data: dict, prefix: str = "") -> str:
+    """TOML text of a robot file's dict: scalars, strings, lists, tables and arrays of tables."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return repr(float(v)) if isinstance(v, float) else str(v)
+
+    plain = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))]
+    parts = ["\n".join(plain) + "\n"]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            parts.append(f"\n[{prefix}{k}]\n" + _toml(v, f"{prefix}{k}."))
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            parts.extend(f"\n[[{prefix}{k}]]\n" + _toml(item, f"{prefix}{k}.") for item in v)
+    return "".join(parts)

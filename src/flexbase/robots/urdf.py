@@ -439,6 +439,8 @@ def load_robot_toml(path: Path) -> Robot:
     """
     path = Path(path)
     data = read_toml(path, "robot")
+    if "preset" in data:
+        return _preset_with_base(path, data)
     for key in data:
         if key not in _KEYS:
             raise FlexbaseError(f"{key}: unknown key in robot file {path.name}; allowed: {', '.join(_KEYS)}")
@@ -503,6 +505,39 @@ def load_robot_toml(path: Path) -> Robot:
     model, tip, _ = _build(robot)
     _check_task_rank(model, tip, robot.k, robot.task)
     return robot
+
+
+def _preset_with_base(path: Path, data: dict) -> Robot:
+    """A preset with its base's K_b and D_b given by ``[[base]]`` tables (``stiffness``, ``damping``; the form
+    ``flexbase identify --out`` writes for a preset)::
+
+        preset = "paper-3r"
+        [[base]]
+        stiffness = [512.0]     # a number (diagonal) or this direction's row of K_b
+        damping = [1.1]
+    """
+    from dataclasses import replace
+
+    from .model import PRESETS
+
+    for key in data:
+        if key not in ("preset", "base"):
+            raise FlexbaseError(f"{key}: unknown key in robot file {path.name} with a preset; allowed: preset, base")
+    if data["preset"] not in PRESETS:
+        raise FlexbaseError(f"preset: unknown {data['preset']!r}; allowed: {', '.join(PRESETS)}")
+    robot = PRESETS[data["preset"]][0]()
+    base = data.get("base")
+    if not isinstance(base, list) or len(base) != robot.k or not all(isinstance(b, dict) for b in base):
+        raise FlexbaseError(f"base: {data['preset']} needs {robot.k} [[base]] tables (stiffness, damping), one per base direction")
+    for i, b in enumerate(base):
+        for key in ("stiffness", "damping"):
+            if key not in b:
+                raise FlexbaseError(f"base[{i}].{key}: required key is missing")
+        for key in b:
+            if key not in ("stiffness", "damping"):
+                raise FlexbaseError(f"base[{i}].{key}: unknown key; allowed: stiffness, damping")
+    return replace(robot, name=str(path.resolve()), K_b=_matrix_rows("stiffness", [b["stiffness"] for b in base], robot.k),
+                   D_b=_matrix_rows("damping", [b["damping"] for b in base], robot.k))
 
 
 def urdf_model(robot: Robot):
