@@ -6,7 +6,7 @@ import pytest
 from flexbase.analysis.robustness import perturb, plan, robustness
 from flexbase.cli import main
 from flexbase.errors import FlexbaseError
-from flexbase.robots.model import paper_3r
+from flexbase.robots.model import load_robot, paper_3r
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 
@@ -88,3 +88,17 @@ def test_model_error_is_reported_in_percent_as_typed(tmp_path, capsys):
     assert capsys.readouterr().err.strip() == "flexbase: error: --model-error: must be a percentage in [0, 100), got 200"
     with pytest.raises(FlexbaseError, match=r"^--model-error: must be a single number"):
         plan(_short(), ["pinv"], 1, 0, [5.0, 10.0], None, 0.0, 0.0, None, None)
+
+
+def test_identified_model_is_the_controllers_and_the_plant_stays_true(tmp_path):
+    """--identified: the controller computes with the file's K_b (a wrong one tracks differently), the plant is the preset."""
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text('preset = "paper-3r"\n[[base]]\nstiffness = 350.0\ndamping = 1.0\n')
+    tasks, _ = plan(_short(), ["pinv-vs"], 2, 0, 0.0, None, 0.0, 0.0, None, None, load_robot(str(wrong)))
+    for task in tasks.values():
+        assert task["controller_robot"].K_b[0, 0] == 350.0 and task["scenario"].robot.K_b[0, 0] == 500.0
+    table = robustness(_short(), tmp_path / "r", controllers=["pinv-vs"], samples=1, model_error_pct=0.0, workers=1,
+                       progress=False, plots=False, identified=load_robot(str(wrong)))
+    assert table.loc[0, "peak_base_deflection_m"] != pytest.approx(simulate(_short()).summary()["peak_base_deflection_m"], rel=1e-6)
+    assert main(["robustness", "paper-slow", "--out", str(tmp_path / "bad"), "--identified", "planar-4r-xy"]) == 2
+    assert not (tmp_path / "bad").exists()

@@ -97,13 +97,16 @@ def _sweep(args) -> int:
 def _robustness(args) -> int:
     from .analysis.robustness import robustness
     from .loop.scenario import load_scenario
+    from .robots.model import load_robot
 
     scenario = load_scenario(args.scenario)
+    identified = load_robot(args.identified) if args.identified else None
     out = args.out or os.path.join("results", f"robustness-{scenario.name}")
     robustness(scenario, out, controllers=args.controllers, samples=args.samples, seed=args.seed,
                model_error_pct=args.model_error, control_rates=args.control_rates, accel_noise=args.accel_noise,
                velocity_noise=args.velocity_noise, base_acceleration=args.base_acceleration,
-               torque_limit=args.torque_limit, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
+               torque_limit=args.torque_limit, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots,
+               identified=identified)
     print(f"wrote {out}")
     return 0
 
@@ -220,6 +223,8 @@ def parser() -> argparse.ArgumentParser:
     rob.add_argument("--accel-noise", type=float, default=0.0, help="std of the measured base acceleration's noise [m/s^2]")
     rob.add_argument("--velocity-noise", type=float, default=0.0, help="std of the measured base velocity's noise [m/s]")
     rob.add_argument("--torque-limit", type=float, help="joint torque bound [N m] (default: the scenario's)")
+    rob.add_argument("--identified", metavar="ROBOT.toml",
+                     help="the controllers' model: this robot (e.g. what flexbase identify --out wrote), perturbed by --model-error")
     rob.add_argument("--out", help="output folder (default results/robustness-SCENARIO)")
     _add_executor_options(rob)
     rob.add_argument("--no-plots", action="store_true", help="skip distributions.png")

@@ -13,14 +13,16 @@ per upper-triangle entry; ``diagonal``: the k diagonal ones).  The mount's
 mass and inertia are those of the robot model (not identified).
 
 Signals.  Every measured column is smoothed by one Gaussian kernel (standard
-deviation :data:`WIDTH_S`), and the derivatives that are not measured (vb and
-ab from xi; ddq from q) are the derivatives of the same smoothed signals, so
+deviation :data:`WIDTH_S`), and the derivatives (vb, when not logged, and ab
+from xi; ddq from q) are the derivatives of the same smoothed signals, so
 every term of the equation is smoothed alike; the kernel's half width at each
 end of the log is dropped.  Accelerations come from positions (twice
 differentiated), not from velocities: a sampled, zero-order-held run has
 velocities with a kink at every sample, and differentiating them once leaves a
 sampling error (0.1 % of K_b on flex7) that positions (smooth to the first
-derivative) do not.
+derivative) do not.  For the same reason a logged ``ab`` is read but not
+used: samples of an acceleration that jumps at every sample miss its drift
+within each step, which biases D_b by about K_b dt / 2.
 
 Standard errors.  Each measured column is taken to carry white noise whose
 standard deviation is estimated from the log (what the filter removes from
@@ -98,7 +100,7 @@ class MeasuredLog:
     xi : (N, k) base deflection [m or rad]
     q, dq : (N, n) joint angles [rad] and velocities [rad/s]
     vb, ab : (N, k) or None
-        Measured base velocity and acceleration, when logged.
+        Measured base velocity and acceleration, when logged (``ab`` is not used: module docstring).
     tau : (N, n) or None
         Joint torques [N m] (read, not needed by the base rows).
     source : str
@@ -344,11 +346,10 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     filt = _Filter(log.dt, N, width_s)
     # channels: (name, raw (N, c), [(deriv, signal)]) with signal one of xi, vb, ab, q, dq, ddq
     raw = {"xi": log.xi, "q": log.q, "dq": log.dq}
-    uses = {"xi": [(0, "xi")] + ([] if log.vb is not None else [(1, "vb")]) + ([] if log.ab is not None else [(2, "ab")]),
-            "q": [(0, "q"), (2, "ddq")], "dq": [(0, "dq")]}
-    for name in ("vb", "ab"):
-        if getattr(log, name) is not None:
-            raw[name], uses[name] = getattr(log, name), [(0, name)]
+    uses = {"xi": [(0, "xi"), (2, "ab")] + ([] if log.vb is not None else [(1, "vb")]), "q": [(0, "q"), (2, "ddq")],
+            "dq": [(0, "dq")]}
+    if log.vb is not None:
+        raw["vb"], uses["vb"] = log.vb, [(0, "vb")]
     sig = {s: filt.apply(raw[c], d) for c, ds in uses.items() for d, s in ds}
     T = N - 2 * filt.h
     pm = build_pinocchio(robot)

@@ -13,6 +13,11 @@ Each sample draws, from one :class:`numpy.random.Generator` seeded by
   base velocity, ``accel_noise`` on the measured base acceleration, which
   needs ``base_acceleration = "measured"``).
 
+``identified`` (a robot, e.g. the robot TOML that ``flexbase identify --out``
+wrote) replaces the plant's robot as the model the perturbation is drawn around:
+the controllers then run with the identified K_b, D_b (times the drawn factors;
+``model_error_pct = 0`` for exactly the identified model) against the true plant.
+
 ``torque_limit`` saturates the joint torques in every run.  Every
 controller runs every sample (paired comparison).  The table has one row per
 sample and controller: the draws and the SPEC section 5 metrics except
@@ -75,7 +80,8 @@ def run_sample(task: dict) -> dict:
 
 
 def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_pct: float, control_rates,
-         accel_noise: float, velocity_noise: float, base_acceleration: str | None, torque_limit) -> tuple[dict, dict]:
+         accel_noise: float, velocity_noise: float, base_acceleration: str | None, torque_limit,
+         identified: Robot | None = None) -> tuple[dict, dict]:
     """The tasks (key -> task) and each sample's draws (sample -> dict), all validated before anything runs."""
     if not isinstance(samples, int) or samples < 1:
         raise FlexbaseError(f"--samples: must be a whole number >= 1, got {samples!r}")
@@ -84,6 +90,11 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
         raise FlexbaseError(f"--model-error: must be a percentage in [0, 100), got {model_error_pct:g}")
     if scenario.robot.planar is None:
         raise FlexbaseError(f"robot: the model perturbation needs a planar chain; {scenario.robot.name} is not one")
+    model = scenario.robot if identified is None else identified
+    if identified is not None and (identified.planar is None or (identified.k, identified.n, identified.task)
+                                   != (scenario.robot.k, scenario.robot.n, scenario.robot.task)):
+        raise FlexbaseError(f"--identified: {identified.name} must be a planar robot with the scenario robot's k = "
+                            f"{scenario.robot.k}, n = {scenario.robot.n} and task {scenario.robot.task}")
     base_acceleration = base_acceleration or scenario.base_acceleration
     if accel_noise > 0 and base_acceleration != "measured":
         raise FlexbaseError("--accel-noise: acts only on a measured base acceleration; add --base-acceleration measured")
@@ -98,7 +109,7 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
     rng = np.random.default_rng(seed)
     tasks, draws = {}, {}
     for i in range(samples):
-        robot, factors = perturb(scenario.robot, model_error_pct / 100.0, rng)
+        robot, factors = perturb(model, model_error_pct / 100.0, rng)
         rate = rates[int(rng.integers(len(rates)))]
         noise_seed = int(rng.integers(2**31 - 1))
         draws[i] = {"sample": i, "control_rate": float(rate), "noise_seed": noise_seed, **factors}
@@ -111,7 +122,7 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
 def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 20, seed: int = 0, model_error_pct: float = 10.0,
                control_rates=None, accel_noise: float = 0.0, velocity_noise: float = 0.0, base_acceleration: str | None = None,
                torque_limit=None, workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-               plots: bool = True) -> pd.DataFrame:
+               plots: bool = True, identified: Robot | None = None) -> pd.DataFrame:
     """Run the study (module docstring) and write ``table.parquet``, ``table.csv``, ``summary.json``, ``distributions.png``.
 
     Parameters
@@ -137,6 +148,8 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
         Joint torque bound [N m].
     workers, scheduler
         As for :func:`flexbase.analysis.execute.run_tasks`.
+    identified : Robot, optional
+        The controllers' model to perturb instead of the plant's robot (module docstring).
 
     Returns
     -------
@@ -144,7 +157,7 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
         The table: one row per sample and controller, in that order.
     """
     tasks, draws = plan(scenario, controllers, samples, seed, model_error_pct, control_rates, accel_noise, velocity_noise,
-                        base_acceleration, torque_limit)
+                        base_acceleration, torque_limit, identified)
     root = prepare_dir(out)
     bar = Progress(f"robustness {scenario.name}", len(tasks)) if progress else None
     results = {}
@@ -164,7 +177,9 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
     frame = pd.DataFrame(rows)
     frame.to_parquet(root / "table.parquet", index=False)
     frame.to_csv(root / "table.csv", index=False)
-    write_summary(_summary(scenario, frame, controllers, seed, samples, model_error_pct), root / "summary.json")
+    summary = _summary(scenario, frame, controllers, seed, samples, model_error_pct)
+    summary["controller_model"] = scenario.robot.name if identified is None else identified.name
+    write_summary(summary, root / "summary.json")
     if plots:
         _figure(scenario, frame, controllers, root / "distributions.png")
     return frame
