@@ -130,3 +130,33 @@ def test_cli_rejects_a_robot_without_a_3r_self_motion(tmp_path, capsys):
     assert main(["singularity-map", "planar-4r-xy", "--out", str(tmp_path / "m")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "robot:" in err and "n = 3" in err
+
+
+def test_any_robot_conditioning_against_pinocchio_and_the_runs_switching(tmp_path):
+    """Beyond planar 3R: det J_vs of the samples is det [J; H_bm] from Pinocchio's own Jacobian and mass matrix,
+    sigma_min(H_bm P) that of H_bm times a null-space basis of J, and the share of a run's path in the band is the
+    share of its samples where pinv-vs had switched vibration suppression off."""
+    import pinocchio as pin
+    from scipy.linalg import null_space
+
+    from flexbase.analysis.singularity_map import conditioning_statistics
+    from flexbase.dynamics.pinocchio import build_pinocchio
+    from flexbase.robots.model import planar_4r_xy
+
+    robot = planar_4r_xy()
+    scenario = load_scenario("planar-4r-xy")
+    summary = conditioning_statistics(robot, tmp_path, samples=200, seed=3, scenario=scenario)
+    frame = pd.read_csv(tmp_path / "samples.csv")
+    pm = build_pinocchio(robot)
+    for _, row in frame.iloc[:20].iterrows():
+        q = np.concatenate([np.zeros(2), row[[f"q_{j + 1}" for j in range(4)]].to_numpy()])
+        J = pin.computeFrameJacobian(pm.model, pm.data, q, pm.tip_id, pin.LOCAL_WORLD_ALIGNED)[:2, 2:]
+        H_bm = pin.crba(pm.model, pm.data, q)[:2, 2:]
+        assert row.det_jvs == pytest.approx(np.linalg.det(np.vstack([J, H_bm])), rel=1e-9, abs=1e-15)
+        assert row.sigma_min == pytest.approx(np.linalg.svd(H_bm @ null_space(J), compute_uv=False)[-1], rel=1e-9)
+    ranges = np.array(summary["joint_ranges"])
+    assert np.all(frame[[f"q_{j + 1}" for j in range(4)]].to_numpy() >= ranges[:, 0])
+    assert summary["share_in_switched_off_band"] == pytest.approx(np.mean(np.abs(frame.det_jvs) < 1e-4))
+    run = simulate(scenario)
+    assert summary["path"]["share_in_switched_off_band"] == pytest.approx(1.0 - run.vs_active.mean())
+    assert (tmp_path / "distribution.png").exists()

@@ -66,11 +66,19 @@ def _reproduce(args) -> int:
 
 
 def _singularity_map(args) -> int:
-    from .analysis.singularity_map import singularity_map
+    from .analysis.singularity_map import conditioning_statistics, singularity_map
     from .robots.model import load_robot
     from .loop.scenario import load_scenario
 
-    summary = singularity_map(load_robot(args.robot), load_scenario(args.scenario), args.out,
+    robot = load_robot(args.robot)
+    if not (robot.planar is not None and robot.n == 3 and robot.k == 1):
+        summary = conditioning_statistics(robot, args.out, samples=args.samples, seed=args.seed, b_b_threshold=args.b_b_threshold,
+                                          scenario=load_scenario(args.scenario) if args.scenario else None)
+        print(f"{summary['samples']} joint-space samples: {100 * summary['share_in_switched_off_band']:.1f}% in the "
+              f"switched-off band; median |det J_vs| {summary['abs_det_jvs_quantiles']['p50']:.3g}")
+        print(f"wrote {args.out}")
+        return 0
+    summary = singularity_map(robot, load_scenario(args.scenario or "paper-slow"), args.out,
                               resolution=args.resolution, workspace_resolution=args.workspace_resolution)
     crossings = ", ".join(f"{c['t_s']:.3f}" for c in summary["crossings"]) or "none"
     print(f"{summary['scenario']} ({summary['controller']}): det J_vs changes sign at t = {crossings} s")
@@ -199,8 +207,14 @@ def parser() -> argparse.ArgumentParser:
     viw.add_argument("--exaggerate", type=float, metavar="F", help="base deflection drawn F times (default: visible)")
     viw.set_defaults(func=_view)
     smap = sub.add_parser("singularity-map", help="det J_vs maps in joint space and over the workspace, with a run's path")
-    smap.add_argument("robot", nargs="?", default="paper-3r", help="preset or robot TOML (a planar 3R arm; default paper-3r)")
-    smap.add_argument("--scenario", default="paper-slow", help="the run drawn over the maps (default paper-slow)")
+    smap.add_argument("robot", nargs="?", default="paper-3r",
+                      help="preset or robot TOML (default paper-3r); a planar 3R arm gets the exact maps, any other robot "
+                           "the sampled distribution of det J_vs")
+    smap.add_argument("--scenario", help="the run drawn over the maps (planar 3R default paper-slow; others: none)")
+    smap.add_argument("--samples", type=int, default=2000, help="joint-space samples for robots other than planar 3R (default 2000)")
+    smap.add_argument("--seed", type=int, default=0, help="seed of the joint-space samples (default 0)")
+    smap.add_argument("--b-b-threshold", type=float, default=1.0e4,
+                      help="pinv-vs's switching threshold for the band, robots other than planar 3R without --scenario (default 1e4)")
     smap.add_argument("--out", default=os.path.join("results", "singularity-map"), help="output folder")
     smap.add_argument("--resolution", type=int, default=361, help="joint-space grid points per axis (default 361)")
     smap.add_argument("--workspace-resolution", type=int, default=61, help="workspace grid points per axis (default 61)")

@@ -27,6 +27,15 @@
     The run's q(t), tip(t), logged det J_vs and the map's det J_vs at q(t);
     the crossings (times, configurations and tip positions where the map's
     det J_vs changes sign along q(t)).
+
+Any other robot (:func:`conditioning_statistics`): the joint space is sampled
+(seeded, uniform within the joint limits) and, base undeflected, the
+vibration-suppression conditioning is computed at every sample: det J_vs as
+the controller computes it (det J_vs when square, else the volume of J_vs,
+see :func:`flexbase.dynamics.linalg.extended_jacobian`) and sigma_min(H_bm P),
+P = I - J^+ J.  ``samples.csv``, ``distribution.png`` and ``summary.json``
+give its distribution, the share of configurations in the switched-off band
+|det J_vs| < 1/b_b_threshold, and, for a given run, the same along its path.
 """
 
 from __future__ import annotations
@@ -315,3 +324,116 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
     }
     write_summary(summary, root / "summary.json")
     return summary
+
+
+#: Joint range [rad] sampled for a joint without finite limits (URDF continuous joints, planar chains).
+FREE_RANGE = (-np.pi, np.pi)
+
+
+def joint_ranges(robot: Robot) -> np.ndarray:
+    """Sampling range (n, 2) of each arm joint [rad or m]: its URDF limits, or :data:`FREE_RANGE` when unlimited."""
+    from ..dynamics.pinocchio import build_pinocchio
+
+    model = build_pinocchio(robot).model
+    lo, hi = model.lowerPositionLimit[robot.k :], model.upperPositionLimit[robot.k :]
+    with np.errstate(over="ignore", invalid="ignore"):  # unlimited joints carry +-1.8e308
+        limited = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 2 * np.pi + 1e-9) & (hi > lo)
+    return np.column_stack([np.where(limited, lo, FREE_RANGE[0]), np.where(limited, hi, FREE_RANGE[1])])
+
+
+def conditioning(robot: Robot, Q) -> tuple[np.ndarray, np.ndarray]:
+    """det J_vs as ``pinv-vs`` computes it and sigma_min(H_bm P) at joint configurations Q (N, n), base undeflected.
+
+    Returns
+    -------
+    det_jvs, sigma_min : ndarray, shape (N,)
+    """
+    from ..dynamics.linalg import extended_jacobian
+    from ..dynamics.pinocchio import build_pinocchio, pinocchio_terms
+
+    pm = build_pinocchio(robot)
+    k, n = robot.k, robot.n
+    det, smin = np.empty(len(Q)), np.empty(len(Q))
+    for i, q in enumerate(np.atleast_2d(Q)):
+        M, _, Jt, *_ = pinocchio_terms(np.concatenate([np.zeros(k), q, np.zeros(k + n)]), pm)
+        J, H_bm = np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:])
+        det[i] = extended_jacobian(J, H_bm)[1]
+        P = np.eye(n) - np.linalg.pinv(J) @ J
+        smin[i] = np.linalg.svd(H_bm @ P, compute_uv=False)[-1]
+    return det, smin
+
+
+def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 0, b_b_threshold: float = 1.0e4,
+                            scenario: Scenario | None = None) -> dict:
+    """Sample the joint space of any robot and write the conditioning's distribution (module docstring).
+
+    Parameters
+    ----------
+    robot : Robot
+    out : str or Path
+        Output folder.
+    samples : int
+        Joint configurations drawn (uniform within :func:`joint_ranges`).
+    seed : int
+        Seed of the draw.
+    b_b_threshold : float
+        pinv-vs switches its vibration suppression off while |1/det J_vs| exceeds it [1/(kg m^3) for paper-3r];
+        ``scenario``'s when one is given.
+    scenario : Scenario, optional
+        A run of ``robot`` whose path is evaluated too.
+
+    Returns
+    -------
+    dict
+        What ``summary.json`` holds.
+    """
+    if not isinstance(samples, int) or isinstance(samples, bool) or samples < 10:
+        raise FlexbaseError(f"--samples: must be a whole number >= 10, got {samples!r}")
+    root = prepare_dir(out)
+    ranges = joint_ranges(robot)
+    rng = np.random.default_rng(seed)
+    Q = ranges[:, 0] + rng.random((samples, robot.n)) * (ranges[:, 1] - ranges[:, 0])
+    det, smin = conditioning(robot, Q)
+    threshold = scenario.b_b_threshold if scenario is not None else b_b_threshold
+    frame = pd.DataFrame(Q, columns=[f"q_{j + 1}" for j in range(robot.n)]).assign(det_jvs=det, sigma_min=smin)
+    frame.to_csv(root / "samples.csv", index=False)
+    quantiles = (0.01, 0.05, 0.5, 0.95)
+    summary = {
+        "robot": robot.name, "samples": samples, "seed": seed, "b_b_threshold": threshold,
+        "square_jvs": robot.k == robot.n - robot.m,
+        "joint_ranges": ranges.tolist(),
+        "abs_det_jvs_quantiles": {f"p{round(100 * q)}": float(np.quantile(np.abs(det), q)) for q in quantiles},
+        "sigma_min_quantiles": {f"p{round(100 * q)}": float(np.quantile(smin, q)) for q in quantiles},
+        "share_in_switched_off_band": float(np.mean(np.abs(det) < 1.0 / threshold)),
+    }
+    path = None
+    if scenario is not None:
+        result = simulate(scenario if scenario.robot is robot else scenario.replace(robot=robot))
+        path = np.abs(result.det_jvs)
+        summary["path"] = {"scenario": scenario.name, "controller": scenario.controller, "status": result.status,
+                           "share_in_switched_off_band": float(np.mean(path < 1.0 / threshold)),
+                           "min_abs_det_jvs": float(path.min()),
+                           "sign_changes_s": [float(result.t[i]) for i in sign_changes(result.det_jvs)]}
+    write_summary(summary, root / "summary.json")
+    _distribution_figure(robot, det, smin, threshold, path, root / "distribution.png")
+    return summary
+
+
+def _distribution_figure(robot, det, smin, threshold, path, out: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    tiny = 1e-300
+    logs = np.log10(np.abs(det) + tiny)
+    bins = np.linspace(np.quantile(logs, 0.001), logs.max(), 60)
+    axes[0].hist(logs, bins=bins, density=True, alpha=0.7, label="joint-space samples")
+    if path is not None:
+        axes[0].hist(np.log10(path + tiny), bins=bins, density=True, alpha=0.5, label="along the run's path")
+    axes[0].axvline(np.log10(1.0 / threshold), color="k", ls="--", label=f"switched-off band |det| < 1/{threshold:g}")
+    axes[0].set(xlabel="log10 |det J_vs|" + ("" if robot.k == robot.n - robot.m else " (volume of J_vs)"), ylabel="density",
+                title=f"{Path(robot.name).name}: {100 * np.mean(np.abs(det) < 1 / threshold):.1f} % of samples in the band")
+    axes[0].legend(fontsize=8)
+    axes[1].hist(np.log10(smin + tiny), bins=60, density=True, alpha=0.7)
+    axes[1].set(xlabel="log10 sigma_min(H_bm P)", ylabel="density", title="vibration-suppression conditioning")
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
