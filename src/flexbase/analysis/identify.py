@@ -327,8 +327,8 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
         The arm's model (its K_b and D_b are not used).
     diagonal : bool
         Fit diagonal K_b and D_b only.
-    window_s : float
-        Savitzky-Golay window [s].
+    width_s : float, optional
+        Standard deviation of the Gaussian kernel [s] (default :data:`WIDTH_S`).
 
     Raises
     ------
@@ -344,7 +344,7 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     if not width_s > 0:
         raise FlexbaseError(f"--width: must be > 0 s, got {width_s}")
     filt = _Filter(log.dt, N, width_s)
-    # channels: (name, raw (N, c), [(deriv, signal)]) with signal one of xi, vb, ab, q, dq, ddq
+    # per measured column: [(derivative order, signal)], signals xi, vb, ab, q, dq, ddq
     raw = {"xi": log.xi, "q": log.q, "dq": log.dq}
     uses = {"xi": [(0, "xi"), (2, "ab")] + ([] if log.vb is not None else [(1, "vb")]), "q": [(0, "q"), (2, "ddq")],
             "dq": [(0, "dq")]}
@@ -353,11 +353,6 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     sig = {s: filt.apply(raw[c], d) for c, ds in uses.items() for d, s in ds}
     T = N - 2 * filt.h
     pm = build_pinocchio(robot)
-    gravity = np.any(robot.gravity != 0)
-    if gravity:  # the gravity force of the measured poses, smoothed: the same smoothing as K_b xi gets
-        g_raw = np.array([pin.computeGeneralizedGravity(pm.model, pm.data, np.concatenate([a, b]))[:k]
-                          for a, b in zip(log.xi, log.q)])
-        g_smooth = filt.apply(g_raw, 0)
     y = np.empty((T, k))
     dq_, dv_, M_ = np.empty((T, k, k + n)), np.empty((T, k, k + n)), np.empty((T, k, k + n))
     for t in range(T):
@@ -365,8 +360,6 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
         v = np.concatenate([sig["vb"][t], sig["dq"][t]])
         a = np.concatenate([sig["ab"][t], sig["ddq"][t]])
         y[t] = -pin.rnea(pm.model, pm.data, x, v, a)[:k]
-        if gravity:
-            y[t] += pin.computeGeneralizedGravity(pm.model, pm.data, x)[:k] - g_smooth[t]
         dtq, dtv, M = pin.computeRNEADerivatives(pm.model, pm.data, x, v, a)
         dq_[t], dv_[t], M_[t] = dtq[:k], dtv[:k], M[:k]
     params = _parameters(k, diagonal)
