@@ -563,7 +563,7 @@ def report(result, robot: Robot) -> str:
         return "\n".join(lines)
     lines.append(f"{result.source}: {result.rows} samples fitted ({'diagonal' if result.diagonal else 'full symmetric'} K_b, D_b), "
                  f"Gaussian kernel of {result.width_s:.3g} s standard deviation "
-                 f"({result.window} samples); vb, ab, ddq not logged are its derivatives")
+                 f"({result.window} samples); {'ab' if 'vb_1' in result.noise_std else 'vb, ab'} and ddq are its derivatives")
     lines.append("  noise std estimated per column: " + ", ".join(f"{c} {v:.2g}" for c, v in result.noise_std.items()))
     for kind, value, std in (("stiffness", result.stiffness, result.stiffness_std), ("damping", result.damping, result.damping_std)):
         lines.append(f"{kind} (estimate +- standard error; rows in {', '.join(units[kind])}):")
