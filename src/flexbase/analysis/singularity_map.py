@@ -413,7 +413,7 @@ def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 
         summary["path"] = {"scenario": scenario.name, "controller": scenario.controller, "status": result.status,
                            "share_in_switched_off_band": float(np.mean(path < 1.0 / threshold)),
                            "min_abs_det_jvs": float(path.min()),
-                           "sign_changes_s": [float(result.t[i]) for i in sign_changes(result.det_jvs)]}
+                           "sign_changes_s": sign_changes(result.t, result.det_jvs)}
     write_summary(summary, root / "summary.json")
     _distribution_figure(robot, det, smin, threshold, path, root / "distribution.png")
     return summary
