@@ -88,19 +88,19 @@ def test_identify_recovers_the_mount_with_honest_errors(runs, name, draws, with_
 
 
 def test_diagonal_fit_and_cli_json_and_out(runs, tmp_path):
-    robot, result = runs["paper-3r"]
+    _, result = runs["paper-3r"]
     log = tmp_path / "log.csv"
     cols = noisy_log(result, 0)
     np.savetxt(log, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
     out = tmp_path / "identified.toml"
-    assert main([ "identify", str(log), "--robot", "paper-3r", "--json", "--diagonal", "--out", str(out)]) == 0
+    assert main(["identify", str(log), "--robot", "paper-3r", "--json", "--diagonal", "--out", str(out)]) == 0
     identified = load_robot(str(out))
     assert identified.K_b[0, 0] == pytest.approx(500.0, rel=0.03) and identified.D_b[0, 0] == pytest.approx(1.0, rel=0.2)
     assert identified.planar is not None and identified.n == 3  # the preset's arm, with the identified mount
 
 
 def test_json_keys_exact(runs, tmp_path, capsys):
-    robot, result = runs["planar-4r-xy-coupled"]
+    _, result = runs["planar-4r-xy-coupled"]
     cols = noisy_log(result, 1)
     log = tmp_path / "log.csv"
     np.savetxt(log, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
@@ -210,7 +210,7 @@ def test_free_decay_frequency_and_damping_ratio(preset, xi0):
 
 
 def test_free_decay_refuses_a_moving_arm(runs, tmp_path, capsys):
-    robot, result = runs["paper-3r"]
+    _, result = runs["paper-3r"]
     log = tmp_path / "moving.csv"
     _write(log, noisy_log(result, 0))
     assert main(["identify", str(log), "--robot", "paper-3r", "--free-decay"]) == 2

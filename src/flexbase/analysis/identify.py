@@ -215,7 +215,7 @@ class _Filter:
     def __init__(self, dt: float, rows: int, width_s: float):
         from scipy.signal import savgol_coeffs
 
-        self.h = max(1, int(math.ceil(KERNEL_CUT * width_s / dt)))
+        self.h = max(1, math.ceil(KERNEL_CUT * width_s / dt))
         self.w = 2 * self.h + 1
         if rows < 3 * self.w:
             raise FlexbaseError(f"LOG: {rows} rows are too few for the filter window of {self.w} samples "
