@@ -126,10 +126,14 @@ def test_cli_rejects_grids_of_fewer_than_two_points(tmp_path, capsys, option, va
     assert not (tmp_path / "m").exists()
 
 
-def test_cli_rejects_a_robot_without_a_3r_self_motion(tmp_path, capsys):
-    assert main(["singularity-map", "planar-4r-xy", "--out", str(tmp_path / "m")]) == 2
+def test_cli_any_other_robot_gets_the_sampled_distribution(tmp_path, capsys):
+    """A robot without a 3R self-motion gets the sampled statistics (issue 10), not the exact maps."""
+    assert main(["singularity-map", "planar-4r-xy", "--samples", "50", "--out", str(tmp_path / "m")]) == 0
+    summary = json.loads((tmp_path / "m" / "summary.json").read_text())
+    assert summary["samples"] == 50 and 0.0 <= summary["share_in_switched_off_band"] <= 1.0
+    assert main(["singularity-map", "planar-4r-xy", "--samples", "3", "--out", str(tmp_path / "n")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "robot:" in err and "n = 3" in err
+    assert err.count("\n") == 0 and "--samples:" in err and not (tmp_path / "n").exists()
 
 
 def test_any_robot_conditioning_against_pinocchio_and_the_runs_switching(tmp_path):
