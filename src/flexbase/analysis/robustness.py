@@ -39,7 +39,6 @@ from ..robots.model import Robot, scalar
 from ..loop.scenario import Scenario
 from ..loop.simulate import simulate
 from .execute import Progress, run_tasks
-from .sweep import LIST_METRICS
 
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
 #: Metrics drawn in the figure and summarised in summary.json: (key, label, scale).
@@ -170,9 +169,9 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
         summary = dict(results[key]["summary"] or {})
         summary.pop("wall_time_s", None)
         summary.pop("controller", None)
-        for k in LIST_METRICS:
-            if k in summary:
-                summary[k] = json.dumps(summary[k])
+        for k, v in summary.items():  # lists and tables (crossings, locked joints, ...) as JSON text in one cell
+            if isinstance(v, (list, dict)):
+                summary[k] = json.dumps(v)
         rows.append({**draws[task["sample"]], "controller": task["controller"], "error": results[key]["error"] or "", **summary})
     frame = pd.DataFrame(rows)
     frame.to_parquet(root / "table.parquet", index=False)
