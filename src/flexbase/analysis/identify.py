@@ -19,7 +19,7 @@ every term of the equation is smoothed alike; the kernel's half width at each
 end of the log is dropped.  Accelerations come from positions (twice
 differentiated), not from velocities: a sampled, zero-order-held run has
 velocities with a kink at every sample, and differentiating them once leaves a
-sampling error (0.1 % of K_b on flex7) that positions (smooth to the first
+sampling error (a bias of K_b on fast axes) that positions (smooth to the first
 derivative) do not.  For the same reason a logged ``ab`` is read but not
 used: samples of an acceleration that jumps at every sample miss its drift
 within each step, which biases D_b by about K_b dt / 2.
