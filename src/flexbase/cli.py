@@ -66,11 +66,19 @@ def _reproduce(args) -> int:
 
 
 def _singularity_map(args) -> int:
-    from .analysis.singularity_map import singularity_map
+    from .analysis.singularity_map import conditioning_statistics, singularity_map
     from .robots.model import load_robot
     from .loop.scenario import load_scenario
 
-    summary = singularity_map(load_robot(args.robot), load_scenario(args.scenario), args.out,
+    robot = load_robot(args.robot)
+    if not (robot.planar is not None and robot.n == 3 and robot.k == 1):
+        summary = conditioning_statistics(robot, args.out, samples=args.samples, seed=args.seed, b_b_threshold=args.b_b_threshold,
+                                          scenario=load_scenario(args.scenario) if args.scenario else None)
+        print(f"{summary['samples']} joint-space samples: {100 * summary['share_in_switched_off_band']:.1f}% in the "
+              f"switched-off band; median |det J_vs| {summary['abs_det_jvs_quantiles']['p50']:.3g}")
+        print(f"wrote {args.out}")
+        return 0
+    summary = singularity_map(robot, load_scenario(args.scenario or "paper-slow"), args.out,
                               resolution=args.resolution, workspace_resolution=args.workspace_resolution)
     crossings = ", ".join(f"{c['t_s']:.3f}" for c in summary["crossings"]) or "none"
     print(f"{summary['scenario']} ({summary['controller']}): det J_vs changes sign at t = {crossings} s")
@@ -97,14 +105,36 @@ def _sweep(args) -> int:
 def _robustness(args) -> int:
     from .analysis.robustness import robustness
     from .loop.scenario import load_scenario
+    from .robots.model import load_robot
 
     scenario = load_scenario(args.scenario)
+    identified = load_robot(args.identified) if args.identified else None
     out = args.out or os.path.join("results", f"robustness-{scenario.name}")
     robustness(scenario, out, controllers=args.controllers, samples=args.samples, seed=args.seed,
                model_error_pct=args.model_error, control_rates=args.control_rates, accel_noise=args.accel_noise,
                velocity_noise=args.velocity_noise, base_acceleration=args.base_acceleration,
-               torque_limit=args.torque_limit, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
+               torque_limit=args.torque_limit, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots,
+               identified=identified)
     print(f"wrote {out}")
+    return 0
+
+
+def _identify(args) -> int:
+    from .analysis.identify import free_decay, identify, read_log, report, write_identified
+    from .robots.model import load_robot
+
+    robot = load_robot(args.robot)
+    log = read_log(args.log, robot)
+    if args.free_decay:
+        if args.diagonal:
+            raise FlexbaseError("--diagonal: --free-decay fits each base direction alone (diagonal) already; give one of the two")
+        result = free_decay(log, robot)
+    else:
+        result = identify(log, robot, diagonal=args.diagonal, width_s=args.width)
+    written = write_identified(robot, result, args.out) if args.out else None
+    print(json.dumps(result.as_json()) if args.json else report(result, robot))
+    if written and not args.json:
+        print(f"wrote {written}")
     return 0
 
 
@@ -177,8 +207,14 @@ def parser() -> argparse.ArgumentParser:
     viw.add_argument("--exaggerate", type=float, metavar="F", help="base deflection drawn F times (default: visible)")
     viw.set_defaults(func=_view)
     smap = sub.add_parser("singularity-map", help="det J_vs maps in joint space and over the workspace, with a run's path")
-    smap.add_argument("robot", nargs="?", default="paper-3r", help="preset or robot TOML (a planar 3R arm; default paper-3r)")
-    smap.add_argument("--scenario", default="paper-slow", help="the run drawn over the maps (default paper-slow)")
+    smap.add_argument("robot", nargs="?", default="paper-3r",
+                      help="preset or robot TOML (default paper-3r); a planar 3R arm gets the exact maps, any other robot "
+                           "the sampled distribution of det J_vs")
+    smap.add_argument("--scenario", help="the run drawn over the maps (planar 3R default paper-slow; others: none)")
+    smap.add_argument("--samples", type=int, default=2000, help="joint-space samples for robots other than planar 3R (default 2000)")
+    smap.add_argument("--seed", type=int, default=0, help="seed of the joint-space samples (default 0)")
+    smap.add_argument("--b-b-threshold", type=float, default=1.0e4,
+                      help="pinv-vs's switching threshold for the band, robots other than planar 3R without --scenario (default 1e4)")
     smap.add_argument("--out", default=os.path.join("results", "singularity-map"), help="output folder")
     smap.add_argument("--resolution", type=int, default=361, help="joint-space grid points per axis (default 361)")
     smap.add_argument("--workspace-resolution", type=int, default=61, help="workspace grid points per axis (default 61)")
@@ -201,10 +237,21 @@ def parser() -> argparse.ArgumentParser:
     rob.add_argument("--accel-noise", type=float, default=0.0, help="std of the measured base acceleration's noise [m/s^2]")
     rob.add_argument("--velocity-noise", type=float, default=0.0, help="std of the measured base velocity's noise [m/s]")
     rob.add_argument("--torque-limit", type=float, help="joint torque bound [N m] (default: the scenario's)")
+    rob.add_argument("--identified", metavar="ROBOT.toml",
+                     help="the controllers' model: this robot (e.g. what flexbase identify --out wrote), perturbed by --model-error")
     rob.add_argument("--out", help="output folder (default results/robustness-SCENARIO)")
     _add_executor_options(rob)
     rob.add_argument("--no-plots", action="store_true", help="skip distributions.png")
     rob.set_defaults(func=_robustness)
+    idf = sub.add_parser("identify", help="fit the mount's K_b and D_b to a measured log (the base rows of eq. (1))")
+    idf.add_argument("log", metavar="LOG.csv", help="CSV with t, xi_*, q_*, dq_* (vb_*, ab_*, tau_* optional; timeseries.csv names)")
+    idf.add_argument("--robot", required=True, help="the arm's model: preset or robot TOML (its K_b, D_b are not used)")
+    idf.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+    idf.add_argument("--out", metavar="FILE.toml", help="write the robot TOML with the identified K_b, D_b")
+    idf.add_argument("--diagonal", action="store_true", help="fit diagonal K_b, D_b only")
+    idf.add_argument("--free-decay", action="store_true", help="the arm held still, base released: per-axis frequency and damping ratio")
+    idf.add_argument("--width", type=float, metavar="S", help="standard deviation of the Gaussian smoothing kernel [s] (default 0.01)")
+    idf.set_defaults(func=_identify)
     lst = sub.add_parser("list", help="presets, scenarios and controllers")
     lst.add_argument("--json", action="store_true")
     lst.set_defaults(func=_list)
