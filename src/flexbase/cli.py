@@ -5,13 +5,19 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 
 from .errors import FlexbaseError
 
 
+def _warn(lines) -> None:
+    for line in lines:
+        print(f"flexbase: warning: {line}", file=sys.stderr)
+
+
 def _run(args) -> int:
-    from .results.io import check_out, write_run
+    from .results.io import check_out, locked, start_warnings, write_run
     from .loop.scenario import load_scenario
     from .loop.simulate import print_progress, simulate
 
@@ -21,19 +27,42 @@ def _run(args) -> int:
         changes["duration"] = args.duration
     if changes:
         scenario = scenario.replace(**changes)
+    max_memory = memory_option(args.max_memory)
+    scenario.check_memory(max_memory)
     out = check_out(args.out or os.path.join("results", f"{scenario.name}-{scenario.controller}-{scenario.plant}"))
     if scenario.robot.locked:
         print("locked joints [m or rad]: " + ", ".join(f"{j} = {v:g}" for j, v in scenario.robot.locked.items()))
-    result = simulate(scenario, progress=print_progress(f"{scenario.name} {scenario.controller}"))
-    summary = write_run(result, out, plots=not args.no_plots)
+    early = start_warnings(scenario)
+    _warn(early)
+    with locked(out):
+        result = simulate(scenario, progress=print_progress(f"{scenario.name} {scenario.controller}"), max_memory=max_memory)
+        summary = write_run(result, out, plots=not args.no_plots, scenario=scenario)
+    _warn(summary["warnings"][len(early):])
     print(json.dumps({k: summary[k] for k in ("status", "t_end", "peak_base_deflection_m", "residual_base_deflection_m",
                                                "peak_base_vibration_m", "residual_base_vibration_m",
                                                "max_tip_error_m", "singularity_crossings_s")}))
     print(f"wrote {out}")
+    if result.status == "interrupted":
+        print(f"flexbase: interrupted after t = {summary['t_end']:g} s; the files hold what was simulated", file=sys.stderr)
+        return 130
     if not result.completed:
         print(f"flexbase: run diverged: {result.message}", file=sys.stderr)
         return 3
     return 0
+
+
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def memory_option(text: str | None) -> float | None:
+    """``--max-memory``: bytes, with an optional K, M, G or T suffix (powers of 1024), e.g. ``4G``; None stays None."""
+    if text is None:
+        return None
+    match = re.fullmatch(r"\s*([0-9.]+(?:[eE][+-]?[0-9]+)?)\s*([KMGT]?)(?:i?B)?\s*", text, re.IGNORECASE)
+    if not match or not float(match[1]) > 0:
+        raise FlexbaseError(f"--max-memory: cannot read {text!r}; allowed: a number of bytes > 0 with an optional K, M, G or T "
+                            "suffix (powers of 1024), e.g. 4G")
+    return float(match[1]) * _UNITS[match[2].upper()]
 
 
 def _animate(args) -> int:
@@ -156,12 +185,13 @@ def parser() -> argparse.ArgumentParser:
     p = _Parser(prog="flexbase", description="Redundant manipulators on flexible bases: dynamics, control, simulation.")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="simulate one scenario in closed loop")
-    run.add_argument("scenario", help="scenario name (flexbase list) or path to a scenario .toml")
+    run.add_argument("scenario", help="scenario name (flexbase list), path to a scenario .toml, or a result folder (re-run its settings)")
     run.add_argument("--controller", choices=list(CONTROLLERS))
     run.add_argument("--plant", choices=PLANTS)
     run.add_argument("--duration", type=float, help="path duration T [s] (overrides the file)")
     run.add_argument("--out", help="output folder (default results/SCENARIO-CONTROLLER-PLANT)")
     run.add_argument("--no-plots", action="store_true", help="skip figure.png")
+    run.add_argument("--max-memory", metavar="BYTES", help="memory budget of the run, e.g. 4G (default: 25%% of the RAM)")
     run.set_defaults(func=_run)
     rep = sub.add_parser("reproduce", help="the paper's simulations with pinv-vs, pinv and extended-jacobian, and report.md")
     rep.add_argument("--out", default="results", help="output folder (default results)")
@@ -212,7 +242,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point; returns the exit status (0 ok, 2 bad input, 3 diverged run, 1 other error)."""
+    """Entry point; returns the exit status (0 ok, 2 bad input, 3 diverged run, 130 interrupted, 1 other error)."""
     args = parser().parse_args(argv)
     try:
         return args.func(args)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,6 +15,12 @@ from ..files import named_or_path, read_toml, shipped_files
 from ..plants import PLANTS
 from ..robots.model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, scalar, square_matrix
 
+#: Largest ``simulation.substeps`` (a 1 microsecond plant step at the default 1 kHz control rate).
+MAX_SUBSTEPS = 1000
+#: Most control steps of one run (its buffers alone would exceed 100 GB).
+MAX_STEPS = 1e9
+#: Default memory budget of a run: this share of the machine's physical RAM.
+MEMORY_SHARE = 0.25
 BASE_ACCELERATION = ("model", "measured")
 
 
@@ -70,7 +77,12 @@ class Scenario:
     torque_limit : ndarray, shape (n,), or None
         Joint torque saturation [N m]; None for none.
     seed : int
-        Seed of every random draw of the run.
+        Seed of every random draw of the run, >= 0.
+    log_rate : float or None
+        Logged samples per second [Hz] (a whole divisor of ``control_rate``
+        giving a whole number of samples in ``t_total``); None logs every
+        control sample.  Decimates the result and ``timeseries.csv`` of
+        long runs; the summary metrics are taken over the logged samples.
     """
 
     name: str
@@ -96,6 +108,7 @@ class Scenario:
     velocity_noise: float = 0.0
     torque_limit: np.ndarray | float | None = None
     seed: int = 0
+    log_rate: float | None = None
     path_type: str = field(default="line")
     xi_eq: np.ndarray = field(init=False)
     xi0_given: bool = field(init=False)
@@ -140,15 +153,28 @@ class Scenario:
         self.control_params()  # unknown gains of this controller: a one-line error now
         if self.torque_limit is not None:
             set_("torque_limit", check_finite_positive("simulation.torque_limit", per_axis("simulation.torque_limit", self.torque_limit, r.n)))
-        if not _whole(self.substeps) or self.substeps < 1:
-            raise FlexbaseError(f"simulation.substeps: must be a whole number >= 1, got {self.substeps!r}")
-        if not _whole(self.seed):
-            raise FlexbaseError(f"simulation.seed: must be a whole number, got {self.seed!r}")
+        if not _whole(self.substeps) or not 1 <= self.substeps <= MAX_SUBSTEPS:
+            raise FlexbaseError(f"simulation.substeps: must be a whole number from 1 to {MAX_SUBSTEPS}, got {self.substeps!r}")
+        if not _whole(self.seed) or self.seed < 0:
+            raise FlexbaseError(f"simulation.seed: must be a whole number >= 0, got {self.seed!r}")
         steps = self.t_total * self.control_rate
+        if not steps <= MAX_STEPS:
+            raise FlexbaseError(
+                f"control_rate: path.duration + settle = {self.t_total:g} s at {self.control_rate:g} Hz is {steps:.3g} control "
+                f"steps; allowed: at most {MAX_STEPS:.0e} (shorten path.duration or settle, or lower control_rate)")
         if self.duration * self.control_rate < 1 or abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise FlexbaseError(
                 f"control_rate: {self.control_rate:g} Hz must give at least one control step in path.duration and a whole "
                 f"number of steps in path.duration + settle = {self.t_total:g} s")
+        if self.log_rate is not None:
+            rate = scalar("simulation.log_rate", self.log_rate)
+            stride, samples = self.control_rate / rate if rate > 0 else 0.0, self.t_total * rate
+            if not (rate > 0 and stride >= 1 - 1e-9 and abs(stride - round(stride)) <= 1e-9 * stride
+                    and abs(samples - round(samples)) <= 1e-6 * max(1.0, samples)):
+                raise FlexbaseError(
+                    f"simulation.log_rate: must be > 0 Hz, divide control_rate = {self.control_rate:g} Hz a whole number of "
+                    f"times and give a whole number of samples in path.duration + settle = {self.t_total:g} s, got {self.log_rate!r}")
+            set_("log_rate", rate)
 
     @property
     def dt(self) -> float:
@@ -163,6 +189,75 @@ class Scenario:
     def control_params(self):
         """The :class:`~flexbase.structs.ControlParams` of this scenario's controller."""
         return control_params(get_controller(self.controller), self.G_b, self.b_b_threshold, self.controller_gains)
+
+    @property
+    def steps(self) -> int:
+        """Control steps of the whole run (the run logs steps + 1 samples at full rate)."""
+        return int(round(self.t_total * self.control_rate))
+
+    @property
+    def log_stride(self) -> int:
+        """Control samples per logged sample (1 without ``log_rate``)."""
+        return 1 if self.log_rate is None else int(round(self.control_rate / self.log_rate))
+
+    @property
+    def log_rows(self) -> int:
+        """Rows of the result and of ``timeseries.csv``."""
+        return self.steps // self.log_stride + 1
+
+    @property
+    def log_columns(self) -> int:
+        """Columns of ``timeseries.csv`` (SPEC section 5 and the 3-D / pose extras)."""
+        r = self.robot
+        axes = min(r.m, 3)
+        return 1 + 3 * r.k + 3 * r.n + 2 * axes + 4 + 4 + (2 if axes == 3 else 0) + 2 * max(r.m - 3, 0)
+
+    def memory_estimate(self) -> int:
+        """Bytes the run's arrays take: rows x columns x 8 bytes x arrays.
+
+        The loop's log of every control sample (:class:`~flexbase.structs.LoopLog`,
+        its widths :data:`~flexbase.structs.LOG_WIDTHS`) and its sensor noise
+        (2 k values per sample), plus, twice, the logged rows times the CSV's
+        columns (the result's arrays and the table ``timeseries.csv`` is written from).
+        """
+        from ..structs import LOG_WIDTHS
+
+        r = self.robot
+        sizes = {None: 1, "k": r.k, "n": r.n, "m": r.m}
+        loop = sum(sizes.get(w, w) for w in LOG_WIDTHS.values()) + 2 * r.k
+        return 8 * ((self.steps + 1) * loop + 2 * self.log_rows * self.log_columns)
+
+    def check_memory(self, max_memory: float | None = None) -> None:
+        """Raise a one-line error, before anything is allocated, if :meth:`memory_estimate` exceeds the budget.
+
+        Parameters
+        ----------
+        max_memory : float, optional
+            The budget [bytes]; default :data:`MEMORY_SHARE` of the machine's RAM (:func:`memory_budget`).
+        """
+        budget = memory_budget(max_memory)
+        need = self.memory_estimate()
+        if need > budget:
+            raise FlexbaseError(
+                f"--max-memory: the run needs about {need / 2**30:.3g} GiB ({self.steps + 1} control samples, "
+                f"{self.log_rows} logged), above the budget of {budget / 2**30:.3g} GiB; allowed: a shorter run "
+                "(path.duration, settle), a lower control_rate or [simulation] log_rate, or a larger --max-memory")
+
+    def settings(self) -> dict:
+        """The scenario in the layout of a scenario TOML (SPEC section 6), every key with the value that runs.
+
+        :func:`scenario_from_dict` reads it back to an equal scenario (the
+        robot by its name: a preset, or the robot TOML's absolute path;
+        ``[gains]`` also holds the controller's own gains, defaults included).
+        """
+        values = {"robot": self.robot.name}
+        for key, name in _TOP.items():
+            if name:
+                values[key] = getattr(self, name)
+        for table, keys in _TABLES.items():
+            values[table] = {key: getattr(self, name) for key, name in keys.items() if getattr(self, name) is not None}
+        values["gains"].update({**getattr(get_controller(self.controller), "GAINS", {}), **self.controller_gains})
+        return _plain(values)
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed (validated again; a defaulted xi0 is the new equilibrium)."""
@@ -199,6 +294,25 @@ def _displacement(value, m: int) -> np.ndarray:
     return d
 
 
+def _plain(value):
+    """``value`` with numpy arrays and numbers as lists and Python numbers (for JSON and TOML)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (np.ndarray, np.generic)):
+        return value.tolist()
+    return value
+
+
+def memory_budget(max_memory: float | None = None) -> float:
+    """``max_memory`` [bytes] checked, or by default :data:`MEMORY_SHARE` of the machine's physical RAM."""
+    if max_memory is None:
+        return MEMORY_SHARE * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    budget = scalar("--max-memory", max_memory)
+    if budget <= 0:
+        raise FlexbaseError(f"--max-memory: must be > 0 bytes, got {max_memory!r}")
+    return budget
+
+
 def _whole(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
@@ -217,6 +331,7 @@ _TABLES = {
         "velocity_noise": "velocity_noise",
         "torque_limit": "torque_limit",
         "seed": "seed",
+        "log_rate": "log_rate",
     },
 }
 _REQUIRED = ("robot", "initial.q", "path.type", "path.displacement", "path.duration")
@@ -268,6 +383,19 @@ def scenario_description(path: Path) -> str:
 
 
 def load_scenario(spec: str | Path) -> Scenario:
-    """A scenario by shipped name (``paper-slow``, ``paper-fast``, ...) or TOML path."""
+    """A scenario by shipped name (``paper-slow``, ``paper-fast``, ...), TOML path, or result folder (its ``settings``)."""
+    if str(spec) not in builtin_scenarios() and Path(spec).is_dir() and (Path(spec) / "summary.json").is_file():
+        return scenario_from_run(spec)
     path = named_or_path(spec, "scenario", "scenarios")
     return scenario_from_dict(read_toml(path, "scenario"), path.stem, path.parent)
+
+
+def scenario_from_run(folder: str | Path) -> Scenario:
+    """The scenario that made a result folder, from its ``summary.json`` ``settings`` (named as the run was)."""
+    from ..results.io import read_summary
+
+    summary = read_summary(Path(folder) / "summary.json", "scenario")
+    if not isinstance(summary.get("settings"), dict):
+        raise FlexbaseError(f"scenario: {folder}/summary.json has no settings (written by an older flexbase); "
+                            "allowed: a folder written by flexbase run, a scenario name or a .toml file")
+    return scenario_from_dict(summary["settings"], str(summary.get("scenario", Path(folder).name)))

@@ -344,7 +344,8 @@ class _Interrupt:
         return False
 
 
-def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True, progress=None) -> SimulationResult:
+def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True, progress=None,
+             max_memory: float | None = None) -> SimulationResult:
     """Run ``scenario`` in closed loop.
 
     Parameters
@@ -357,6 +358,9 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         Use the compiled dynamics where they exist (False: Pinocchio and Python everywhere).
     progress : callable, optional
         Called as ``progress(t_done, t_total)`` after every simulated second.
+    max_memory : float, optional
+        Memory budget of the run [bytes], checked before anything is
+        allocated (:meth:`Scenario.check_memory`; default a share of the RAM).
 
     Returns
     -------
@@ -364,6 +368,7 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         Also when the run diverged (``status == "diverged"``) or was
         interrupted by Ctrl-C (``status == "interrupted"``): what was simulated.
     """
+    scenario.check_memory(max_memory)
     robot = scenario.robot
     ctrl_robot = controller_robot or robot
     if ctrl_robot.k != robot.k or ctrl_robot.n != robot.n or ctrl_robot.task != robot.task:
@@ -393,9 +398,9 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
             wall += time.perf_counter() - start
             if progress is not None:
                 progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done
-    signals = {name: arr[:done] for name, arr in log._asdict().items()}
+    signals = {name: arr[:done:scenario.log_stride] for name, arr in log._asdict().items()}  # every log_stride-th sample
     signals["tip_err"] = np.linalg.norm(signals["tip_des"][:, : min(m, 3)] - signals["tip"][:, : min(m, 3)], axis=1)
-    t_last = signals["t"][-1] if done else 0.0
+    t_last = max(done - 1, 0) * dt
     if interrupt.raised and status == 0 and done < N:
         name, message = "interrupted", f"interrupted by the user after t = {t_last:.4f} s"
     else:
