@@ -114,7 +114,9 @@ def _sweep(args) -> int:
     out = args.out or os.path.join("results", f"sweep-{sweep.name}")
     summary = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
     print(f"{summary['cases']} cases ({summary['skipped_already_stored']} already stored, "
-          f"{summary['rerun_stored_by_other_source']} stored by other flexbase code and run again, {summary['errors']} errors)")
+          f"{summary['rerun_stored_by_other_source']} stored by other flexbase code and run again, "
+          f"{summary['rerun_unreadable']} stored files unreadable and run again, "
+          f"{summary['run_by_another_process']} run by another process, {summary['errors']} errors)")
     for s in summary["shares"]:
         print(f"  {s['controller']:<20} T = {s['duration_s']:g} s, d = {s['displacement_m']} m: succeeds on "
               f"{s['succeeded']}/{s['reachable_start_points']} reachable start points ({100 * s['share']:.1f}%); "

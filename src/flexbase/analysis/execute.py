@@ -7,14 +7,18 @@ catch its own errors and return a record; what this module reports as an
 error is what the machinery lost: a worker process that died (the local pool
 is restarted and the unfinished tasks are resubmitted, up to
 :data:`ATTEMPTS` times; Dask reschedules by itself and reports
-``KilledWorker`` when it gives up).
+``KilledWorker`` when it gives up).  Local workers end when their parent
+process dies, also by ``kill -9`` (:func:`_end_with_parent`).
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import as_completed as local_completed
@@ -24,6 +28,10 @@ from ..errors import FlexbaseError
 
 #: Local pools started for one batch of tasks before unfinished tasks are reported lost.
 ATTEMPTS = 3
+#: prctl option: the signal a process gets when its parent dies (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
+#: Polling period of the parent watchdog where prctl is not available [s].
+WATCH_S = 1.0
 
 
 def run_tasks(fn, tasks: dict, workers: int | None = None, scheduler: str | None = None):
@@ -45,12 +53,37 @@ def run_tasks(fn, tasks: dict, workers: int | None = None, scheduler: str | None
     key, value, error
         ``error`` is None or a one-line message (the task was lost, ``value`` is None).
     """
-    if workers is not None and workers < 1:
-        raise FlexbaseError(f"--workers: must be >= 1, got {workers}")
+    check_workers(workers)
     if scheduler:
         yield from _dask(fn, tasks, scheduler)
     else:
         yield from _local(fn, tasks, workers or os.cpu_count() or 1)
+
+
+def check_workers(workers) -> None:
+    """Raise a one-line error unless ``workers`` is None or a whole number >= 1 (checked before anything is created)."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise FlexbaseError(f"--workers: must be a whole number >= 1, got {workers!r}")
+
+
+def _end_with_parent(parent: int) -> None:
+    """Worker initializer: the worker ends when its parent process dies (so a killed sweep leaves no orphans).
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``);
+    elsewhere a daemon thread polls :func:`os.getppid` every :data:`WATCH_S`.
+    """
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    else:
+        threading.Thread(target=_watch, args=(parent,), daemon=True).start()
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+
+def _watch(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(WATCH_S)
+    os._exit(1)
 
 
 def _local(fn, tasks, workers):
@@ -58,7 +91,8 @@ def _local(fn, tasks, workers):
     for _ in range(ATTEMPTS):
         if not pending:
             return
-        pool = ProcessPoolExecutor(min(workers, len(pending)), mp_context=multiprocessing.get_context("spawn"))
+        pool = ProcessPoolExecutor(min(workers, len(pending)), mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_end_with_parent, initargs=(os.getpid(),))
         finished = False
         try:
             futures = {pool.submit(fn, task): key for key, task in pending.items()}
@@ -91,6 +125,9 @@ def _dask(fn, tasks, scheduler):
     except (OSError, TimeoutError, ValueError) as exc:
         raise FlexbaseError(f"--scheduler: cannot connect to {scheduler!r}: {exc}") from None
     try:
+        if not client.scheduler_info().get("workers"):
+            print(f"flexbase: waiting for a worker to join the scheduler at {scheduler} ...", file=sys.stderr, flush=True)
+            client.wait_for_workers(1)
         futures = {client.submit(fn, task, key=f"flexbase-{key}", pure=False): key for key, task in tasks.items()}
         for future in as_completed(futures):
             key = futures[future]

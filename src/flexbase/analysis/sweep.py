@@ -30,7 +30,12 @@ is *outside* for that path: it is not run and not counted in the shares.
 Every finished case is stored at once as ``OUT/cases/<case_id>.json``
 (``case_id``: a hash of the case's parameters, so re-running the same sweep
 into the same folder skips what is done, and a case is never stored twice);
-a case that raised is stored with its error and run again next time.  Each
+a case that raised is stored with its error and run again next time, and so
+is a case whose file cannot be read (not UTF-8 JSON, not a record: counted
+in ``rerun_unreadable``).  A local worker runs a case under its lock
+``OUT/cases/<case_id>.lock`` (flock): two sweeps into one folder at once
+share the work, each skipping the cases the other holds and taking their
+stored records at the end (``run_by_another_process``).  Each
 record holds ``source``, the :func:`flexbase._jit.source_hash` of the code
 that ran it: a case stored by other code (flexbase edited or upgraded since)
 counts as not done and is run again, so one table never mixes versions; a
@@ -45,9 +50,11 @@ JSON text) are assembled from the stored cases, with ``OUT/summary.json``
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,11 +65,11 @@ from .._jit import source_hash
 from ..controllers import CONTROLLERS
 from ..errors import FlexbaseError
 from ..files import named_or_path, read_toml, shipped_files
-from ..results.io import prepare_dir, write_summary
+from ..results.io import atomic, prepare_dir, write_summary
 from ..robots.model import as_float_array, load_robot, scalar
 from ..loop.scenario import scenario_from_dict
 from ..loop.simulate import check_path, simulate
-from .execute import Progress, run_tasks
+from .execute import Progress, check_workers, run_tasks
 from .self_motion import nearest_configuration, require_planar
 
 PAPER_Q = (0.0, 0.5, 0.5)
@@ -74,6 +81,8 @@ KEYS = {
     "path": ("directions", "lengths", "durations"),
     "success": ("max_tip_error_m", "peak_base_deflection_m", "residual_base_deflection_m"),
 }
+#: Most start points of one sweep (the shipped 40 x 40 grid has 1,600).
+MAX_START_POINTS = 100_000
 #: Summary metrics written as JSON text in the table (lists).
 LIST_METRICS = ("singularity_crossings_s", "vs_off_intervals_s")
 
@@ -133,7 +142,15 @@ def _axis(name: str, value) -> np.ndarray:
     lo, hi, count = as_float_array(name, value, 3)
     if count != int(count) or count < 1 or hi < lo or (count == 1 and hi != lo):
         raise FlexbaseError(f"{name}: must be [min, max, count] with min <= max and a whole count >= 1 (count 1 needs min = max), got {value!r}")
+    _bounded(name, count)
     return np.linspace(lo, hi, int(count))
+
+
+def _bounded(name: str, points) -> None:
+    """Raise unless a sweep has at most :data:`MAX_START_POINTS` start points."""
+    if points > MAX_START_POINTS:
+        raise FlexbaseError(f"{name}: {points:.0f} start points; allowed: at most {MAX_START_POINTS} "
+                            "(each needs its start configuration and a closed-loop run per case)")
 
 
 def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None) -> Sweep:
@@ -160,20 +177,22 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
         raise FlexbaseError("robot: must be a preset name or a path to a robot TOML")
     robot = load_robot(data["robot"], Path(relative_to) if relative_to else None)
     require_planar(robot, "a sweep with the start-configuration rule", n=3)
-    controllers = tuple(_nonempty("controllers", data["controllers"]))
+    controllers = tuple(dict.fromkeys(_nonempty("controllers", data["controllers"])))  # a repeated name runs once
     for c in controllers:
-        if c not in CONTROLLERS:
+        if not isinstance(c, str) or c not in CONTROLLERS:
             raise FlexbaseError(f"controllers: unknown {c!r}; allowed: {', '.join(CONTROLLERS)}")
     if "points" in start:
         if "x" in start or "y" in start:
             raise FlexbaseError("start: give either points or the grid x and y, not both")
-        points = np.array([as_float_array(f"start.points[{i}]", p, 2) for i, p in enumerate(_nonempty("start.points", start["points"]))])
+        _bounded("start.points", len(_nonempty("start.points", start["points"])))
+        points = np.array([as_float_array(f"start.points[{i}]", p, 2) for i, p in enumerate(start["points"])])
         grid = None
     else:
         for key in ("x", "y"):
             if key not in start:
                 raise FlexbaseError(f"start.{key}: required key is missing (or give start.points)")
         xs, ys = _axis("start.x", start["x"]), _axis("start.y", start["y"])
+        _bounded("start.x, start.y", len(xs) * len(ys))
         points = np.array([(x, y) for y in ys for x in xs])
         grid = (len(xs), len(ys))
     rule = start.get("rule", "nearest")
@@ -284,16 +303,8 @@ def plan(sweep: Sweep, inside: np.ndarray) -> dict[str, dict]:
     return cases
 
 
-def run_case(case: dict) -> dict:
-    """Simulate one case (no plots, no time series); the record that is stored for it.
-
-    Returns
-    -------
-    dict
-        ``case_id``, ``summary`` (SPEC section 5, or None), ``error``
-        (None, or the one-line error of a case that raised) and ``source``
-        (:func:`flexbase._jit.source_hash` of the code that ran it).
-    """
+def _simulated(case: dict) -> dict:
+    """Simulate one case (no plots, no time series): ``case_id``, ``summary`` (or None), ``error`` (or None), ``source``."""
     record = {"case_id": case["case_id"], "summary": None, "error": None, "source": source_hash()}
     try:
         scenario = scenario_from_dict(case["layout"], case["name"], Path(case["relative_to"]) if case["relative_to"] else None)
@@ -303,30 +314,97 @@ def run_case(case: dict) -> dict:
     return record
 
 
+def run_case(case: dict) -> dict:
+    """The record of one case: simulated here, or found stored by another process.
+
+    With ``case["folder"]`` (the local executor; a Dask worker may not see
+    the folder) the case is run under its lock ``<folder>/<case_id>.lock``
+    and stored there before the lock is released; a case whose lock another
+    process holds is not run (``{"held": True}``), and one that another
+    process stored meanwhile is returned as stored (``"by_another": True``).
+
+    Returns
+    -------
+    dict
+        ``case_id``, ``summary`` (SPEC section 5, or None), ``error``
+        (None, or the one-line error of a case that raised) and ``source``
+        (:func:`flexbase._jit.source_hash` of the code that ran it).
+    """
+    if case.get("folder") is None:
+        return _simulated(case)
+    folder = Path(case["folder"])
+    with _case_lock(folder, case["case_id"], wait=False) as mine:
+        if not mine:
+            return {"case_id": case["case_id"], "held": True}
+        kind, record = read_record(folder, case["case_id"])
+        if kind == "stored" and record["error"] is None:
+            return {**record, "by_another": True}
+        record = _simulated(case)
+        _store(folder, record)
+        return record
+
+
+@contextmanager
+def _case_lock(folder: Path, case_id: str, wait: bool):
+    """Hold ``folder/<case_id>.lock`` (flock) while the block runs; yields False if another process holds it (``wait=False``)."""
+    fd = os.open(folder / f"{case_id}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+            mine = True
+        except BlockingIOError:
+            mine = False
+        yield mine
+    finally:
+        os.close(fd)
+
+
 def _store(folder: Path, record: dict) -> None:
     """Write a case record atomically (a reader never sees half a file)."""
-    tmp = folder / f".{record['case_id']}.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(record) + "\n")
-    os.replace(tmp, folder / f"{record['case_id']}.json")
+    with atomic(folder / f"{record['case_id']}.json") as tmp:
+        tmp.write_text(json.dumps(record) + "\n")
 
 
-def stored_records(folder: Path, cases: dict) -> tuple[dict[str, dict], int]:
-    """The stored records of ``cases`` made by this code (case_id -> record), and how many other code made.
+def read_record(folder: Path, case_id: str) -> tuple[str, dict | None]:
+    """A stored case record and what it is.
 
-    Unreadable files, and records whose ``source`` is not this process's
-    :func:`flexbase._jit.source_hash` (or that have none), count as not stored.
+    Returns
+    -------
+    kind : str
+        ``missing``; ``unreadable`` (not UTF-8 JSON, not an object with
+        this ``case_id`` and either a ``summary`` or an ``error``);
+        ``other-source`` (stored by other flexbase code, see
+        :func:`flexbase._jit.source_hash`, or without ``source``); or ``stored``.
+    record : dict or None
+        The record when ``kind`` is ``stored``.
     """
-    out, other = {}, 0
+    try:
+        record = json.loads((folder / f"{case_id}.json").read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return "missing", None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return "unreadable", None
+    if not (isinstance(record, dict) and record.get("case_id") == case_id
+            and (isinstance(record.get("summary"), dict) and "completed" in record["summary"] and record.get("error") is None
+                 or record.get("summary", 0) is None and isinstance(record.get("error"), str))):
+        return "unreadable", None
+    return ("stored", record) if record["source"] == source_hash() else ("other-source", None)
+
+
+def stored_records(folder: Path, cases: dict) -> tuple[dict[str, dict], dict[str, int]]:
+    """The stored records of ``cases`` made by this code (case_id -> record), and how many files were of each other kind.
+
+    Missing and unreadable files, and records of other code (see
+    :func:`read_record`), count as not stored.
+    """
+    out, kinds = {}, {"unreadable": 0, "other-source": 0}
     for case_id in cases:
-        try:
-            record = json.loads((folder / f"{case_id}.json").read_text())
-        except (FileNotFoundError, json.JSONDecodeError):
-            continue
-        if record.get("source") == source_hash():
+        kind, record = read_record(folder, case_id)
+        if kind == "stored":
             out[case_id] = record
-        else:
-            other += 1
-    return out, other
+        elif kind != "missing":
+            kinds[kind] += 1
+    return out, kinds
 
 
 def succeeded(summary: dict | None, criteria: dict) -> bool:
@@ -441,7 +519,8 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
             axes[0, 0].scatter([], [], c="r", marker="x", label="diverged")
             axes[0, 0].legend(loc="lower left", fontsize=8)
         fig.suptitle(f"sweep {sweep.name} ({robot.name}): " + ("success over the start positions" if kind == "success" else "peak base deflection"))
-        fig.savefig(out / f"{kind}.png", dpi=100)
+        with atomic(out / f"{kind}.png") as tmp:
+            fig.savefig(tmp, dpi=100)
         plt.close(fig)
 
 
@@ -468,28 +547,55 @@ def run_sweep(sweep: Sweep, out, workers: int | None = None, scheduler: str | No
     dict
         What ``summary.json`` holds: counts and the success shares.
     """
+    check_workers(workers)
     root = prepare_dir(out)
     folder = prepare_dir(root / "cases")
     inside = reachable(sweep)
     cases = plan(sweep, inside)
-    records, other_source = stored_records(folder, cases)
+    records, kinds = stored_records(folder, cases)
     done = {k for k, r in records.items() if r["error"] is None}
     todo = {k: c for k, c in cases.items() if k not in done}
+    run_now, by_another = len(todo), 0
     here = source_hash()
     bar = Progress(f"sweep {sweep.name}", len(todo)) if progress and todo else None
-    for case_id, record, lost in run_tasks(run_case, todo, workers, scheduler):
-        if lost is not None:
-            record = {"case_id": case_id, "summary": None, "error": lost, "source": here}
-        elif record["source"] != here:
-            record = {"case_id": case_id, "summary": None, "source": here,
-                      "error": f"the worker ran flexbase source {record['source']}, this machine has {here}"}
-        _store(folder, record)
-        records[case_id] = record
-        if bar:
-            bar.update(record["error"] is not None)
+    while todo:
+        local = None if scheduler else str(folder)
+        held = {}
+        for case_id, record, lost in run_tasks(run_case, {k: {**c, "folder": local} for k, c in todo.items()}, workers, scheduler):
+            if lost is not None:
+                record = {"case_id": case_id, "summary": None, "error": lost, "source": here}
+            elif record.get("held"):
+                held[case_id] = todo[case_id]
+                continue
+            elif record["source"] != here:
+                record = {"case_id": case_id, "summary": None, "source": here,
+                          "error": f"the worker ran flexbase source {record['source']}, this machine has {here}"}
+            if local is None or lost is not None:  # a Dask result, or a local worker that died before storing
+                with _case_lock(folder, case_id, wait=True):
+                    kind, stored = read_record(folder, case_id)
+                    if kind == "stored" and stored["error"] is None:  # another process did it meanwhile
+                        record = {**stored, "by_another": True}
+                    else:
+                        _store(folder, record)
+            by_another += int(record.pop("by_another", False))
+            records[case_id] = record
+            if bar:
+                bar.update(record["error"] is not None)
+        todo = {}
+        for case_id, case in held.items():  # another process runs them: wait for it, then take its record
+            with _case_lock(folder, case_id, wait=True):
+                kind, record = read_record(folder, case_id)
+            if kind == "stored" and record["error"] is None:
+                records[case_id] = record
+                by_another += 1
+                if bar:
+                    bar.update(False)
+            else:  # that process failed or died: run it here
+                todo[case_id] = case
     frame = table(cases, records, sweep.criteria)
-    frame.to_parquet(root / "table.parquet", index=False)
-    frame.to_csv(root / "table.csv", index=False)
+    for name, write in (("table.parquet", frame.to_parquet), ("table.csv", frame.to_csv)):
+        with atomic(root / name) as tmp:
+            write(tmp, index=False)
     share_list = shares(sweep, frame, inside)
     totals = {}
     for s in share_list:
@@ -502,9 +608,11 @@ def run_sweep(sweep: Sweep, out, workers: int | None = None, scheduler: str | No
         "controllers": list(sweep.controllers),
         "start_points": len(sweep.points),
         "cases": len(cases),
-        "run_now": len(todo),
+        "run_now": run_now - by_another,
+        "run_by_another_process": by_another,
         "skipped_already_stored": len(done),
-        "rerun_stored_by_other_source": other_source,
+        "rerun_stored_by_other_source": kinds["other-source"],
+        "rerun_unreadable": kinds["unreadable"],
         "source": here,
         "errors": int((frame.error != "").sum()),
         "criteria": {"completed": True, **sweep.criteria},

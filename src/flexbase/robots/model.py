@@ -61,6 +61,8 @@ def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
     FlexbaseError
         Naming ``name`` for non-numbers, NaN or inf, or a wrong length.
     """
+    if _has_bool(values):
+        raise FlexbaseError(f"{name}: must be a number or a list of numbers, not true/false, got {values!r}")
     try:
         arr = np.array(values, dtype=float)
     except (TypeError, ValueError):
@@ -70,9 +72,20 @@ def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
     if length is not None:
         if arr.ndim == 0:
             raise FlexbaseError(f"{name}: must be a list of {length} numbers, got one number")
+        if arr.ndim != 1:
+            raise FlexbaseError(f"{name}: must be a flat list of {length} numbers, got a nested list of shape {arr.shape}")
         if arr.shape != (length,):
             raise FlexbaseError(f"{name}: must have {length} values, got {arr.size}")
     return arr
+
+
+def _has_bool(values) -> bool:
+    """Whether ``values`` is or holds a bool (TOML true/false), which numpy would read as 1.0/0.0."""
+    if isinstance(values, (bool, np.bool_)):
+        return True
+    if isinstance(values, np.ndarray):
+        return values.dtype == bool
+    return isinstance(values, (list, tuple)) and any(_has_bool(v) for v in values)
 
 
 def scalar(name: str, value) -> float:
@@ -83,8 +96,6 @@ def scalar(name: str, value) -> float:
     FlexbaseError
         Naming ``name`` otherwise.
     """
-    if isinstance(value, bool):
-        raise FlexbaseError(f"{name}: must be a number, got {value!r}")
     arr = as_float_array(name, value)
     if arr.ndim != 0:
         raise FlexbaseError(f"{name}: must be a single number, got {np.asarray(value).tolist()!r}")

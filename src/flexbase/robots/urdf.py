@@ -52,7 +52,10 @@ a one-line :class:`~flexbase.errors.FlexbaseError` naming what is wrong.
 from __future__ import annotations
 
 import os
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -286,8 +289,9 @@ def urdf_text(robot: Robot, mujoco_compiler: bool = False, with_mount: bool = Fa
     """The normalised URDF of a URDF robot, read by both engines.
 
     Locked joints (``robot.locked``) become fixed joints with their position
-    folded into the joint origin, ``continuous`` joints become unlimited
-    ``revolute`` ones, geometry (``visual``, ``collision``) is dropped (only
+    folded into the joint origin, ``continuous`` joints become ``revolute``
+    ones, every other moving joint gets the same wide limits in place of its
+    own or none (limits are ignored), geometry (``visual``, ``collision``) is dropped (only
     inertias matter) and, for MuJoCo, a ``<mujoco><compiler .../></mujoco>``
     element keeps every link a body and the inertias as written.
     ``with_mount`` adds the robot's mount as URDF joints (for Pinocchio,
@@ -301,8 +305,8 @@ def urdf_text(robot: Robot, mujoco_compiler: bool = False, with_mount: bool = Fa
         elif joint.find("mimic") is not None:
             raise FlexbaseError(f"urdf: arm joint {name!r} mimics joint {joint.find('mimic').get('joint')!r}; "
                                 "allowed: arm joints that move on their own")
-        elif joint.get("type") == "continuous":
-            joint.set("type", "revolute")
+        else:  # limits are ignored: every moving joint gets the same wide ones (urdfdom needs some)
+            joint.set("type", "prismatic" if joint.get("type") == "prismatic" else "revolute")
             for old in joint.findall("limit"):
                 joint.remove(old)
             ET.SubElement(joint, "limit", lower="-1e9", upper="1e9", effort="1e9", velocity="1e9")
@@ -319,6 +323,20 @@ def urdf_text(robot: Robot, mujoco_compiler: bool = False, with_mount: bool = Fa
         ET.SubElement(extra, "compiler", discardvisual="true", fusestatic="false", balanceinertia="false",
                       inertiafromgeom="false", angle="radian")
     return ET.tostring(root, encoding="unicode")
+
+
+@contextmanager
+def _stderr_captured():
+    """Send what C++ code (urdfdom) writes to file descriptor 2 into a temporary file; yields a function giving its lines."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lambda: (sink.seek(0), sink.read().decode(errors="replace").splitlines())[1]
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 def _joint_kind(model, j: int) -> str:
@@ -341,17 +359,26 @@ def _build(robot: Robot):
     import pinocchio as pin
 
     path = robot.urdf
-    try:
-        model = pin.buildModelFromXML(urdf_text(robot, with_mount=True))
-    except (RuntimeError, ValueError) as exc:
-        raise FlexbaseError(f"urdf: Pinocchio cannot read {path}: {str(exc).splitlines()[0]}") from None
+    text = urdf_text(robot, with_mount=True)
+    with _stderr_captured() as said:
+        try:
+            model = pin.buildModelFromXML(text)
+        except (RuntimeError, ValueError) as exc:
+            model, failure = None, str(exc).splitlines()[0]
+    if model is None:
+        parser = next((line.strip() for line in said() if line.strip().startswith("Error:")), "")
+        raise FlexbaseError(f"urdf: Pinocchio cannot read {path}: {failure}" + (f" (urdfdom: {parser[6:].strip()})" if parser else ""))
     k = robot.k
     for j in range(k + 1, model.njoints):
-        inertia = model.inertias[j]
-        if not inertia.mass > 0 or np.any(np.linalg.eigvalsh(inertia.inertia) <= 0):
+        mass, principal = model.inertias[j].mass, np.linalg.eigvalsh(model.inertias[j].inertia)
+        what = ("a negative mass" if mass < 0 else "zero or missing inertia" if not mass > 0
+                else "a negative principal moment of inertia" if principal.min() < 0
+                else "a singular inertia matrix (a zero principal moment)" if principal.min() == 0 else None)
+        if what:
             raise FlexbaseError(
-                f"urdf: the link moved by joint {model.names[j]!r} has zero or missing inertia "
-                f"(mass {inertia.mass:g} kg); every link moved by an arm joint needs mass > 0 and a positive-definite inertia"
+                f"urdf: the link moved by joint {model.names[j]!r} has {what} (mass {mass:g} kg, principal moments "
+                f"{np.round(principal, 12).tolist()} kg m^2); every link moved by an arm joint needs mass > 0 and a "
+                "positive-definite inertia"
             )
     if np.any(np.linalg.eigvalsh(pin.crba(model, model.createData(), np.zeros(model.nq))) <= 0):
         raise FlexbaseError(f"urdf: the mass matrix of {path.name} is singular at q = 0: a base joint moves no mass; "
