@@ -47,3 +47,54 @@ def test_progress_counts_done_and_failed():
         bar.update(failed)
     last = stream.getvalue().strip().splitlines()[-1]
     assert last.startswith("x: 4/4 done, 1 failed") and "ETA 0 s" in last
+
+
+WORKER = '''
+import os, sys, time
+from flexbase.analysis.execute import run_tasks
+
+def sleeper(folder):
+    open(os.path.join(folder, str(os.getpid())), "w").close()
+    time.sleep(120)
+
+if __name__ == "__main__":
+    list(run_tasks(sleeper, {"a": sys.argv[1], "b": sys.argv[1]}, workers=2))
+'''
+
+
+def _gone(pid: int) -> bool:
+    """No such process, or a zombie (dead, not yet reaped)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def test_workers_end_when_their_parent_is_killed(tmp_path):
+    """kill -9 of the process running a local pool: its workers are gone within a few seconds."""
+    import subprocess
+    import sys
+    import time
+
+    (tmp_path / "parent.py").write_text(WORKER)
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    parent = subprocess.Popen([sys.executable, str(tmp_path / "parent.py"), str(pids)], env=env)
+    deadline = time.time() + 120
+    while len(list(pids.iterdir())) < 2 and time.time() < deadline:
+        time.sleep(0.1)
+    workers = [int(p.name) for p in pids.iterdir()]
+    assert len(workers) == 2 and not any(_gone(w) for w in workers)
+    parent.kill()
+    parent.wait()
+    deadline = time.time() + 5
+    while not all(_gone(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.1)
+    assert all(_gone(w) for w in workers), "orphaned workers: " + ", ".join(str(w) for w in workers if not _gone(w))
+
+
+def test_workers_must_be_a_whole_number():
+    with pytest.raises(FlexbaseError, match="^--workers: must be a whole number >= 1, got 1.5"):
+        list(run_tasks(_square, {"a": 1}, workers=1.5))

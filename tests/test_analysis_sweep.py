@@ -3,6 +3,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -158,8 +159,9 @@ def test_cases_stored_by_other_code_are_run_again(reference, tmp_path):
     assert all(json.loads((out / "cases" / f"{i}.json").read_text())["source"] == source_hash() for i in ids)
     old = json.loads((out / "cases" / f"{ids[0]}.json").read_text())
     (out / "cases" / f"{ids[0]}.json").write_text(json.dumps({**old, "source": "0123456789abcdef"}))  # edited code since
-    del old["source"]
-    (out / "cases" / f"{ids[1]}.json").write_text(json.dumps(old))  # a record from before versions were stored
+    older = json.loads((out / "cases" / f"{ids[1]}.json").read_text())
+    del older["source"]
+    (out / "cases" / f"{ids[1]}.json").write_text(json.dumps(older))  # a record from before versions were stored
     summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)
     assert summary["rerun_stored_by_other_source"] == 2 and summary["run_now"] == 2
     assert summary["skipped_already_stored"] == len(ids) - 2 and summary["source"] == source_hash()
@@ -202,6 +204,60 @@ def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
     pd.testing.assert_frame_equal(_comparable(pd.read_csv(out / "table.csv", keep_default_na=False, na_values=[""])),
                                   _comparable(pd.read_csv(Path(spec).parent / "out" / "table.csv", keep_default_na=False, na_values=[""])))
+
+
+@pytest.mark.parametrize("content", [b"[]", b"\xff\xfe not utf-8", b'{"case_id": "x", "source": "y"}', b"{half"])
+def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path, content):
+    spec, _, frame = reference
+    out = tmp_path / "out"
+    first = _copy_cases(reference, out)[0]
+    (out / "cases" / f"{first}.json").write_bytes(content)
+    summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)
+    assert summary["rerun_unreadable"] == 1 and summary["run_now"] == 1 and summary["skipped_already_stored"] == len(frame) - 1
+    assert json.loads((out / "cases" / f"{first}.json").read_text())["summary"]["completed"] is True
+    pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
+
+
+def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
+    """Two sweeps started together into one folder (threads of this process: flock locks conflict between them too)."""
+    spec = _write(tmp_path, TINY.replace("durations = [1.0]", "durations = [60.0]"))  # ~1 s per case: the sweeps overlap
+    out = tmp_path / "out"
+    sweep = load_sweep(spec)
+    results = [{}, {}]
+    threads = [threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, workers=1, progress=False, plots=False)))
+               for r in results]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=600)
+    a, b = results
+    cases = a["cases"]
+    assert a["run_now"] + b["run_now"] == cases  # every case simulated once, by one of them
+    for r in results:
+        assert r["run_now"] + r["run_by_another_process"] + r["skipped_already_stored"] == cases and r["errors"] == 0
+    assert a["shares"] == b["shares"]
+    assert len(list((out / "cases").glob("*.json"))) == cases
+
+
+def test_zero_workers_is_refused_before_any_folder_exists(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["sweep", str(_write(tmp_path, TINY)), "--out", str(out), "--workers", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "flexbase: error: --workers: must be a whole number >= 1, got 0"
+    assert not out.exists()
+
+
+def test_a_repeated_controller_runs_once(tmp_path):
+    sweep = load_sweep(_write(tmp_path, TINY.replace('["pinv-vs", "pinv"]', '["pinv-vs", "pinv", "pinv-vs"]')))
+    assert sweep.controllers == ("pinv-vs", "pinv")
+
+
+@pytest.mark.parametrize("edit, field", [
+    (("x = [0.55, 0.75, 3]", "x = [0.55, 0.75, 100001]"), "start.x: 100001 start points; allowed: at most 100000"),
+    (("y = [0.25, 0.35, 2]", "y = [0.25, 0.35, 40000]"), "start.x, start.y: 120000 start points; allowed: at most 100000"),
+])
+def test_sweep_grids_are_bounded(tmp_path, edit, field):
+    with pytest.raises(FlexbaseError, match="^" + re.escape(field)):
+        load_sweep(_write(tmp_path, TINY.replace(*edit)))
 
 
 @pytest.fixture(scope="module")

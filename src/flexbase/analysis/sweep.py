@@ -388,7 +388,7 @@ def read_record(folder: Path, case_id: str) -> tuple[str, dict | None]:
             and (isinstance(record.get("summary"), dict) and "completed" in record["summary"] and record.get("error") is None
                  or record.get("summary", 0) is None and isinstance(record.get("error"), str))):
         return "unreadable", None
-    return ("stored", record) if record["source"] == source_hash() else ("other-source", None)
+    return ("stored", record) if record.get("source") == source_hash() else ("other-source", None)
 
 
 def stored_records(folder: Path, cases: dict) -> tuple[dict[str, dict], dict[str, int]]:
