@@ -29,11 +29,11 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
-from ..results.io import prepare_dir, write_summary
+from ..results.io import atomic, prepare_dir, write_summary
 from ..robots.model import Robot, scalar
 from ..loop.scenario import Scenario
 from ..loop.simulate import simulate
-from .execute import Progress, run_tasks
+from .execute import Progress, check_workers, run_tasks
 from .sweep import LIST_METRICS
 
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
@@ -79,6 +79,8 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
     """The tasks (key -> task) and each sample's draws (sample -> dict), all validated before anything runs."""
     if not isinstance(samples, int) or samples < 1:
         raise FlexbaseError(f"--samples: must be a whole number >= 1, got {samples!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise FlexbaseError(f"--seed: must be a whole number >= 0, got {seed!r}")
     model_error_pct = scalar("--model-error", model_error_pct)
     if not 0.0 <= model_error_pct < 100.0:
         raise FlexbaseError(f"--model-error: must be a percentage in [0, 100), got {model_error_pct:g}")
@@ -145,6 +147,7 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
     """
     tasks, draws = plan(scenario, controllers, samples, seed, model_error_pct, control_rates, accel_noise, velocity_noise,
                         base_acceleration, torque_limit)
+    check_workers(workers)
     root = prepare_dir(out)
     bar = Progress(f"robustness {scenario.name}", len(tasks)) if progress else None
     results = {}
@@ -162,8 +165,12 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
                 summary[k] = json.dumps(summary[k])
         rows.append({**draws[task["sample"]], "controller": task["controller"], "error": results[key]["error"] or "", **summary})
     frame = pd.DataFrame(rows)
-    frame.to_parquet(root / "table.parquet", index=False)
-    frame.to_csv(root / "table.csv", index=False)
+    for key in ("completed", *(m for m, _, _ in METRICS)):  # read by the summary and figure: NaN if no run has a summary
+        if key not in frame:
+            frame[key] = np.nan
+    for name, write in (("table.parquet", frame.to_parquet), ("table.csv", frame.to_csv)):
+        with atomic(root / name) as tmp:
+            write(tmp, index=False)
     write_summary(_summary(scenario, frame, controllers, seed, samples, model_error_pct), root / "summary.json")
     if plots:
         _figure(scenario, frame, controllers, root / "distributions.png")
@@ -202,5 +209,6 @@ def _figure(scenario, frame, controllers, path) -> None:
         ax.tick_params(axis="x", labelsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle(f"robustness of {scenario.name}: {len(frame.groupby('sample'))} samples")
-    fig.savefig(path, dpi=110)
+    with atomic(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)

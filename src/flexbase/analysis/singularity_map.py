@@ -31,18 +31,25 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
-from ..results.io import prepare_dir, write_summary
+from ..results.io import atomic, prepare_dir, write_summary
 from ..results.metrics import sign_changes
 from ..robots.model import Robot
 from ..loop.scenario import Scenario
 from ..loop.simulate import simulate
 from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
+
+
+#: Most joint-space grid points per axis (0.25 degree steps; each panel then has 2.1 million points).
+MAX_RESOLUTION = 1441
+#: Most workspace grid points per axis (each point computes a self-motion manifold).
+MAX_WORKSPACE_RESOLUTION = 201
 
 
 def joint_space_map(robot: Robot, q_fixed, resolution: int = 361) -> pd.DataFrame:
@@ -147,11 +154,16 @@ def _crossings(result, det_jvs) -> list[tuple[float, np.ndarray, np.ndarray]]:
     return [(t_c, at(t_c, result.q), at(t_c, result.tip)) for t_c in sign_changes(result.t, det_jvs)]
 
 
-def _grid_count(name: str, value) -> int:
-    """A whole number of grid points per axis, at least 2."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 2:
-        raise FlexbaseError(f"{name}: must be a whole number of grid points per axis >= 2, got {value!r}")
+def _grid_count(name: str, value, most: int) -> int:
+    """A whole number of grid points per axis, from 2 to ``most``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 2 <= value <= most:
+        raise FlexbaseError(f"{name}: must be a whole number of grid points per axis from 2 to {most}, got {value!r}")
     return int(value)
+
+
+def _write_csv(frame: pd.DataFrame, path: Path) -> None:
+    with atomic(path) as tmp:
+        frame.to_csv(tmp, index=False)
 
 
 def _broken(values: np.ndarray) -> np.ndarray:
@@ -190,7 +202,8 @@ def _joint_figure(robot, frames, q_fixed, result, crossings, threshold, path: Pa
         ax.legend(fontsize=8, loc="lower left")
     fig.colorbar(mesh, ax=axes[0, -1], label="det J$_{vs}$ (symmetric log)")
     fig.suptitle(f"{robot.name}: joint-space singularity map, base undeflected")
-    fig.savefig(path, dpi=110)
+    with atomic(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -229,7 +242,8 @@ def _workspace_figure(robot, ws, result, crossings, threshold, path: Path) -> No
         ax.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
         ax.legend(fontsize=8, loc="lower left")
     fig.suptitle(f"{robot.name}: self-motion manifolds over the workspace (white: out of reach; black circle: kinematic boundary)")
-    fig.savefig(path, dpi=110)
+    with atomic(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -253,11 +267,13 @@ def _self_motion_figure(robot, crossings, threshold, path: Path) -> None:
                title=f"self-motion manifold of tip ({tip_c[0]:.3f}, {tip_c[1]:.3f}) m")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.savefig(path, dpi=110)
+    with atomic(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
-def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361, workspace_resolution: int = 61) -> dict:
+def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361, workspace_resolution: int = 61,
+                    progress: bool = True) -> dict:
     """Run ``scenario`` on ``robot`` and write the joint-space and workspace maps with its path (module docstring).
 
     Parameters
@@ -269,7 +285,10 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
     out : str or Path
         Output folder.
     resolution, workspace_resolution : int
-        Grid points per axis of the joint-space and the workspace map.
+        Grid points per axis of the joint-space map (2 to :data:`MAX_RESOLUTION`) and
+        the workspace map (2 to :data:`MAX_WORKSPACE_RESOLUTION`).
+    progress : bool
+        Say on stderr which stage is running.
 
     Returns
     -------
@@ -278,28 +297,36 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
         the map's det J_vs = 0 along the run's q(t).
     """
     require_planar(robot, "the singularity map", n=3)
-    resolution = _grid_count("--resolution", resolution)
-    workspace_resolution = _grid_count("--workspace-resolution", workspace_resolution)
-    root = prepare_dir(out)
+    resolution = _grid_count("--resolution", resolution, MAX_RESOLUTION)
+    workspace_resolution = _grid_count("--workspace-resolution", workspace_resolution, MAX_WORKSPACE_RESOLUTION)
+    if (scenario.robot.k, scenario.robot.n, scenario.robot.task) != (robot.k, robot.n, robot.task):
+        raise FlexbaseError(f"--scenario: {scenario.name} is written for robot {scenario.robot.name} (k = {scenario.robot.k}, "
+                            f"n = {scenario.robot.n}), the map is of {robot.name} (k = {robot.k}, n = {robot.n}); "
+                            "allowed: a scenario for a robot with the same k, n and task")
     if scenario.robot is not robot:
         scenario = scenario.replace(robot=robot)
+    say = (lambda text: print(f"singularity-map: {text}", file=sys.stderr, flush=True)) if progress else (lambda text: None)
+    root = prepare_dir(out)
+    say(f"simulating {scenario.name} with {scenario.controller}")
     result = simulate(scenario)
     det_jvs_map = singularity_measures(robot, result.q)[0]
     crossings = _crossings(result, det_jvs_map)
     threshold = scenario.b_b_threshold
     q_fixed = [q for _, q, _ in crossings[:3]] or [result.q[0]]
+    say(f"joint-space map: {len(q_fixed)} panel(s) of {resolution} x {resolution} points")
     frames = [joint_space_map(robot, q, resolution) for q in q_fixed]
-    pd.concat([f.assign(panel=i) for i, f in enumerate(frames)]).to_csv(root / "joint_space.csv", index=False)
+    _write_csv(pd.concat([f.assign(panel=i) for i, f in enumerate(frames)]), root / "joint_space.csv")
     _joint_figure(robot, frames, q_fixed, result, crossings[:3] or [None], threshold, root / "joint_space.png")
+    say(f"workspace map: {workspace_resolution} x {workspace_resolution} tip positions, a self-motion manifold each")
     ws = workspace_map(robot, scenario.q0, workspace_resolution, threshold)
-    ws.to_csv(root / "workspace.csv", index=False)
+    _write_csv(ws, root / "workspace.csv")
     _workspace_figure(robot, ws, result, crossings, threshold, root / "workspace.png")
     if crossings:
         _self_motion_figure(robot, crossings[:3], threshold, root / "self_motion.png")
     cols = {"t": result.t, **{f"q_{j + 1}": result.q[:, j] for j in range(robot.n)},
             "tip_x": result.tip[:, 0], "tip_y": result.tip[:, 1], "det_jvs": result.det_jvs,
             "det_jvs_map": det_jvs_map}
-    pd.DataFrame(cols).to_csv(root / "path.csv", index=False)
+    _write_csv(pd.DataFrame(cols), root / "path.csv")
     inside = ws["components"] > 0
     summary = {
         "robot": robot.name,

@@ -25,7 +25,8 @@ from matplotlib import animation  # noqa: E402
 
 from ..dynamics.pinocchio import build_pinocchio  # noqa: E402
 from ..errors import FlexbaseError  # noqa: E402
-from .io import read_summary  # noqa: E402
+from ..analysis.execute import Progress  # noqa: E402
+from .io import atomic, read_summary  # noqa: E402
 from ..robots.model import load_robot  # noqa: E402
 from ..robots.urdf import prismatic_mask, reach_of  # noqa: E402
 
@@ -86,23 +87,33 @@ def load_run(folder: str | Path):
             raise FlexbaseError(f"RESULT_DIR: {folder} has no {name} (a folder written by flexbase run)")
     summary = read_summary(folder / "summary.json")
     robot = _robot_of(folder, summary)
-    if not (folder / "timeseries.csv").stat().st_size:
-        raise FlexbaseError(f"RESULT_DIR: {folder}/timeseries.csv is empty (a folder written by flexbase run)")
-    try:
-        data = np.genfromtxt(folder / "timeseries.csv", delimiter=",", names=True, ndmin=1)
-    except ValueError as exc:
-        raise FlexbaseError(f"RESULT_DIR: {folder}/timeseries.csv cannot be read as numbers ({str(exc).splitlines()[0]})") from None
-    cols = {name: np.atleast_1d(data[name]) for name in data.dtype.names or ()}
-    missing = [c for c in ("t", "tip_x", "tip_y", "tip_des_x", "tip_des_y") if c not in cols]
-    if missing:
-        raise FlexbaseError(f"RESULT_DIR: {folder}/timeseries.csv lacks the columns {', '.join(missing)} (SPEC section 5)")
+    cols = _columns(folder / "timeseries.csv")
     k = sum(1 for c in cols if c.startswith("xi_"))
     n = sum(1 for c in cols if c.startswith("q_"))
     if (k, n) != (robot.k, robot.n):
         raise FlexbaseError(f"RESULT_DIR: the time series has k = {k}, n = {n} but robot {robot.name} has k = {robot.k}, n = {robot.n}")
-    if len(cols["t"]) < 1:
-        raise FlexbaseError(f"RESULT_DIR: {folder}/timeseries.csv has no rows")
     return robot, cols, summary
+
+
+def _columns(path: Path) -> dict:
+    """The columns of a ``timeseries.csv``, checked: a header with ``t``, ``tip_*``, ``tip_des_*``, at least one row, every value a finite number."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = np.genfromtxt(fh, delimiter=",", names=True, ndmin=1, invalid_raise=True)
+    except (ValueError, UnicodeDecodeError) as exc:  # a row with too few or too many values: truncated or edited
+        raise FlexbaseError(f"RESULT_DIR: {path} cannot be read as the CSV flexbase run writes: "
+                            f"{str(exc).strip().splitlines()[-1].strip()}") from None
+    names = data.dtype.names or ()
+    missing = [c for c in ("t", "tip_x", "tip_y", "tip_des_x", "tip_des_y") if c not in names]
+    if missing:
+        raise FlexbaseError(f"RESULT_DIR: {path} has no column {missing[0]!r}; allowed: a timeseries.csv written by flexbase run")
+    cols = {name: np.atleast_1d(data[name]).astype(float) for name in names}
+    if len(cols["t"]) < 1:
+        raise FlexbaseError(f"RESULT_DIR: {path} has no rows")
+    bad = [name for name, values in cols.items() if not np.all(np.isfinite(values))]
+    if bad:
+        raise FlexbaseError(f"RESULT_DIR: {path} has missing or non-numeric values in column {bad[0]!r} (a truncated file?)")
+    return cols
 
 
 class Scene:
@@ -228,13 +239,16 @@ def still(folder: str | Path, at: float, out: str | Path) -> Path:
     scene = Scene(robot, cols)
     fig, draw = scene.figure(_title(summary, scene.factor))
     draw(int(np.argmin(np.abs(t - at))))
-    fig.savefig(out)
+    with atomic(out) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return out
 
 
-def animate(folder: str | Path, out: str | Path, fps: float = 15.0, max_frames: int = 200) -> tuple[Path, int]:
+def animate(folder: str | Path, out: str | Path, fps: float = 15.0, max_frames: int = 200, progress: bool = True) -> tuple[Path, int]:
     """A GIF (Pillow) or MP4 (ffmpeg) of the run, one frame per 1/fps s of simulated time, at most ``max_frames``.
+
+    ``progress`` writes the frames drawn to stderr (:class:`flexbase.analysis.execute.Progress`).
 
     Returns
     -------
@@ -254,6 +268,8 @@ def animate(folder: str | Path, out: str | Path, fps: float = 15.0, max_frames: 
     fig, draw = scene.figure(_title(summary, scene.factor))
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
     writer = animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
-    anim.save(out, writer=writer)
+    bar = Progress(f"animate {out.name}", len(frames)) if progress else None
+    with atomic(out) as tmp:
+        anim.save(tmp, writer=writer, progress_callback=(lambda i, n: bar.update(False)) if bar else None)
     plt.close(fig)
     return out, len(frames)
