@@ -85,8 +85,8 @@ ROWS = [
     ("control-rate-1e9", {"s.toml": PAPER.replace("[initial]", "control_rate = 1e9\n[initial]")}, ["run", "{tmp}/s.toml"],
      r"control_rate: .* is 1\.2e\+10 control steps; allowed: at most 1e\+09"),
     ("memory-budget", {}, ["run", "paper-fast", "--duration", "2000", "--max-memory", "100M"],
-     # 2003001 samples x (30 loop values + 2 x 25 CSV columns) x 8 bytes = 1.19 GiB (Scenario.memory_estimate's formula)
-     r"--max-memory: the run needs about 1\.19 GiB \(2003001 control samples, 2003001 logged\), above the budget of 0\.0977 GiB"),
+     # 2003001 samples x (26 logged + 2 noise values + 2 x 25 CSV columns) x 8 bytes = 1.16 GiB (Scenario.memory_estimate's formula)
+     r"--max-memory: the run needs about 1\.16 GiB \(2003001 control samples, 2003001 logged\), above the budget of 0\.0977 GiB"),
     ("max-memory-unreadable", {}, ["run", "paper-fast", "--max-memory", "lots"], r"--max-memory: cannot read 'lots'"),
     ("log-rate-not-a-divisor", {"s.toml": PAPER + "[simulation]\nlog_rate = 3.0\n"}, ["run", "{tmp}/s.toml"],
      r"simulation\.log_rate: must be > 0 Hz, divide control_rate = 1000 Hz a whole number of times"),
