@@ -1,0 +1,187 @@
+"""Result folders: written as one set (nothing stale, nothing half-written), locked, re-runnable from their settings,
+interrupted runs written as such (Ctrl-C: exit 130), warnings in summary.json and on stderr."""
+
+import fcntl
+import json
+import os
+import pty
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import flexbase
+from flexbase.cli import main
+from flexbase.files import shipped_files
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
+from flexbase.results import io
+
+#: SPEC section 6's defaults of the keys paper-fast.toml does not give (the scenario file's own layout).
+SPEC_DEFAULTS = {"initial": {"xi": [0.0], "vb": [0.0]},
+                 "simulation": {"substeps": 1, "max_joint_speed": 1000.0, "base_acceleration": "model",
+                                "accel_noise": 0.0, "velocity_noise": 0.0, "seed": 0}}
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.name != io.LOCK}
+
+
+@pytest.fixture(scope="module")
+def fast():
+    """paper-fast's result, simulated once."""
+    scenario = load_scenario("paper-fast")
+    return scenario, simulate(scenario)
+
+
+def test_settings_say_the_scenario_file_and_rerunning_a_folder_reproduces_it(tmp_path, capsys):
+    first = tmp_path / "first"
+    assert main(["run", "paper-fast", "--out", str(first)]) == 0
+    summary = json.loads((first / "summary.json").read_text())
+    assert summary["flexbase_version"] == flexbase.__version__ and summary["warnings"] == []
+    toml = tomllib.loads(shipped_files("scenarios")["paper-fast"].read_text())
+    settings = summary["settings"]
+    for key in ("robot", "controller", "plant", "settle", "control_rate"):
+        assert settings[key] == toml[key]
+    for table in ("initial", "path"):
+        assert settings[table] == {**toml[table], **SPEC_DEFAULTS.get(table, {})}
+    assert settings["gains"] == {"kp": [20000.0, 20000.0], "kv": [200.0, 200.0], "g_b": [[30.0]], "b_b_threshold": 1.0e4}
+    assert settings["simulation"] == SPEC_DEFAULTS["simulation"]
+    assert (first / "figure.png").exists()
+    before = (first / "timeseries.csv").read_bytes()
+    # re-run the folder into itself, without plots: the same numbers, and the old figure is gone
+    assert main(["run", str(first), "--out", str(first), "--no-plots"]) == 0
+    assert sorted(p.name for p in first.iterdir()) == [io.LOCK, "summary.json", "timeseries.csv"]
+    assert (first / "timeseries.csv").read_bytes() == before
+    again = json.loads((first / "summary.json").read_text())
+    assert again["settings"] == settings and again["scenario"] == "paper-fast"
+
+
+def test_a_second_writer_is_refused_and_changes_nothing(tmp_path, capsys, fast):
+    out = tmp_path / "busy"
+    io.write_run(fast[1], out, plots=False)
+    before = _files(out)
+    fd = os.open(out / io.LOCK, os.O_RDWR)  # another process's lock: a separate open file description
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        assert main(["run", "paper-fast", "--out", str(out)]) == 2
+    finally:
+        os.close(fd)
+    err = capsys.readouterr().err.strip()
+    assert err == (f"flexbase: error: --out: {out} is being written by another flexbase process (it holds {out / io.LOCK}); "
+                   "allowed: wait for it to finish, or another folder")
+    assert _files(out) == before
+
+
+def test_ctrl_c_while_the_files_are_written_leaves_the_earlier_set(tmp_path, fast, monkeypatch):
+    scenario, result = fast
+    out = tmp_path / "run"
+    io.write_run(result, out, plots=False, scenario=scenario)
+    before = _files(out)
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("flexbase.results.plots.run_figure", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        io.write_run(result, out, plots=True, scenario=scenario)
+    assert _files(out) == before  # no figure, no temporary file, the old set intact
+
+
+def test_ctrl_c_during_the_renames_waits_for_the_whole_set(tmp_path, fast, monkeypatch):
+    scenario, result = fast
+    out = tmp_path / "run"
+    io.write_run(result, out, plots=False, scenario=scenario)
+    (out / "figure.png").write_bytes(b"an earlier run's figure")
+    replace, calls = os.replace, []
+
+    def replace_after_ctrl_c(src, dst):
+        if not calls:
+            os.kill(os.getpid(), signal.SIGINT)
+        calls.append(dst)
+        replace(src, dst)
+
+    monkeypatch.setattr(io.os, "replace", replace_after_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        io.write_run(result, out, plots=False, scenario=scenario)
+    assert [os.path.basename(c) for c in calls] == ["timeseries.csv", "summary.json"]  # summary.json last
+    assert sorted(_files(out)) == ["summary.json", "timeseries.csv"]
+    assert len(pd.read_csv(out / "timeseries.csv")) == len(result.t)
+
+
+def test_leftovers_of_a_killed_writer_are_removed(tmp_path, fast):
+    out = tmp_path / "run"
+    (out / f"{io.TMP}999").mkdir(parents=True)
+    (out / f"{io.TMP}999" / "timeseries.csv").write_text("t\n0\n")
+    (out / f"{io.TMP}999-summary.json").write_text("{")
+    io.write_run(fast[1], out, plots=False)
+    assert sorted(_files(out)) == ["summary.json", "timeseries.csv"]
+
+
+def test_ctrl_c_during_the_run_writes_complete_files_marked_interrupted(tmp_path):
+    """A real Ctrl-C (SIGINT) to `flexbase run` on a terminal, once its progress line shows the loop running."""
+    out = tmp_path / "run"
+    primary, secondary = pty.openpty()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    proc = subprocess.Popen([sys.executable, "-m", "flexbase.cli", "run", "paper-slow", "--plant", "mujoco",
+                             "--duration", "300", "--no-plots", "--out", str(out)],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=secondary, env=env)
+    os.close(secondary)
+    seen, deadline = b"", time.time() + 180
+    while b"s simulated" not in seen and time.time() < deadline:
+        seen += os.read(primary, 1024)
+    proc.send_signal(signal.SIGINT)
+    stdout, _ = proc.communicate(timeout=120)
+    os.close(primary)
+    assert proc.returncode == 130, stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["completed"] is False
+    frame = pd.read_csv(out / "timeseries.csv")
+    assert 0 < summary["t_end"] < 303.0 and frame.t.iloc[-1] == pytest.approx(summary["t_end"])
+    assert len(frame) == round(summary["t_end"] * 1000) + 1 and np.isfinite(frame.to_numpy()).all()
+
+
+def test_log_rate_keeps_every_nth_control_sample(fast):
+    scenario, full = fast
+    logged = simulate(scenario.replace(log_rate=100.0))
+    assert len(logged.t) == 601 == scenario.log_rows // 10 + 1
+    for name in ("t", "xi", "q", "tau", "tip", "det_jvs"):
+        np.testing.assert_array_equal(getattr(logged, name), getattr(full, name)[::10])
+    assert scenario.replace(log_rate=100.0).settings()["simulation"]["log_rate"] == 100.0
+
+
+def test_warnings_go_to_the_summary_and_stderr(tmp_path, capsys):
+    """A torque limit of 1e-6 N m: the arm hardly moves, the tip misses the path; a settle shorter than the residual window."""
+    text = shipped_files("scenarios")["paper-fast"].read_text().replace("settle = 3.0", "settle = 0.5")
+    path = tmp_path / "weak.toml"
+    path.write_text(text + "\n[simulation]\ntorque_limit = 1e-6\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["max_tip_error_m"] > 0.9  # the 1 m path, hardly started
+    fields = [w.split(":")[0] for w in summary["warnings"]]
+    assert fields == ["settle", "max_tip_error_m", "simulation.torque_limit"]
+    err = capsys.readouterr().err
+    assert all(f"flexbase: warning: {w}" in err for w in summary["warnings"])
+
+
+def test_the_memory_estimate_bounds_what_a_run_allocates(fast):
+    """Python's allocation tracer (numpy reports its buffers to it) sees at most the estimate while simulating and writing."""
+    import tempfile
+    import tracemalloc
+
+    scenario = fast[0]
+    tracemalloc.start()
+    try:
+        result = simulate(scenario)
+        with tempfile.TemporaryDirectory() as folder:
+            io.write_run(result, folder, plots=False)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    estimate = scenario.memory_estimate()
+    assert estimate / 4 < peak <= estimate
