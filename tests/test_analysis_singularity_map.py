@@ -79,9 +79,11 @@ def test_nearest_configuration_recovers_the_paper_start():
     assert np.allclose(_pinocchio_tip_and_det(robot, other)[0], tip, atol=1e-12)
 
 
-def test_paper_slow_crosses_the_mapped_singularity(tmp_path):
+def test_paper_slow_crosses_the_mapped_singularity(tmp_path, capsys):
     robot = paper_3r()
     summary = singularity_map(robot, load_scenario("paper-slow"), tmp_path, resolution=91, workspace_resolution=9)
+    stages = [line.split(":")[1].split()[0] for line in capsys.readouterr().err.splitlines()]
+    assert stages == ["simulating", "joint-space", "workspace"]  # progress on stderr, one line per stage
     for name in ("joint_space.png", "workspace.png", "self_motion.png", "joint_space.csv", "workspace.csv", "path.csv"):
         assert (tmp_path / name).stat().st_size > 0
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
@@ -118,11 +120,12 @@ def test_paper_slow_crosses_the_mapped_singularity(tmp_path):
         pytest.fail("the run's configuration at the crossing is not on its tip's self-motion manifold")
 
 
-@pytest.mark.parametrize("option, value", [("--resolution", "0"), ("--resolution", "1"), ("--workspace-resolution", "1")])
-def test_cli_rejects_grids_of_fewer_than_two_points(tmp_path, capsys, option, value):
+@pytest.mark.parametrize("option, value, most", [("--resolution", "0", 1441), ("--resolution", "1", 1441),
+                                                 ("--workspace-resolution", "1", 201), ("--workspace-resolution", "202", 201)])
+def test_cli_rejects_grids_out_of_bounds(tmp_path, capsys, option, value, most):
     assert main(["singularity-map", option, value, "--out", str(tmp_path / "m")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"flexbase: error: {option}: must be a whole number of grid points per axis >= 2, got {value}"
+    assert err == f"flexbase: error: {option}: must be a whole number of grid points per axis from 2 to {most}, got {value}"
     assert not (tmp_path / "m").exists()
 
 

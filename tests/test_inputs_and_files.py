@@ -77,7 +77,7 @@ def test_unknown_preset():
     (PAPER.replace('robot = "paper-3r"', 'robot = "nope"'), r"robot: unknown preset 'nope'"),
     (PAPER + "[gains]\ng_b = [1.0, 2.0]\n", r"gains\.g_b: must be a scalar, 1 values or a 1x1 matrix"),
     (PAPER.replace("duration = 9.0", "duration = [9.0, 3.0]"), r"path\.duration: must be a single number"),
-    (PAPER + "[simulation]\nsubsteps = true\n", r"simulation\.substeps: must be a whole number >= 1"),
+    (PAPER + "[simulation]\nsubsteps = true\n", r"simulation\.substeps: must be a whole number from 1 to 1000"),
     (PAPER + "[simulation]\nseed = 1.5\n", r"simulation\.seed: must be a whole number"),
     (PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\ncontrol_rate = 0.1'), r"control_rate: 0\.1 Hz must give"),
     (PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\nsettle = 0.0005'), r"whole number of steps"),
