@@ -98,3 +98,17 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
 def test_workers_must_be_a_whole_number():
     with pytest.raises(FlexbaseError, match="^--workers: must be a whole number >= 1, got 1.5"):
         list(run_tasks(_square, {"a": 1}, workers=1.5))
+
+
+def test_a_dask_run_says_that_it_waits_for_a_worker(capsys):
+    import threading
+
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
+        later = threading.Timer(2.0, cluster.scale, args=(1,))  # a worker joins after the run started waiting
+        later.start()
+        got = list(run_tasks(_square, {"a": 3}, scheduler=cluster.scheduler_address))
+        later.join()
+    assert got == [("a", 9, None)]
+    assert f"waiting for a worker to join the scheduler at {cluster.scheduler_address}" in capsys.readouterr().err
