@@ -88,3 +88,17 @@ def test_model_error_is_reported_in_percent_as_typed(tmp_path, capsys):
     assert capsys.readouterr().err.strip() == "flexbase: error: --model-error: must be a percentage in [0, 100), got 200"
     with pytest.raises(FlexbaseError, match=r"^--model-error: must be a single number"):
         plan(_short(), ["pinv"], 1, 0, [5.0, 10.0], None, 0.0, 0.0, None, None)
+
+
+def test_a_study_where_every_case_errors_still_writes_its_table_and_summary(tmp_path):
+    """Every run raises inside simulate (its path leaves the workspace): one row per case with its error, no metrics."""
+    import json
+
+    scenario = load_scenario("paper-fast").replace(displacement=[-2.0, 0.0])
+    frame = robustness(scenario, tmp_path, samples=1, workers=1, progress=False, plots=True)
+    assert len(frame) == 3 and frame.error.str.startswith("FlexbaseError: path.displacement").all()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for c in ("pinv-vs", "pinv", "extended-jacobian"):
+        assert summary["controllers"][c]["completed_share"] == 0.0 and summary["controllers"][c]["errors"] == 1
+        assert summary["controllers"][c]["peak_base_deflection_m"] is None
+    assert (tmp_path / "distributions.png").stat().st_size > 0

@@ -110,6 +110,9 @@ def _local(fn, tasks, workers):
                 yield key, value, None
             finished = True
         finally:
+            if not finished:  # Ctrl-C or an error here: stop the tasks already running too (they may store results)
+                for process in list((getattr(pool, "_processes", None) or {}).values()):  # no public API before Python 3.14
+                    process.terminate()
             pool.shutdown(wait=finished, cancel_futures=True)
     for key in pending:
         yield key, None, f"worker process died {ATTEMPTS} times while running it"

@@ -106,7 +106,10 @@ def locked(out: str | Path):
     _held[key] = fd
     try:
         for stale in path.glob(TMP + "*"):
-            shutil.rmtree(stale) if stale.is_dir() else stale.unlink()
+            if stale.is_dir():
+                shutil.rmtree(stale)
+            else:
+                stale.unlink()
         yield path
     finally:
         del _held[key]
