@@ -83,8 +83,8 @@ KEYS = {
 }
 #: Most start points of one sweep (the shipped 40 x 40 grid has 1,600).
 MAX_START_POINTS = 100_000
-#: Summary metrics written as JSON text in the table (lists).
-LIST_METRICS = ("singularity_crossings_s", "vs_off_intervals_s")
+#: Summary keys written as JSON text in the table (lists and objects; Parquet cannot store an empty object).
+LIST_METRICS = ("singularity_crossings_s", "vs_off_intervals_s", "base_equilibrium", "locked_joints")
 
 
 @dataclass(frozen=True, eq=False)
