@@ -102,3 +102,17 @@ def test_identified_model_is_the_controllers_and_the_plant_stays_true(tmp_path):
     assert table.loc[0, "peak_base_deflection_m"] != pytest.approx(simulate(_short()).summary()["peak_base_deflection_m"], rel=1e-6)
     assert main(["robustness", "paper-slow", "--out", str(tmp_path / "bad"), "--identified", "planar-4r-xy"]) == 2
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_study_where_every_case_errors_still_writes_its_table_and_summary(tmp_path):
+    """Every run raises inside simulate (its path leaves the workspace): one row per case with its error, no metrics."""
+    import json
+
+    scenario = load_scenario("paper-fast").replace(displacement=[-2.0, 0.0])
+    frame = robustness(scenario, tmp_path, samples=1, workers=1, progress=False, plots=True)
+    assert len(frame) == 3 and frame.error.str.startswith("FlexbaseError: path.displacement").all()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for c in ("pinv-vs", "pinv", "extended-jacobian"):
+        assert summary["controllers"][c]["completed_share"] == 0.0 and summary["controllers"][c]["errors"] == 1
+        assert summary["controllers"][c]["peak_base_deflection_m"] is None
+    assert (tmp_path / "distributions.png").stat().st_size > 0
