@@ -24,7 +24,7 @@ from numba import njit
 from scipy.optimize import minimize_scalar
 
 from ..errors import FlexbaseError
-from ..dynamics.linalg import det_small, extended_jacobian, mm
+from ..dynamics.linalg import det_jvs, det_small, mm
 from ..robots.model import Robot
 from ..dynamics.planar import planar_params, planar_terms
 
@@ -47,7 +47,7 @@ def _measures(Q, k, p):
         terms = planar_terms(x, p)
         M, Jt = terms.M, terms.Jt
         J = np.ascontiguousarray(Jt[:, k:])
-        out[i, 0] = extended_jacobian(J, np.ascontiguousarray(M[:k, k:]))[1]
+        out[i, 0] = det_jvs(J, np.ascontiguousarray(M[:k, k:]))
         out[i, 1] = det_small(mm(J, J.T))
     return out
 

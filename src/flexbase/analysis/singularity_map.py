@@ -375,7 +375,7 @@ def conditioning(robot: Robot, Q) -> tuple[np.ndarray, np.ndarray]:
     -------
     det_jvs, sigma_min : ndarray, shape (N,)
     """
-    from ..dynamics.linalg import extended_jacobian
+    from ..dynamics.linalg import det_jvs
     from ..dynamics.pinocchio import build_pinocchio, pinocchio_terms
 
     pm = build_pinocchio(robot)
@@ -384,7 +384,7 @@ def conditioning(robot: Robot, Q) -> tuple[np.ndarray, np.ndarray]:
     for i, q in enumerate(np.atleast_2d(Q)):
         M, _, Jt, *_ = pinocchio_terms(np.concatenate([np.zeros(k), q, np.zeros(k + n)]), pm)
         J, H_bm = np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:])
-        det[i] = extended_jacobian(J, H_bm)[1]
+        det[i] = det_jvs(J, H_bm)
         P = np.eye(n) - np.linalg.pinv(J) @ J
         smin[i] = np.linalg.svd(H_bm @ P, compute_uv=False)[-1]
     return det, smin

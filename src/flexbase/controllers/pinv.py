@@ -9,7 +9,7 @@ from numba import njit
 
 from ..structs import ControlOutput
 
-from ..dynamics.linalg import extended_jacobian, right_pinv
+from ..dynamics.linalg import det_jvs, right_pinv
 
 NAME = "pinv"
 DESCRIPTION = "Pseudoinverse tip tracking, no vibration suppression (eq. 15, zeta_a = 0)"
@@ -17,5 +17,5 @@ DESCRIPTION = "Pseudoinverse tip tracking, no vibration suppression (eq. 15, zet
 
 @njit(cache=True)
 def resolve(inp, p):
-    _, det, _ = extended_jacobian(inp.J, inp.H_bm)
+    det = det_jvs(inp.J, inp.H_bm)
     return ControlOutput(right_pinv(inp.J), np.zeros(inp.J.shape[1]), det, 0.0, False)

@@ -26,7 +26,7 @@ from numba import njit
 
 from ..structs import ControlOutput
 
-from ..dynamics.linalg import extended_jacobian, mv, right_pinv
+from ..dynamics.linalg import det_jvs, mv, right_pinv
 from .nullspace import self_motion_coupling
 
 NAME = "pinv-bvs"
@@ -66,7 +66,7 @@ def bounded_vs(inp, p, rho, k_s):
     J, H_bm, G_b = inp.J, inp.H_bm, p.G_b
     m, n = J.shape
     k = H_bm.shape[0]
-    _, det, _ = extended_jacobian(J, H_bm)
+    det = det_jvs(J, H_bm)
     U, Hn, _ = self_motion_coupling(J, H_bm)
     lam2 = rho * rho * np.sum(H_bm * H_bm)
     A = Hn.T @ Hn + lam2 * np.eye(n - m)

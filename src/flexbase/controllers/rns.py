@@ -16,7 +16,7 @@ from numba import njit
 
 from ..structs import ControlOutput
 
-from ..dynamics.linalg import extended_jacobian
+from ..dynamics.linalg import det_jvs
 
 NAME = "rns"
 DESCRIPTION = "Reaction null-space: vibration control H_bm^+ G_b vb first, reactionless tip tracking in its null space (eq. 3)"
@@ -26,7 +26,7 @@ DESCRIPTION = "Reaction null-space: vibration control H_bm^+ G_b vb first, react
 def resolve(inp, p):
     J, H_bm = inp.J, inp.H_bm
     n = J.shape[1]
-    _, det, _ = extended_jacobian(J, H_bm)
+    det = det_jvs(J, H_bm)
     H_pinv = np.linalg.pinv(H_bm)
     P = np.eye(n) - H_pinv @ H_bm
     L = P @ np.linalg.pinv(J @ P)

@@ -137,6 +137,18 @@ PINV_RCOND = 1e-10
 
 
 @njit(cache=True)
+def det_jvs(J, H_bm):
+    """det J_vs as :func:`extended_jacobian` gives it (the volume of J_vs where it is not square), alone: cheaper."""
+    m, n = J.shape
+    k = H_bm.shape[0]
+    J_vs = np.vstack((J, H_bm))
+    if m + k == n:
+        return det_small(J_vs)
+    gram = mm(J_vs, J_vs.T) if m + k < n else mm(J_vs.T, J_vs)
+    return np.sqrt(max(det_small(gram), 0.0))
+
+
+@njit(cache=True)
 def extended_jacobian(J, H_bm):
     """J_vs = [J; H_bm] (m + k, n), its determinant and its adjugate, generalised to k != n - m.
 
@@ -167,7 +179,7 @@ def extended_jacobian(J, H_bm):
     if m + k == n:
         return J_vs, det_small(J_vs), adjugate(J_vs)
     gram = mm(J_vs, J_vs.T) if m + k < n else mm(J_vs.T, J_vs)
-    vol = np.sqrt(max(np.linalg.det(gram), 0.0))
+    vol = np.sqrt(max(det_small(gram), 0.0))
     J_pinv = right_pinv(J)
     P = np.eye(n) - mm(J_pinv, J)
     Z = mm(P, np.linalg.pinv(mm(H_bm, P), PINV_RCOND))
