@@ -1,20 +1,43 @@
-# Each target installs what it needs into .venv on first use.
+# Each target installs what it needs into .venv on first use: the exact versions of requirements.lock
+# (with their hashes), then flexbase itself (editable). Any CPython 3.10-3.14: make PYTHON=python3.13 test
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+LOCK := requirements.lock
 
-.PHONY: test browser three-bundle reproduce bench clean
+.PHONY: test lint docs browser three-bundle reproduce bench lock clean
 
-$(STAMP): pyproject.toml
-	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (flexbase needs Python 3.11)"; exit 1; }
+# --- set-up ---------------------------------------------------------------------------------------------
+
+$(STAMP): $(LOCK) pyproject.toml
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (flexbase needs Python 3.10-3.14; make PYTHON=...)"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -r $(LOCK)
+	$(BIN)/pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
-test: $(STAMP) browser
+# Regenerate the lock after changing a dependency in pyproject.toml (DEVELOPING.md): every Python of
+# requires-python, every extra, hashes; versions already in the lock are kept where the ranges allow.
+lock: | $(STAMP)
+	$(BIN)/uv pip compile pyproject.toml --universal --python-version 3.10 --all-extras --generate-hashes \
+		--quiet -o $(LOCK)
+
+# --- checks ---------------------------------------------------------------------------------------------
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks docs
+
+test: lint browser
 	$(BIN)/python -m pytest -q
+
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs docs/_build/html
+	$(BIN)/python -m sphinx -W --keep-going -q -b doctest docs docs/_build/doctest
+	@echo "docs: docs/_build/html/index.html"
+
+# --- browser and viewer assets ------------------------------------------------------------------------
 
 # Headless Chromium and its driver for tests/test_view.py (Debian packages; installed once, as root).
 browser:
@@ -34,6 +57,8 @@ three-bundle:
 	  && cp node_modules/three/LICENSE three-LICENSE
 	cp build/three-bundle/three.min.js build/three-bundle/three-LICENSE src/flexbase/data/viewer/
 
+# --- results --------------------------------------------------------------------------------------------
+
 reproduce: $(STAMP)
 	$(BIN)/flexbase reproduce --out results
 	mkdir -p docs && cp results/paper-fast/pinv-vs/figure.png docs/paper-fast-pinv-vs.png
@@ -42,4 +67,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
 
 clean:
-	rm -rf $(VENV) results
+	rm -rf $(VENV) results docs/_build
