@@ -37,7 +37,7 @@ docs: $(STAMP)
 	$(BIN)/python -m sphinx -W --keep-going -q -b doctest docs docs/_build/doctest
 	@echo "docs: docs/_build/html/index.html"
 
-# --- browser and viewer assets ------------------------------------------------------------------------
+# --- browser and viewer assets --------------------------------------------------------------------------
 
 # Headless Chromium and its driver for tests/test_view.py (Debian packages; installed once, as root).
 browser:

@@ -13,7 +13,10 @@ Numba keys a cached function by its own source file only, so a change to a
 function it calls in another module (a controller, ``linalg``) would leave a
 stale compiled caller in place.  Importing this module therefore points
 numba's cache at a folder named by a hash of every source file of the
-package: any change to flexbase's code starts a fresh cache.
+package: any change to flexbase's code starts a fresh cache.  Inside that
+folder a file's entries are named by its place in the package, not by its
+absolute path, so every copy of the same sources (a checkout, an installed
+wheel, a cluster's workers) shares one compiled cache.
 """
 
 from __future__ import annotations
@@ -28,12 +31,15 @@ from pathlib import Path
 
 import numba.core.config
 from numba import njit
+from numba.core import caching
+
+_ROOT = Path(__file__).resolve().parent
 
 
 @cache
 def source_hash() -> str:
     """16 hex digits of a hash of every source file of the package (as this process first read them)."""
-    root = Path(__file__).parent
+    root = _ROOT
     digest = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
         digest.update(path.relative_to(root).as_posix().encode())
@@ -53,8 +59,21 @@ def _cache_dir() -> str:
     return path
 
 
+class _PackageCacheLocator(caching.UserProvidedCacheLocator):
+    """numba's locator for ``CACHE_DIR``, with a flexbase file's entries under its package-relative folder."""
+
+    @classmethod
+    def get_suitable_cache_subpath(cls, py_file):
+        return "_".join(("flexbase",) + Path(py_file).resolve().parent.relative_to(_ROOT).parts)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        return super().from_function(py_func, py_file) if Path(py_file).resolve().is_relative_to(_ROOT) else None
+
+
 if not os.environ.get("NUMBA_CACHE_DIR"):  # a user's own choice wins
     numba.core.config.CACHE_DIR = _cache_dir()
+    caching.CacheImpl._locator_classes.insert(0, _PackageCacheLocator)
 
 
 def _label(fn) -> str:
