@@ -6,7 +6,7 @@
     det J_vs over the last two joints (q2, q3 for a 3R arm) with the earlier
     joints held at the run's values where it crosses det J_vs = 0 (one panel
     per crossing; the start configuration if it never crosses).  Colour:
-    sign and magnitude (symmetric log, linear inside |det J_vs| <
+    sign and magnitude (symmetric log, linear inside ``|det J_vs|`` <
     1/b_b_threshold, the band in which ``pinv-vs`` switches its vibration
     suppression off).  Black line: det J_vs = 0 (algorithmic singularity);
     crosses: det(J J^T) = 0 (kinematic singularity).  The run's path q(t) is
@@ -16,7 +16,7 @@
     For every tip position on a grid, its self-motion manifold
     (:func:`flexbase.analysis.self_motion.self_motion`): how many connected
     loops it has, how many algorithmic singularities lie on it, the share of
-    it (by joint-space arc length) where |det J_vs| >= 1/b_b_threshold, and
+    it (by joint-space arc length) where ``|det J_vs|`` >= 1/b_b_threshold, and
     whether one of its loops is free of algorithmic singularities.  The
     kinematic boundary (outer and inner reach) is drawn, and the run's tip
     path with its crossings.

@@ -22,7 +22,7 @@ def self_motion_coupling(J, H_bm):
     H_n : ndarray, shape (k, n - m)
         H_bm U: base force per unit self-motion acceleration.
     kappa : float
-        Coupling index: smallest singular value of H_n over |H_bm|_F, in [0, 1]
+        Coupling index: smallest singular value of H_n over ``|H_bm|_F``, in [0, 1]
         (dimensionless; 0 exactly at an algorithmic singularity, det J_vs = 0, for k = n - m).
     """
     m = J.shape[0]

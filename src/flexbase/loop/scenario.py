@@ -59,14 +59,14 @@ class Scenario:
     G_b : ndarray, shape (k, k)
         Vibration-suppression gain [kg/s].
     b_b_threshold : float
-        Vibration suppression off while |b_b| exceeds it [1/(kg m^3)].
+        Vibration suppression off while ``|b_b|`` exceeds it [1/(kg m^3)].
     controller_gains : dict
         The controller's own gains by name (its module's ``GAINS``; the
         others take their defaults), from the scenario's ``[gains]`` table.
     substeps : int
         RK4 steps per control step.
     max_joint_speed : float
-        Divergence bound on |dq| [rad/s].
+        Divergence bound on ``|dq|`` [rad/s].
     base_acceleration : str
         ``model`` (predicted, the algebraic loop solved exactly) or
         ``measured`` (the last sample's plant value plus noise).
@@ -383,7 +383,16 @@ def scenario_description(path: Path) -> str:
 
 
 def load_scenario(spec: str | Path) -> Scenario:
-    """A scenario by shipped name (``paper-slow``, ``paper-fast``, ...), TOML path, or result folder (its ``settings``)."""
+    """A scenario by shipped name (``paper-slow``, ``paper-fast``, ...), TOML path, or result folder (its ``settings``).
+
+    Examples
+    --------
+    The paper's first simulation: the tip 1 m in -x in T = 9 s, then 3 s at rest.
+
+    >>> scenario = flexbase.load_scenario("paper-slow")
+    >>> scenario.displacement.tolist(), scenario.duration, scenario.t_total, scenario.dt
+    ([-1.0, 0.0], 9.0, 12.0, 0.001)
+    """
     if str(spec) not in builtin_scenarios() and Path(spec).is_dir() and (Path(spec) / "summary.json").is_file():
         return scenario_from_run(spec)
     path = named_or_path(spec, "scenario", "scenarios")

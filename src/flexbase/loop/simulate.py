@@ -367,6 +367,18 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     SimulationResult
         Also when the run diverged (``status == "diverged"``) or was
         interrupted by Ctrl-C (``status == "interrupted"``): what was simulated.
+
+    Examples
+    --------
+    A short run: the tip of ``paper-3r`` 0.1 m in -x in 0.5 s, no settling time; one row per
+    control sample (1 kHz) and the tip at the end of the line, 0.1 m from where it started.
+
+    >>> scenario = flexbase.load_scenario("paper-fast").replace(displacement=[-0.1, 0.0], duration=0.5, settle=0.0)
+    >>> result = flexbase.simulate(scenario)
+    >>> result.completed, result.t.shape, result.xi.shape, result.q.shape
+    (True, (501,), (501, 1), (501, 3))
+    >>> bool(abs(result.tip[-1, 0] - result.tip[0, 0] + 0.1) < 1e-5)
+    True
     """
     scenario.check_memory(max_memory)
     robot = scenario.robot

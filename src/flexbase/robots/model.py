@@ -302,7 +302,13 @@ class Robot:
 
     @property
     def m(self) -> int:
-        """Task dimension."""
+        """Task dimension: 2 for ``position-2d``, 3 for ``position-3d``, 6 for ``pose``.
+
+        Examples
+        --------
+        >>> flexbase.load_robot("paper-3r").m
+        2
+        """
         return TASKS[self.task]
 
     @property
@@ -364,6 +370,14 @@ def load_robot(spec: str, relative_to: Path | None = None) -> Robot:
         ``flexbase/data/robots/*.toml``, e.g. ``panda-mount``) or path to a robot TOML file.
     relative_to : Path, optional
         Folder that a relative TOML path is taken from.
+
+    Examples
+    --------
+    The paper's arm (SPEC section 2): 3 joints on a base deflecting in x with K_b = 500 N/m.
+
+    >>> robot = flexbase.load_robot("paper-3r")
+    >>> robot.k, robot.n, robot.K_b.tolist(), robot.planar.link_lengths.tolist()
+    (1, 3, [[500.0]], [0.4, 0.3, 0.2])
     """
     if spec in PRESETS:
         return PRESETS[spec][0]()
