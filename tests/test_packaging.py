@@ -101,8 +101,8 @@ def installed(wheel, tmp_path_factory) -> dict:
     home = tmp_path_factory.mktemp("user")
     venv = home / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
-    purelib = Path(subprocess.run([str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
-                                  check=True, capture_output=True, text=True).stdout.strip())
+    where = [str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"]
+    purelib = Path(subprocess.run(where, check=True, capture_output=True, text=True).stdout.strip())
     # The dependencies: this environment's site-packages, with their own .pth files (cmeel's for Pinocchio).
     (purelib / "_flexbase_test_deps.pth").write_text("".join(f"import site; site.addsitedir({d!r})\n"
                                                              for d in site.getsitepackages()))
