@@ -27,7 +27,7 @@ lock: | $(STAMP)
 # --- checks ---------------------------------------------------------------------------------------------
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks docs
+	$(BIN)/ruff check .
 
 test: lint browser
 	$(BIN)/python -m pytest -q

@@ -143,7 +143,7 @@ class LoopConfig(NamedTuple):
     tau_max : ndarray, shape (n,)
         Joint torque saturation [N m] (inf: none).
     qd_max : float
-        Divergence bound on |dq| [rad/s].
+        Divergence bound on ``|dq|`` [rad/s].
     measured : bool
         Use the measured base acceleration (else the model-predicted one).
     noise : ndarray, shape (N, 2 k)

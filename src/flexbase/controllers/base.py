@@ -22,7 +22,7 @@ controller ends in the same inverse dynamics, eq. (19):
 ``tau = H_m ddq + H_bm^T ab + D_m dq + c_m``.
 
 Adding a controller is one module in this package, listed in
-``controllers/__init__.py``:
+``controllers/__init__.py``::
 
     NAME = "my-law"                      # the name of the CLI and the scenario files
     DESCRIPTION = "one line for flexbase list"
