@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import site
 import subprocess
 import sys
@@ -80,8 +81,13 @@ def test_environment_is_the_lock():
 def wheel(tmp_path_factory) -> Path:
     """The wheel of this source tree, built without network (setuptools comes from the lock)."""
     out = tmp_path_factory.mktemp("dist")
+    tree = out / "tree"  # setuptools builds in the source folder (build/, *.egg-info): a copy keeps the repo clean
+    (tree / "src").mkdir(parents=True)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, tree)
+    shutil.copytree(SRC, tree / "src" / "flexbase", ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
-                    "--wheel-dir", str(out), str(ROOT)], check=True, cwd=out)
+                    "--wheel-dir", str(out), str(tree)], check=True, cwd=out)
     (path,) = out.glob("flexbase-*.whl")
     return path
 
