@@ -48,7 +48,11 @@ def _pinv_vs_torque(M, nle, Jt, Jtdv, tip, x, k, ref, scenario, robot):
     Jp = np.linalg.pinv(J)
     P = np.eye(J.shape[1]) - Jp @ J
     vol = np.prod(np.linalg.svd(np.vstack([J, H_bm]), compute_uv=False))
-    r = P @ np.linalg.pinv(H_bm @ P) @ (scenario.G_b @ vb) if vol * scenario.b_b_threshold >= 1.0 else np.zeros(J.shape[1])
+    r = (
+        P @ np.linalg.pinv(H_bm @ P) @ (scenario.G_b @ vb)
+        if vol * scenario.b_b_threshold >= 1.0
+        else np.zeros(J.shape[1])
+    )
     A = Jp @ (a_ref - Jtdv) + r
     B = Jp @ J_b
     ab = np.linalg.solve(H_b - H_bm @ B, -nle[:k] - robot.D_b @ vb - robot.K_b @ x[:k] - H_bm @ A)
@@ -102,7 +106,8 @@ def _example():
 
 
 def mujoco_loop(scenario) -> tuple[float, np.ndarray]:
-    """``paper-slow``-like ``scenario`` (pinv-vs, paper-3r) closed by hand on MuJoCo: (loop wall time [s], xi (N, 1))."""
+    """``paper-slow``-like ``scenario`` (pinv-vs, paper-3r) closed by hand on MuJoCo: (loop wall time [s], xi (N,
+    1))."""
     model = mujoco.MjModel.from_xml_string(_example().MJCF)
     data = mujoco.MjData(model)
     data.qpos[1:] = scenario.q0

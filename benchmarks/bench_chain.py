@@ -86,7 +86,10 @@ def main() -> None:
     TAU = rng.normal(scale=5.0, size=(64, n))
     F = np.array([np.concatenate([np.zeros(k), tau]) for tau in TAU])
     model, data = pm.model, pm.data
-    for name, call in (("chain_terms", lambda: chain_terms(X[0], p)), ("chain_forward", lambda: chain_forward(X[0], TAU[0], p))):
+    for name, call in (
+        ("chain_terms", lambda: chain_terms(X[0], p)),
+        ("chain_forward", lambda: chain_forward(X[0], TAU[0], p)),
+    ):
         start = time.perf_counter()
         call()
         print(f"{name} first call: {time.perf_counter() - start:.1f} s")
@@ -94,19 +97,40 @@ def main() -> None:
     rows = [
         ("chain_forward", "compiled loop", _per_call(lambda c: _loop_forward(X, TAU, p, c), fast, args.repeats)),
         ("chain_terms", "compiled loop", _per_call(lambda c: _loop_terms(X, p, c), fast, args.repeats)),
-        ("chain_forward", "from Python", _per_call(_python_loop(chain_forward, [(x, t, p) for x, t in zip(X, TAU)]), slow, args.repeats)),
+        (
+            "chain_forward",
+            "from Python",
+            _per_call(_python_loop(chain_forward, [(x, t, p) for x, t in zip(X, TAU)]), slow, args.repeats),
+        ),
         ("chain_terms", "from Python", _per_call(_python_loop(chain_terms, [(x, p) for x in X]), slow, args.repeats)),
-        ("pin.aba", "from Python", _per_call(_python_loop(lambda x, f: pin.aba(model, data, x[:nv], x[nv:], f),
-                                                          list(zip(X, F))), slow, args.repeats)),
-        ("pinocchio_forward", "from Python", _per_call(_python_loop(pinocchio_forward, [(x, t, pm) for x, t in zip(X, TAU)]), slow, args.repeats)),
-        ("pinocchio_terms", "from Python", _per_call(_python_loop(pinocchio_terms, [(x, pm) for x in X]), slow, args.repeats)),
+        (
+            "pin.aba",
+            "from Python",
+            _per_call(
+                _python_loop(lambda x, f: pin.aba(model, data, x[:nv], x[nv:], f), list(zip(X, F))), slow, args.repeats
+            ),
+        ),
+        (
+            "pinocchio_forward",
+            "from Python",
+            _per_call(_python_loop(pinocchio_forward, [(x, t, pm) for x, t in zip(X, TAU)]), slow, args.repeats),
+        ),
+        (
+            "pinocchio_terms",
+            "from Python",
+            _per_call(_python_loop(pinocchio_terms, [(x, pm) for x in X]), slow, args.repeats),
+        ),
     ]
     times = {(name, how): t for name, how, t in rows}
-    for label, terms, forward in (("chain_terms + 4 chain_forward", ("chain_terms", "compiled loop"), ("chain_forward", "compiled loop")),
-                                  ("pinocchio_terms + 4 pin.aba", ("pinocchio_terms", "from Python"), ("pin.aba", "from Python"))):
+    for label, terms, forward in (
+        ("chain_terms + 4 chain_forward", ("chain_terms", "compiled loop"), ("chain_forward", "compiled loop")),
+        ("pinocchio_terms + 4 pin.aba", ("pinocchio_terms", "from Python"), ("pin.aba", "from Python")),
+    ):
         rows.append((label, terms[1], tuple(a + 4 * b for a, b in zip(times[terms], times[forward]))))
-    print(f"robot {args.robot.name}: k = {k}, n = {n}, nv = {nv}; machine {platform.machine()}, {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.2f}; python {platform.python_version()}, pinocchio {pin.__version__}")
+    print(
+        f"robot {args.robot.name}: k = {k}, n = {n}, nv = {nv}; machine {platform.machine()}, {os.cpu_count()} cores, "
+        f"load average {os.getloadavg()[0]:.2f}; python {platform.python_version()}, pinocchio {pin.__version__}"
+    )
     print("| function | called | best [us] | median [us] |")
     print("|---|---|---|---|")
     for name, how, (best, med) in rows:

@@ -46,7 +46,9 @@ def _median_loop(scenario, repeats, compiled=True):
 def _controller_call(scenario, result, calls=5000) -> float:
     """Median over 5 rounds of the per-call time of Controller.step on the run's logged states [s]."""
     ctrl = flexbase.Controller.from_scenario(scenario)
-    rows = [(result.t[i], result.xi[i], result.q[i], result.vb[i], result.dq[i]) for i in range(min(calls, len(result.t)))]
+    rows = [
+        (result.t[i], result.xi[i], result.q[i], result.vb[i], result.dq[i]) for i in range(min(calls, len(result.t)))
+    ]
     ctrl.step(*rows[0])
     rounds = []
     for _ in range(5):
@@ -83,8 +85,15 @@ def main() -> None:
     loop_s, run = _median_loop(slow, args.repeats)
     anchor_s, anchor_xi = mujoco_loop(slow)
     same = np.abs(anchor_xi - run.xi).max()
-    rows.append(("paper-slow pinv-vs loop", f"{loop_s:.4f} s", f"MuJoCo by hand {anchor_s:.3f} s (xi differs by {same:.1e} m)",
-                 f"{loop_s / anchor_s:.3f}", "<= 0.07 s and <= 0.05"))
+    rows.append(
+        (
+            "paper-slow pinv-vs loop",
+            f"{loop_s:.4f} s",
+            f"MuJoCo by hand {anchor_s:.3f} s (xi differs by {same:.1e} m)",
+            f"{loop_s / anchor_s:.3f}",
+            "<= 0.07 s and <= 0.05",
+        )
+    )
     per_call = _controller_call(slow, run)
     rows.append(("Controller.step, paper-3r", f"{per_call * 1e6:.2f} us", "", "", "<= 10 us"))
 
@@ -101,9 +110,13 @@ def main() -> None:
     per_call = _controller_call(arm, run)
     rows.append((f"Controller.step, {name}", f"{per_call * 1e6:.2f} us", "", "", "<= 25 us"))
     python_s, _ = _median_loop(arm, 1, compiled=False)
-    rows.append((f"{name} per step, compiled=False (Python around Pinocchio)", f"{python_s / steps * 1e6:.1f} us", "", "", ""))
+    rows.append(
+        (f"{name} per step, compiled=False (Python around Pinocchio)", f"{python_s / steps * 1e6:.1f} us", "", "", "")
+    )
 
-    rows.append(("`flexbase run paper-slow --no-plots` process", f"{_process_time(args.repeats):.3f} s", "", "", "<= 0.8 s"))
+    rows.append(
+        ("`flexbase run paper-slow --no-plots` process", f"{_process_time(args.repeats):.3f} s", "", "", "<= 0.8 s")
+    )
     print("| case | flexbase (median) | anchor in the same process | ratio | target |")
     print("|---|---|---|---|---|")
     for row in rows:

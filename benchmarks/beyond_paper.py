@@ -19,8 +19,8 @@ import tempfile
 
 import numpy as np
 
-from flexbase.analysis.robustness import robustness
 from flexbase.analysis.reproduce import table
+from flexbase.analysis.robustness import robustness
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 
@@ -40,20 +40,36 @@ def main() -> None:
         print(table([simulate(base.replace(controller=c, plant="mujoco")).summary() for c in CONTROLLERS]) + "\n")
         print(f"## {name}: robustness, {args.runs} draws, seed {SEED} (+-{MODEL_ERROR_PCT:g} % model error, "
               f"measured base acceleration, noise {ACCEL_NOISE} m/s^2)\n")
-        print("| controller | completed | median peak [mm] | median residual [mm] | max path error [mm] | latest arrival [s] | draws where peak and residual both beat pinv-vs |")
+        print(
+            "| controller | completed | median peak [mm] | median residual [mm] | max path error [mm] | latest arrival "
+            "[s] | draws where peak and residual both beat pinv-vs |"
+        )
         print("|---|---|---|---|---|---|---|")
         with tempfile.TemporaryDirectory() as out:
-            frame = robustness(base, out, controllers=CONTROLLERS, samples=args.runs, seed=SEED, model_error_pct=MODEL_ERROR_PCT,
-                               base_acceleration="measured", accel_noise=ACCEL_NOISE, progress=False, plots=False)
+            frame = robustness(
+                base,
+                out,
+                controllers=CONTROLLERS,
+                samples=args.runs,
+                seed=SEED,
+                model_error_pct=MODEL_ERROR_PCT,
+                base_acceleration="measured",
+                accel_noise=ACCEL_NOISE,
+                progress=False,
+                plots=False,
+            )
         ref = frame[frame.controller == "pinv-vs"].set_index("sample")
         for c in CONTROLLERS:
             rows = frame[frame.controller == c].set_index("sample")
             wins = int(((rows.peak_base_deflection_m < ref.peak_base_deflection_m)
                         & (rows.residual_base_deflection_m < ref.residual_base_deflection_m)).sum())
             arrival = rows.path_end_time_s.astype(float).fillna(np.inf)
-            print(f"| {c} | {int((rows.completed == True).sum())}/{len(rows)} | "  # noqa: E712 (NaN for errors)
-                  f"{rows.peak_base_deflection_m.median() * 1e3:.3f} | {rows.residual_base_deflection_m.median() * 1e3:.4f} | "
-                  f"{rows.max_path_error_m.max() * 1e3:.2e} | {arrival.max():.3f} | {wins if c != 'pinv-vs' else '-'} |")
+            print(
+                f"| {c} | {int((rows.completed == True).sum())}/{len(rows)} | "  # noqa: E712 (NaN for errors)
+                f"{rows.peak_base_deflection_m.median() * 1e3:.3f} | "
+                f"{rows.residual_base_deflection_m.median() * 1e3:.4f} | "
+                f"{rows.max_path_error_m.max() * 1e3:.2e} | {arrival.max():.3f} | {wins if c != 'pinv-vs' else '-'} |"
+            )
         print()
 
 

@@ -37,7 +37,8 @@ def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None):
 
 
 def resolve(name, J, H_bm, H_m, vb, dq, params):
-    """Controller ``name``'s resolve on these matrices; ``params = (G_b, threshold)``, its own gains at their defaults."""
+    """Controller ``name``'s resolve on these matrices; ``params = (G_b, threshold)``, its own gains at their
+    defaults."""
     from flexbase.controllers import control_params, get_controller
 
     module = get_controller(name)

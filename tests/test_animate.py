@@ -8,10 +8,10 @@ import pytest
 from PIL import Image
 
 from flexbase import cli
-from flexbase.results.animate import animate
-from flexbase.results.io import write_run
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
+from flexbase.results.animate import animate
+from flexbase.results.io import write_run
 
 
 @pytest.fixture(scope="module", params=["paper-slow", "flex7-line"])

@@ -11,19 +11,17 @@ import types
 
 import numpy as np
 import pytest
+from conftest import blocks, control_input, random_states, resolve
 
 from flexbase.analysis.robustness import robustness
-from flexbase.controllers import CONTROLLERS
 from flexbase.controllers.pinv_bvs import bounded_vs
+from flexbase.controllers.trajectory import WARP, warped_line
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
-from flexbase.results.metrics import path_deviation
-from flexbase.robots.model import paper_3r
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.controllers.trajectory import WARP, warped_line
+from flexbase.results.metrics import path_deviation
+from flexbase.robots.model import paper_3r
 from flexbase.structs import ControlParams
-
-from conftest import blocks, control_input, random_states, resolve
 
 G = 30.0
 NEW = ("pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
@@ -70,7 +68,9 @@ def test_small_damping_gives_the_papers_constraint_away_from_singularities():
         J, H_bm, H_m, vb, dq = blocks(robot, x)
         if abs(np.linalg.det(np.vstack([J, H_bm]))) < 1e-2:
             continue
-        _, r, det, b_b, _ = bounded_vs(control_input(J, H_bm, H_m, vb, dq), ControlParams(G_b, 0.0, np.zeros(0)), 1e-6, 0.0)
+        _, r, det, b_b, _ = bounded_vs(
+            control_input(J, H_bm, H_m, vb, dq), ControlParams(G_b, 0.0, np.zeros(0)), 1e-6, 0.0
+        )
         np.testing.assert_allclose(H_bm @ r, G_b @ vb, rtol=1e-6)  # eq. (5) met, as pinv-vs does
         assert b_b == pytest.approx(1.0 / det, rel=1e-6)
 
@@ -80,7 +80,9 @@ def test_at_the_singularity_the_term_is_bounded_and_damps_the_self_motion():
     rng = np.random.default_rng(55)
     J, H_bm, H_m, vb, dq = blocks(robot, random_states(robot, 1, seed=56)[0])
     H_sing = (rng.normal(size=2) @ J)[None, :]  # H_bm in the row space of J: det J_vs = 0
-    _, r, det, b_b, _ = bounded_vs(control_input(J, H_sing, H_m, vb, dq), ControlParams(G * np.eye(1), 0.0, np.zeros(0)), 0.2, 3.0)
+    _, r, det, b_b, _ = bounded_vs(
+        control_input(J, H_sing, H_m, vb, dq), ControlParams(G * np.eye(1), 0.0, np.zeros(0)), 0.2, 3.0
+    )
     assert det == pytest.approx(0.0, abs=1e-12)
     N = np.eye(3) - np.linalg.pinv(J) @ J
     np.testing.assert_allclose(r, -3.0 * N @ dq, atol=1e-9)  # nothing left to suppress: pure self-motion damping
@@ -91,7 +93,9 @@ def test_path_deviation_is_the_distance_to_the_segment():
     t = np.arange(4) * 0.5
     tip = np.array([[0.0, 0.0], [0.5, 0.3], [1.0, -0.2], [1.5, 0.0]])
     tip_des = np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0], [1.0, 0.0]])
-    res = types.SimpleNamespace(t=t, tip=tip, tip_des=tip_des, params={"path_start": [0.0, 0.0], "path_displacement": [1.0, 0.0]})
+    res = types.SimpleNamespace(
+        t=t, tip=tip, tip_des=tip_des, params={"path_start": [0.0, 0.0], "path_displacement": [1.0, 0.0]}
+    )
     dist, arrival = path_deviation(res)
     np.testing.assert_allclose(dist, [0.0, 0.3, 0.2, 0.5])  # beyond the end: distance to the end point
     assert arrival == 0.5 * 2
@@ -117,7 +121,8 @@ def test_warped_reference_stays_on_the_line_and_its_acceleration_is_the_derivati
     differenced; a central difference is off by at most h^2/6 max|f'''|.  With u = tau/T, |u'| <= 1/T and
     |u''| <= omega (1 - f_min) / T (tau' stays in [f_min, 1], asserted), and the quintic's bounds
     |sigma''| <= 10/sqrt(3), |sigma'''| <= 60, |sigma''''| <= 360:
-    |p'''| <= (60 u'^3 + 3 |sigma''| u' u'') |d| and |v'''| = |p''''| <= (360 u'^4 + 6 60 u'^2 u'' + 3 |sigma''| u''^2) |d|,
+    |p'''| <= (60 u'^3 + 3 |sigma''| u' u'') |d| and |v'''| = |p''''| <= (360 u'^4 + 6 60 u'^2 u'' + 3 |sigma''| u''^2)
+    |d|,
     for T = 3 s tolerances of 1.2e-8 m/s and 8.3e-8 m/s^2 (rounding adds ~1e-12).  Samples whose +-h flow
     reaches tau = 0 or T are left out (sigma''' jumps there).
     """
@@ -166,7 +171,14 @@ def _summaries(scenario, plant="pinocchio"):
     return {c: simulate(base.replace(controller=c)).summary() for c in ("pinv-vs", *NEW)}
 
 
-KEYS = ("peak_base_deflection_m", "residual_base_deflection_m", "max_tip_error_m", "rms_tip_error_m", "max_path_error_m", "max_joint_speed_rad_s")
+KEYS = (
+    "peak_base_deflection_m",
+    "residual_base_deflection_m",
+    "max_tip_error_m",
+    "rms_tip_error_m",
+    "max_path_error_m",
+    "max_joint_speed_rad_s",
+)
 
 
 def _meets_the_issue_targets(best, ref):

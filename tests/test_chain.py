@@ -14,19 +14,23 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import random_states
+from test_urdf import write_flex7_pose
 
 from flexbase.dynamics.chain import chain_forward, chain_params, chain_terms
-from flexbase.dynamics.pinocchio import (PinocchioModel, build_pinocchio, pinocchio_forward, pinocchio_terms,
-                                         set_orientation_origin)
+from flexbase.dynamics.pinocchio import (
+    PinocchioModel,
+    build_pinocchio,
+    pinocchio_forward,
+    pinocchio_terms,
+    set_orientation_origin,
+)
 from flexbase.errors import FlexbaseError
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.robots.model import paper_3r, planar_4r_xy
 from flexbase.robots.urdf import load_robot_toml
 from flexbase.structs import Terms
-
-from conftest import random_states
-from test_urdf import write_flex7_pose
 
 SHIPPED = sorted((Path(__file__).resolve().parents[1] / "src/flexbase/data/robots").glob("*.toml"))
 TILT7 = Path(__file__).parent / "data" / "tilt7.toml"
@@ -153,7 +157,9 @@ def test_unsupported_joints_and_armature_are_refused():
     model.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
     pm = PinocchioModel(model=model, data=model.createData(), tip_id=0, arm_root=1, k=0, n=3, m=3,
                         K_b=np.zeros((0, 0)), D_b=np.zeros((0, 0)), D_m=np.zeros(3))
-    with pytest.raises(FlexbaseError, match=r"^urdf: joint 'ball' is a Pinocchio JointModelSpherical; .*allowed: JointModelRX"):
+    with pytest.raises(
+        FlexbaseError, match=r"^urdf: joint 'ball' is a Pinocchio JointModelSpherical; .*allowed: JointModelRX"
+    ):
         chain_params(pm)
 
 

@@ -2,15 +2,14 @@
 
 import numpy as np
 import pytest
+from conftest import blocks, random_states, resolve
 
 from flexbase.controllers import CONTROLLERS, control_params
-from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.dynamics.linalg import adjugate, det_small
-from flexbase.robots.model import paper_3r
+from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.loop.simulate import make_control_step, position_error
+from flexbase.robots.model import paper_3r
 from flexbase.structs import LoopConfig
-
-from conftest import blocks, random_states, resolve
 
 THRESHOLD = 1e4
 G = 30.0
@@ -133,8 +132,19 @@ def test_torque_realises_the_commanded_tip_acceleration(name):
     step = make_control_step(pinocchio_terms, module.resolve, position_error, fixed_reference, False)
     params = control_params(module, G * np.eye(1), THRESHOLD)
     kp, kv = np.full(2, 2e4), np.full(2, 200.0)
-    cfg = LoopConfig(dt=1e-3, k=1, kp=kp, kv=kv, K_b=robot.K_b, D_b=robot.D_b, D_m=robot.D_m, tau_max=np.full(3, np.inf),
-                     qd_max=1e3, measured=False, noise=np.zeros((1, 2)))
+    cfg = LoopConfig(
+        dt=1e-3,
+        k=1,
+        kp=kp,
+        kv=kv,
+        K_b=robot.K_b,
+        D_b=robot.D_b,
+        D_m=robot.D_m,
+        tau_max=np.full(3, np.inf),
+        qd_max=1e3,
+        measured=False,
+        noise=np.zeros((1, 2)),
+    )
     for x in _nonsingular_states(robot, 5, seed=27):
         terms = pinocchio_terms(x, pm)
         ref = (terms.tip + 1e-3, np.array([0.1, -0.2]), np.array([0.5, 0.3]))

@@ -2,13 +2,12 @@
 
 import numpy as np
 import pytest
+from conftest import random_states
 
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
 from flexbase.plants.rk4 import make_rk4
 from flexbase.robots.model import paper_3r
-
-from conftest import random_states
 
 
 def test_mass_matrix_and_bias_match_mujoco(planar_robot):
@@ -31,7 +30,9 @@ def test_aba_agrees_with_mass_matrix_and_bias(planar_robot):
         a = pinocchio_forward(x, tau, pm)
         M, nle = pinocchio_terms(x, pm)[:2]
         nv = planar_robot.nv
-        passive = -np.concatenate([planar_robot.K_b @ x[:k] + planar_robot.D_b @ x[nv:nv + k], planar_robot.D_m * x[nv + k:]])
+        passive = -np.concatenate(
+            [planar_robot.K_b @ x[:k] + planar_robot.D_b @ x[nv : nv + k], planar_robot.D_m * x[nv + k :]]
+        )
         np.testing.assert_allclose(M @ a, passive + np.concatenate([np.zeros(k), tau]) - nle, atol=1e-9)
 
 
@@ -52,12 +53,16 @@ def test_jacobians_and_drifts_match_finite_differences(planar_robot):
         q, v = x[:nv], x[nv:]
         terms = lambda qq, vv=v: pinocchio_terms(np.concatenate([qq, vv]), pm)  # noqa: E731
         M, nle, Jt, Jtdv, tip, com, Jc, Jcdv = terms(q)
-        np.testing.assert_allclose(Jt, _fd(lambda qq: terms(qq)[4], q), atol=1e-7)
-        np.testing.assert_allclose(Jc, _fd(lambda qq: terms(qq)[5], q), atol=1e-7)
+        np.testing.assert_allclose(Jt, _fd(lambda qq, terms=terms: terms(qq)[4], q), atol=1e-7)
+        np.testing.assert_allclose(Jc, _fd(lambda qq, terms=terms: terms(qq)[5], q), atol=1e-7)
         # d/dt (J) v along the motion q(t) = q + t v
         # J'v = sum_l (dJ/dq_l v_l) v
-        np.testing.assert_allclose(Jtdv, np.einsum("ail,l,i->a", _fd(lambda qq: terms(qq)[2], q), v, v), atol=1e-6)
-        np.testing.assert_allclose(Jcdv, np.einsum("ail,l,i->a", _fd(lambda qq: terms(qq)[6], q), v, v), atol=1e-6)
+        np.testing.assert_allclose(
+            Jtdv, np.einsum("ail,l,i->a", _fd(lambda qq, terms=terms: terms(qq)[2], q), v, v), atol=1e-6
+        )
+        np.testing.assert_allclose(
+            Jcdv, np.einsum("ail,l,i->a", _fd(lambda qq, terms=terms: terms(qq)[6], q), v, v), atol=1e-6
+        )
 
 
 def test_bias_forces_match_lagrangian_finite_differences(planar_robot):
@@ -66,7 +71,7 @@ def test_bias_forces_match_lagrangian_finite_differences(planar_robot):
     nv = planar_robot.nv
     for x in random_states(planar_robot, 5, seed=5):
         q, v = x[:nv], x[nv:]
-        mass = lambda qq: pinocchio_terms(np.concatenate([qq, v]), pm)[0]  # noqa: E731
+        mass = lambda qq, v=v: pinocchio_terms(np.concatenate([qq, v]), pm)[0]  # noqa: E731
         dM = _fd(mass, q)  # (nv, nv, nv): dM[i, j, l] = dM_ij / dq_l
         Mdot_v = np.einsum("ijl,l,j->i", dM, v, v)
         grad_T = 0.5 * np.einsum("ijl,i,j->l", dM, v, v)
@@ -96,7 +101,9 @@ def _energy(robot, pm, x):
 
 def test_energy_conserved_without_damping_or_torque():
     robot = paper_3r()
-    undamped = type(robot)(name="undamped", k=1, n=3, task="position-2d", K_b=robot.K_b, D_b=0.0, D_m=0.0, planar=robot.planar)
+    undamped = type(robot)(
+        name="undamped", k=1, n=3, task="position-2d", K_b=robot.K_b, D_b=0.0, D_m=0.0, planar=robot.planar
+    )
     pm = build_pinocchio(undamped)
     step = make_rk4(pinocchio_forward, False)
     x = random_states(undamped, 1, seed=7)[0]

@@ -1,13 +1,12 @@
 """The compiled planar fast path equals Pinocchio to 1e-10, term by term and in closed loop."""
 
 import numpy as np
+from conftest import random_states
 
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.dynamics.planar import planar_forward, planar_params, planar_terms
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-
-from conftest import random_states
 
 NAMES = ("M", "nle", "Jt", "Jtdv", "tip", "com", "Jc", "Jcdv")
 

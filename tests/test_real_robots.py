@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import random_states
 
 from flexbase import cli
 from flexbase.dynamics.pinocchio import base_equilibrium, build_pinocchio, pinocchio_terms
@@ -20,8 +21,6 @@ from flexbase.loop.simulate import simulate
 from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
 from flexbase.robots.urdf import example_robot_data_urdf, load_robot_toml
 
-from conftest import random_states
-
 PANDA = example_robot_data_urdf("panda")
 REAL_SCENARIOS = ["panda-mount-line", "xarm7-mount-line"]
 PANDA_Q0 = [0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398]
@@ -29,15 +28,21 @@ PANDA_Q0 = [0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398]
 
 def write_panda(folder, mount=None, lock="panda_finger_joint1 = 0.02", extra="", urdf='"example-robot-data:panda"',
                 gravity="[0.0, 0.0, -9.81]"):
-    """A robot TOML of the unmodified Panda on a [mount] (default: x, z, ry with a coupled stiffness); returns its path."""
-    mount = mount if mount is not None else textwrap.dedent("""\
+    """A robot TOML of the unmodified Panda on a [mount] (default: x, z, ry with a coupled stiffness); returns its
+    path."""
+    mount = (
+        mount
+        if mount is not None
+        else textwrap.dedent("""\
         axes = ["x", "rz", "z", "ry"]
         mass = 12.0
         inertia = [[0.3, 0.01, 0.0], [0.01, 0.4, 0.02], [0.0, 0.02, 0.5]]
-        stiffness = [[8000.0, 100.0, 0.0, 0.0], [100.0, 3000.0, 0.0, 0.0], [0.0, 0.0, 9000.0, 0.0], [0.0, 0.0, 0.0, 2500.0]]
+        stiffness = [[8000.0, 100.0, 0.0, 0.0], [100.0, 3000.0, 0.0, 0.0],
+                     [0.0, 0.0, 9000.0, 0.0], [0.0, 0.0, 0.0, 2500.0]]
         damping = [5.0, 1.0, 5.0, 1.0]
         origin = [0.1, -0.2, 0.3, 0.1, -0.2, 0.3]
         """)
+    )
     text = (f'urdf = {urdf}\ntip_frame = "panda_hand_tcp"\ntask = "position-3d"\ngravity = {gravity}\n{extra}'
             f"[mount]\n{mount}\n[lock]\n{lock}\n")
     path = folder / "panda.toml"
@@ -47,18 +52,23 @@ def write_panda(folder, mount=None, lock="panda_finger_joint1 = 0.02", extra="",
 
 def write_scenario(folder, robot_file, displacement="[0.1, -0.1, 0.05]", duration=0.5, settle=0.3, extra=""):
     path = folder / "scenario.toml"
-    path.write_text(f'# test\nrobot = "{robot_file.name}"\ncontroller = "pinv"\nsettle = {settle}\n'
-                    f"[initial]\nq = {PANDA_Q0}\n{extra}[path]\ntype = \"line\"\ndisplacement = {displacement}\nduration = {duration}\n")
+    path.write_text(
+        f'# test\nrobot = "{robot_file.name}"\ncontroller = "pinv"\nsettle = {settle}\n'
+        f'[initial]\nq = {PANDA_Q0}\n{extra}[path]\ntype = "line"\ndisplacement = {displacement}\nduration = '
+        f'{duration}\n'
+    )
     return path
 
 
 def panda_with_hand_written_mount(folder):
-    """The same mount as :func:`write_panda`'s, written by hand as URDF joints under the Panda's root, as a [[base]] robot."""
+    """The same mount as :func:`write_panda`'s, written by hand as URDF joints under the Panda's root, as a [[base]]
+    robot."""
     root = ET.parse(PANDA).getroot()
     chain = """
       <link name="hw_world"/>
       <joint name="hw_x" type="prismatic"><parent link="hw_world"/><child link="hw_1"/>
-        <origin xyz="0.1 -0.2 0.3" rpy="0.1 -0.2 0.3"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+        <origin xyz="0.1 -0.2 0.3" rpy="0.1 -0.2 0.3"/><axis xyz="1 0 0"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
       <link name="hw_1"/>
       <joint name="hw_rz" type="continuous"><parent link="hw_1"/><child link="hw_2"/><axis xyz="0 0 1"/></joint>
       <link name="hw_2"/>
@@ -74,11 +84,21 @@ def panda_with_hand_written_mount(folder):
     for el in ET.fromstring(f"<robot>{chain}</robot>"):
         root.append(el)
     (folder / "panda_on_mount.urdf").write_text(ET.tostring(root, encoding="unicode"))
-    rows = ("[8000.0, 100.0, 0.0, 0.0]", "[100.0, 3000.0, 0.0, 0.0]", "[0.0, 0.0, 9000.0, 0.0]", "[0.0, 0.0, 0.0, 2500.0]")
-    text = ('urdf = "panda_on_mount.urdf"\ntip_frame = "panda_hand_tcp"\ntask = "position-3d"\ngravity = [0.0, 0.0, -9.81]\n'
-            + "".join(f'[[base]]\njoint = "hw_{j}"\nstiffness = {row}\ndamping = {d}\n'
-                      for j, row, d in zip(("x", "rz", "z", "ry"), rows, (5.0, 1.0, 5.0, 1.0)))
-            + "[lock]\npanda_finger_joint1 = 0.02\n")
+    rows = (
+        "[8000.0, 100.0, 0.0, 0.0]",
+        "[100.0, 3000.0, 0.0, 0.0]",
+        "[0.0, 0.0, 9000.0, 0.0]",
+        "[0.0, 0.0, 0.0, 2500.0]",
+    )
+    text = (
+        'urdf = "panda_on_mount.urdf"\ntip_frame = "panda_hand_tcp"\ntask = "position-3d"\ngravity = [0.0, 0.0, '
+        '-9.81]\n'
+        + "".join(
+            f'[[base]]\njoint = "hw_{j}"\nstiffness = {row}\ndamping = {d}\n'
+            for j, row, d in zip(("x", "rz", "z", "ry"), rows, (5.0, 1.0, 5.0, 1.0))
+        )
+        + "[lock]\npanda_finger_joint1 = 0.02\n"
+    )
     path = folder / "panda_hw.toml"
     path.write_text(text)
     return path
@@ -92,7 +112,10 @@ def test_mount_is_exactly_the_same_chain_written_as_urdf_joints(tmp_path):
     (tmp_path / "b").mkdir()
     mount = load_robot_toml(write_panda(tmp_path / "a"))
     hand = load_robot_toml(panda_with_hand_written_mount(tmp_path / "b"))
-    assert mount.base_joints == ("mount_x", "mount_rz", "mount_z", "mount_ry") and (mount.k, mount.n) == (hand.k, hand.n) == (4, 7)
+    assert mount.base_joints == ("mount_x", "mount_rz", "mount_z", "mount_ry") and (mount.k, mount.n) == (
+        hand.k,
+        hand.n,
+    ) == (4, 7)
     np.testing.assert_array_equal(mount.K_b, hand.K_b)
     pm, ph = build_pinocchio(mount), build_pinocchio(hand)
     kinds = [pm.model.joints[j].shortname() for j in range(1, 5)]
@@ -111,8 +134,14 @@ def test_mount_is_exactly_the_same_chain_written_as_urdf_joints(tmp_path):
 
 def test_mount_with_origin_full_inertia_and_rotations_matches_mujoco(tmp_path):
     """The generated chain as MuJoCo builds it (one platform body with k joints) against Pinocchio's (k bodies)."""
-    text = write_panda(tmp_path).read_text().replace("stiffness = [[8000.0, 100.0, 0.0, 0.0], [100.0, 3000.0, 0.0, 0.0]",
-                                                   "stiffness = [[8000.0, 0.0, 0.0, 0.0], [0.0, 3000.0, 0.0, 0.0]")
+    text = (
+        write_panda(tmp_path)
+        .read_text()
+        .replace(
+            "stiffness = [[8000.0, 100.0, 0.0, 0.0], [100.0, 3000.0, 0.0, 0.0]",
+            "stiffness = [[8000.0, 0.0, 0.0, 0.0], [0.0, 3000.0, 0.0, 0.0]",
+        )
+    )
     (tmp_path / "panda.toml").write_text(text)
     robot = load_robot_toml(tmp_path / "panda.toml")
     pm, mm = build_pinocchio(robot), build_mujoco(robot, 1e-3)
@@ -159,21 +188,36 @@ def test_locked_fingers_are_pinocchio_reduced_model(tmp_path):
 
 
 def test_every_moving_joint_off_the_tip_path_is_locked_at_lock_else_zero_else_nearest_limit(tmp_path):
-    """A head (limits exclude 0), a sensor arm (two joints) and a finger on a small arm: all locked, the chain is serial."""
+    """A head (limits exclude 0), a sensor arm (two joints) and a finger on a small arm: all locked, the chain is
+    serial."""
+
     def link(name):
         return (f'<link name="{name}"><inertial><origin xyz="0.1 0 0"/><mass value="1"/>'
                 f'<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>')
 
     def joint(name, parent, child, kind="revolute", lower=-3.0, upper=3.0, xyz="0.3 0 0", axis="0 0 1"):
-        return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-                f'<origin xyz="{xyz}"/><axis xyz="{axis}"/><limit lower="{lower}" upper="{upper}" effort="1" velocity="1"/></joint>')
+        return (
+            f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="{xyz}"/><axis xyz="{axis}"/><limit lower="{lower}" upper="{upper}" effort="1" '
+            'velocity="1"/></joint>'
+        )
 
     chain = [("j1", "base", "l1"), ("j2", "l1", "l2"), ("j3", "l2", "l3"), ("j4", "l3", "l4")]
-    urdf = ("<robot name='r'>" + link("base") + "".join(link(c) for _, _, c in chain) + link("head") + link("s1") + link("s2")
-            + link("finger") + "".join(joint(*c) for c in chain)
-            + joint("head_pan", "base", "head", lower=0.2, upper=1.0)
-            + joint("sensor_1", "l1", "s1") + joint("sensor_2", "s1", "s2", kind="prismatic", lower=-0.1, upper=-0.05)
-            + joint("finger", "l4", "finger", kind="continuous") + "</robot>")
+    urdf = (
+        "<robot name='r'>"
+        + link("base")
+        + "".join(link(c) for _, _, c in chain)
+        + link("head")
+        + link("s1")
+        + link("s2")
+        + link("finger")
+        + "".join(joint(*c) for c in chain)
+        + joint("head_pan", "base", "head", lower=0.2, upper=1.0)
+        + joint("sensor_1", "l1", "s1")
+        + joint("sensor_2", "s1", "s2", kind="prismatic", lower=-0.1, upper=-0.05)
+        + joint("finger", "l4", "finger", kind="continuous")
+        + "</robot>"
+    )
     (tmp_path / "r.urdf").write_text(urdf)
     (tmp_path / "r.toml").write_text('urdf = "r.urdf"\ntip_frame = "l4"\ntask = "position-2d"\n'
                                      '[mount]\naxes = ["x", "y"]\nmass = 3.0\ninertia = [0.1, 0.1, 0.1]\n'
@@ -197,8 +241,13 @@ def test_every_moving_joint_off_the_tip_path_is_locked_at_lock_else_zero_else_ne
 
 
 def test_run_prints_the_locked_joints_once_and_writes_them_to_the_summary(tmp_path, capsys):
-    scenario = write_scenario(tmp_path, write_panda(tmp_path, lock="panda_finger_joint1 = 0.03"), displacement="[0.02, 0.0, 0.0]",
-                              duration=0.2, settle=0.0)
+    scenario = write_scenario(
+        tmp_path,
+        write_panda(tmp_path, lock="panda_finger_joint1 = 0.03"),
+        displacement="[0.02, 0.0, 0.0]",
+        duration=0.2,
+        settle=0.0,
+    )
     assert cli.main(["run", str(scenario), "--no-plots", "--out", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
     assert out.count("locked joints") == 1 and "panda_finger_joint1 = 0.03" in out
@@ -267,7 +316,8 @@ def test_vibration_metrics_are_the_deflection_about_the_equilibrium(real_runs):
 
 @pytest.mark.parametrize("name", REAL_SCENARIOS)
 def test_equilibrium_is_mujocos_static_equilibrium(name):
-    """K_b xi_eq + MuJoCo's gravity force on the base rows = 0, arm at q0, everything at rest; and the start is there."""
+    """K_b xi_eq + MuJoCo's gravity force on the base rows = 0, arm at q0, everything at rest; and the start is
+    there."""
     scenario = load_scenario(name)
     robot = scenario.robot
     mm = build_mujoco(robot, 1e-3)
@@ -291,7 +341,9 @@ def test_panda_sags_on_its_vertical_spring_and_the_sag_is_not_vibration():
 
 @pytest.mark.parametrize("plant", ["pinocchio", "mujoco"])
 def test_zero_length_path_under_gravity_holds_still(plant):
-    scenario = load_scenario("panda-mount-line").replace(displacement=np.zeros(3), duration=1.0, settle=0.0, plant=plant)
+    scenario = load_scenario("panda-mount-line").replace(
+        displacement=np.zeros(3), duration=1.0, settle=0.0, plant=plant
+    )
     result = simulate(scenario)
     assert result.completed and result.t[-1] == pytest.approx(1.0)
     assert np.abs(result.xi - scenario.xi_eq).max() < 1e-9
@@ -313,24 +365,64 @@ def test_initial_xi_given_wins_and_a_new_q0_finds_a_new_equilibrium():
 # --- bad input: one line, exit 2, naming the field --------------------------------------------------------------
 
 BAD = [
-    ({"mount": 'axes = ["x", "w"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [1.0, 1.0]\ndamping = 0.0\n'},
-     "mount.axes: unknown axis 'w'; allowed: x, y, z, rx, ry, rz"),
-    ({"mount": 'axes = ["x", "x"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [1.0, 1.0]\ndamping = 0.0\n'},
-     r"mount.axes: each axis may appear once, got \['x', 'x'\]"),
-    ({"extra": '[[base]]\njoint = "panda_joint1"\nstiffness = 1.0\ndamping = 1.0\n'}, "mount: robot file panda.toml gives both"),
-    ({"mount": 'axes = ["x", "ry"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [1.0, 2.0, 3.0]\ndamping = 0.0\n'},
-     "mount.stiffness: must be a scalar, 2 values or a 2x2 matrix"),
-    ({"mount": 'axes = ["x", "ry"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [[1.0, 2.0], [2.0, 1.0]]\ndamping = 0.0\n'},
-     "mount.stiffness: must be positive"),
-    ({"mount": 'axes = ["x", "ry"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [[1.0, 0.5], [0.0, 1.0]]\ndamping = 0.0\n'},
-     "mount.stiffness: must be symmetric"),
-    ({"mount": 'axes = ["x"]\nmass = 1.0\ninertia = [0.1, 0.1]\nstiffness = 1.0\ndamping = 0.0\n'}, "mount.inertia: must be 3 principal"),
-    ({"mount": 'axes = ["x"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = 1.0\n'}, "mount.damping: required key is missing"),
-    ({"lock": "panda_gripper = 0.01"}, "lock.panda_gripper: not a moving joint of panda.urdf; allowed: panda_finger_joint1, panda_finger_joint2$"),
+    (
+        {"mount": 'axes = ["x", "w"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [1.0, 1.0]\ndamping = 0.0\n'},
+        "mount.axes: unknown axis 'w'; allowed: x, y, z, rx, ry, rz",
+    ),
+    (
+        {"mount": 'axes = ["x", "x"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [1.0, 1.0]\ndamping = 0.0\n'},
+        r"mount.axes: each axis may appear once, got \['x', 'x'\]",
+    ),
+    (
+        {"extra": '[[base]]\njoint = "panda_joint1"\nstiffness = 1.0\ndamping = 1.0\n'},
+        "mount: robot file panda.toml gives both",
+    ),
+    (
+        {
+            "mount": 'axes = ["x", "ry"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [1.0, 2.0, 3.0]\ndamping '
+                     '= 0.0\n'
+        },
+        "mount.stiffness: must be a scalar, 2 values or a 2x2 matrix",
+    ),
+    (
+        {
+            "mount": 'axes = ["x", "ry"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [[1.0, 2.0], [2.0, '
+                     '1.0]]\ndamping = 0.0\n'
+        },
+        "mount.stiffness: must be positive",
+    ),
+    (
+        {
+            "mount": 'axes = ["x", "ry"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = [[1.0, 0.5], [0.0, '
+                     '1.0]]\ndamping = 0.0\n'
+        },
+        "mount.stiffness: must be symmetric",
+    ),
+    (
+        {"mount": 'axes = ["x"]\nmass = 1.0\ninertia = [0.1, 0.1]\nstiffness = 1.0\ndamping = 0.0\n'},
+        "mount.inertia: must be 3 principal",
+    ),
+    (
+        {"mount": 'axes = ["x"]\nmass = 1.0\ninertia = [0.1, 0.1, 0.1]\nstiffness = 1.0\n'},
+        "mount.damping: required key is missing",
+    ),
+    (
+        {"lock": "panda_gripper = 0.01"},
+        "lock.panda_gripper: not a moving joint of panda.urdf; allowed: panda_finger_joint1, panda_finger_joint2$",
+    ),
     ({"lock": "panda_joint3 = 0.5"}, "lock.panda_joint3: is a base or arm joint"),
-    ({"urdf": '"example-robot-data:pandas"'}, "urdf: unknown example-robot-data robot 'pandas'; allowed: .*, panda, .*xarm7"),
-    ({"mount": 'axes = ["x", "y", "z", "ry"]\nmass = 12.0\ninertia = [0.3, 0.3, 0.5]\nstiffness = [8000.0, 8000.0, 8000.0, 1.0]\n'
-               "damping = 1.0\n"}, "initial.xi: .*stiffer mount"),
+    (
+        {"urdf": '"example-robot-data:pandas"'},
+        "urdf: unknown example-robot-data robot 'pandas'; allowed: .*, panda, .*xarm7",
+    ),
+    (
+        {
+            "mount": 'axes = ["x", "y", "z", "ry"]\nmass = 12.0\ninertia = [0.3, 0.3, 0.5]\nstiffness = [8000.0, '
+                     '8000.0, 8000.0, 1.0]\n'
+            "damping = 1.0\n"
+        },
+        "initial.xi: .*stiffer mount",
+    ),
 ]
 
 
@@ -358,7 +450,8 @@ def test_reproduce_reports_the_real_robots_on_both_plants(tmp_path):
 
 
 def test_controller_object_at_the_equilibrium_gives_the_arms_gravity_torques():
-    """At rest at xi_eq, q0 and t = 0 every controller's torque is the gravity load of the arm joints (Pinocchio's g)."""
+    """At rest at xi_eq, q0 and t = 0 every controller's torque is the gravity load of the arm joints (Pinocchio's
+    g)."""
     import flexbase
 
     scenario = load_scenario("panda-mount-line")

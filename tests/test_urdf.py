@@ -8,6 +8,7 @@ import textwrap
 import mujoco
 import numpy as np
 import pytest
+from conftest import random_states, resolve
 from scipy.linalg import null_space
 from scipy.spatial.transform import Rotation
 
@@ -15,12 +16,10 @@ from flexbase import cli
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
 from flexbase.errors import FlexbaseError
 from flexbase.files import shipped_files
-from flexbase.robots.model import load_robot
-from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
-from flexbase.robots.urdf import load_robot_toml, reach_of
 from flexbase.loop.scenario import builtin_scenarios, load_scenario
-
-from conftest import random_states, resolve
+from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
+from flexbase.robots.model import load_robot
+from flexbase.robots.urdf import load_robot_toml, reach_of
 
 SHIPPED_URDF_ROBOTS = sorted({load_scenario(name).robot.name for name in builtin_scenarios()
                               if load_scenario(name).robot.urdf is not None})
@@ -140,7 +139,8 @@ def _terms_along(pm, x, a, h):
 @pytest.mark.parametrize("robot_of", [lambda tmp: load_robot(SHIPPED_URDF_ROBOTS[0]),
                                       lambda tmp: load_robot_toml(write_flex7_pose(tmp))], ids=["flex7", "flex7-pose"])
 def test_arm_com_and_tip_rates_match_finite_differences(tmp_path, robot_of):
-    """Jc v = d com/dt and Jc a + Jcdv = d^2 com/dt^2; Jt v = d tip/dt and Jt a + Jtdv = d(Jt v)/dt (angular rows too)."""
+    """Jc v = d com/dt and Jc a + Jcdv = d^2 com/dt^2; Jt v = d tip/dt and Jt a + Jtdv = d(Jt v)/dt (angular rows
+    too)."""
     robot = robot_of(tmp_path)
     pm = build_pinocchio(robot)
     rng = np.random.default_rng(14)
@@ -153,8 +153,10 @@ def test_arm_com_and_tip_rates_match_finite_differences(tmp_path, robot_of):
         np.testing.assert_allclose(Jc @ v, (after[5] - before[5]) / (2 * h), rtol=0, atol=1e-7)
         np.testing.assert_allclose(Jc @ a + Jcdv, (after[5] - 2 * com + before[5]) / h**2, rtol=0, atol=1e-5)
         np.testing.assert_allclose(Jt[:3] @ v, (after[4][:3] - before[4][:3]) / (2 * h), rtol=0, atol=1e-7)
-        tip_rate = lambda terms, s: terms[2] @ (v + s * h * a)  # noqa: E731
-        np.testing.assert_allclose(Jt @ a + Jtdv, (tip_rate(after, 1.0) - tip_rate(before, -1.0)) / (2 * h), rtol=0, atol=1e-6)
+        tip_rate = lambda terms, s, v=v, a=a: terms[2] @ (v + s * h * a)  # noqa: E731
+        np.testing.assert_allclose(
+            Jt @ a + Jtdv, (tip_rate(after, 1.0) - tip_rate(before, -1.0)) / (2 * h), rtol=0, atol=1e-6
+        )
 
 
 def test_user_urdf_dynamics_match_mujoco(tmp_path):
@@ -189,11 +191,18 @@ def test_user_robot_with_k_below_n_minus_m_runs_on_both_plants(tmp_path):
 
 def test_user_robot_with_full_stiffness_matrix(tmp_path):
     """Rows of K_b in the [[base]] tables: the coupled spring acts in the Pinocchio plant; MuJoCo refuses it clearly."""
-    urdf = user_urdf().replace(
-        _joint("rail", "prismatic", "ground", "sled", axis="1 0 0"),
-        _joint("rail", "prismatic", "ground", "carriage", axis="1 0 0") + _joint("rail_y", "prismatic", "carriage", "sled", axis="0 1 0"),
-    ).replace('<link name="ground"/>', '<link name="ground"/>' + _link("carriage", 3.0, 0.0, 0.02))
-    write_user_robot(tmp_path, urdf, base=[('"rail"', "[800.0, 100.0]", "1.0"), ('"rail_y"', "[100.0, 600.0]", "[0.0, 1.0]")])
+    urdf = (
+        user_urdf()
+        .replace(
+            _joint("rail", "prismatic", "ground", "sled", axis="1 0 0"),
+            _joint("rail", "prismatic", "ground", "carriage", axis="1 0 0")
+            + _joint("rail_y", "prismatic", "carriage", "sled", axis="0 1 0"),
+        )
+        .replace('<link name="ground"/>', '<link name="ground"/>' + _link("carriage", 3.0, 0.0, 0.02))
+    )
+    write_user_robot(
+        tmp_path, urdf, base=[('"rail"', "[800.0, 100.0]", "1.0"), ('"rail_y"', "[100.0, 600.0]", "[0.0, 1.0]")]
+    )
     robot = load_robot_toml(tmp_path / "my_robot.toml")
     np.testing.assert_array_equal(robot.K_b, [[800.0, 100.0], [100.0, 600.0]])
     np.testing.assert_array_equal(robot.D_b, np.eye(2))
@@ -209,22 +218,58 @@ def _error(tmp_path, capsys, **kw) -> str:
     return err
 
 
-@pytest.mark.parametrize("urdf_kw, kw, expected", [
-    ({}, {"base": [('"rail_z"', "800.0", "1.0")]}, "base.joint: 'rail_z' is not a moving joint"),
-    ({}, {"base": [('"elbow"', "800.0", "1.0")]}, "base.joint: the base joints must be the first joints from the URDF root"),
-    ({}, {"tip_frame": '"pen"'}, "tip_frame: 'pen' is not a link or joint of my_arm.urdf; allowed: ground, sled, .*, pen_tip, rail, .*, pen_mount$"),
-    ({}, {"tip_frame": '"forearm"'}, r"task: position-2d needs more than 2 arm joints .* tip_frame 'forearm'\) are 2: shoulder_yaw, elbow$"),
-    ({"extra": _joint("loop", "fixed", "hand", "upper_arm")}, {}, "^flexbase: error: urdf: link 'upper_arm' is the child of joints .* closed chain"),
-    ({"drop_inertia": "forearm"}, {}, "zero or missing inertia"),
-    ({"extra": _link("camera") + _joint("float", "floating", "pen_tip", "camera")}, {}, "urdf: joint 'float' has type 'floating'; allowed: revolute, continuous, prismatic, fixed"),
-    ({"extra": _link("camera") + _joint("slide", "planar", "pen_tip", "camera")}, {}, "urdf: joint 'slide' has type 'planar'; allowed: "),
-    ({"elbow_axis": "0 0 0"}, {}, "urdf: joint 'elbow' has axis xyz='0 0 0'; allowed: three finite numbers, not all zero"),
-    ({}, {"task": '"position-3d"'}, "task: position-3d needs the tip to move in 3 directions"),
-    ({}, {"task": '"pose"'}, "task: pose needs more than 6 arm joints"),
-    ({}, {"base": [('"rail"', "[800.0, 1.0]", "1.0")]}, r"base\[0\].stiffness: must be a number or a list of 1 numbers"),
-    ({}, {"base": [('"rail"', "-5.0", "1.0")]}, "base.stiffness: must be positive"),
-    ({}, {"color": '"red"'}, "color: unknown key in robot file"),
-])
+@pytest.mark.parametrize(
+    "urdf_kw, kw, expected",
+    [
+        ({}, {"base": [('"rail_z"', "800.0", "1.0")]}, "base.joint: 'rail_z' is not a moving joint"),
+        (
+            {},
+            {"base": [('"elbow"', "800.0", "1.0")]},
+            "base.joint: the base joints must be the first joints from the URDF root",
+        ),
+        (
+            {},
+            {"tip_frame": '"pen"'},
+            "tip_frame: 'pen' is not a link or joint of my_arm.urdf; allowed: ground, sled, .*, pen_tip, rail, .*, "
+            "pen_mount$",
+        ),
+        (
+            {},
+            {"tip_frame": '"forearm"'},
+            r"task: position-2d needs more than 2 arm joints .* tip_frame 'forearm'\) are 2: shoulder_yaw, elbow$",
+        ),
+        (
+            {"extra": _joint("loop", "fixed", "hand", "upper_arm")},
+            {},
+            "^flexbase: error: urdf: link 'upper_arm' is the child of joints .* closed chain",
+        ),
+        ({"drop_inertia": "forearm"}, {}, "zero or missing inertia"),
+        (
+            {"extra": _link("camera") + _joint("float", "floating", "pen_tip", "camera")},
+            {},
+            "urdf: joint 'float' has type 'floating'; allowed: revolute, continuous, prismatic, fixed",
+        ),
+        (
+            {"extra": _link("camera") + _joint("slide", "planar", "pen_tip", "camera")},
+            {},
+            "urdf: joint 'slide' has type 'planar'; allowed: ",
+        ),
+        (
+            {"elbow_axis": "0 0 0"},
+            {},
+            "urdf: joint 'elbow' has axis xyz='0 0 0'; allowed: three finite numbers, not all zero",
+        ),
+        ({}, {"task": '"position-3d"'}, "task: position-3d needs the tip to move in 3 directions"),
+        ({}, {"task": '"pose"'}, "task: pose needs more than 6 arm joints"),
+        (
+            {},
+            {"base": [('"rail"', "[800.0, 1.0]", "1.0")]},
+            r"base\[0\].stiffness: must be a number or a list of 1 numbers",
+        ),
+        ({}, {"base": [('"rail"', "-5.0", "1.0")]}, "base.stiffness: must be positive"),
+        ({}, {"color": '"red"'}, "color: unknown key in robot file"),
+    ],
+)
 def test_robots_that_do_not_fit_fail_with_one_line(tmp_path, capsys, urdf_kw, kw, expected):
     err = _error(tmp_path, capsys, urdf=user_urdf(**urdf_kw), **kw)
     assert re.search(expected, err), err
@@ -249,7 +294,9 @@ def test_joint_damping_defaults_to_the_spec_value(tmp_path):
     """SPEC section 6: joint_damping = 0.05 N m s/rad when the robot TOML leaves it out."""
     write_user_robot(tmp_path)
     toml = tmp_path / "my_robot.toml"
-    toml.write_text("".join(line + "\n" for line in toml.read_text().splitlines() if not line.startswith("joint_damping")))
+    toml.write_text(
+        "".join(line + "\n" for line in toml.read_text().splitlines() if not line.startswith("joint_damping"))
+    )
     np.testing.assert_array_equal(load_robot_toml(toml).D_m, np.full(4, 0.05))
     mm = build_mujoco(load_robot_toml(toml), 1e-3)
     np.testing.assert_array_equal(mm.model.dof_damping[1:], np.full(4, 0.05))

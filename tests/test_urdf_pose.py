@@ -10,16 +10,15 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy.spatial.transform import Rotation
+from test_urdf import write_flex7_pose
 
 from flexbase import cli
-from flexbase.errors import FlexbaseError
 from flexbase.dynamics.linalg import exp3, log3
-from flexbase.plants.mujoco_plant import build_mujoco
-from flexbase.robots.urdf import load_robot_toml
+from flexbase.errors import FlexbaseError
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import pose_error
-
-from test_urdf import write_flex7_pose
+from flexbase.plants.mujoco_plant import build_mujoco
+from flexbase.robots.urdf import load_robot_toml
 
 Q0 = [0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0]
 TURN = [0.0, -0.2, -0.1, 0.3, -0.2, 0.4]  # m, then a rotation vector [rad] (|Phi| = 0.54 rad)
@@ -29,7 +28,12 @@ DURATION, SETTLE = 1.0, 0.2
 def _rotation_vectors(rng):
     axes = rng.normal(size=(40, 3))
     axes /= np.linalg.norm(axes, axis=1)[:, None]
-    angles = np.concatenate([[0.0, 1e-9, 1e-7, 1e-6, 1e-4, 0.3, 1.0, 2.0, 3.0, np.pi - 1e-3, np.pi - 1e-6, np.pi], rng.uniform(0, np.pi, 28)])
+    angles = np.concatenate(
+        [
+            [0.0, 1e-9, 1e-7, 1e-6, 1e-4, 0.3, 1.0, 2.0, 3.0, np.pi - 1e-3, np.pi - 1e-6, np.pi],
+            rng.uniform(0, np.pi, 28),
+        ]
+    )
     return axes * angles[:, None]
 
 
@@ -56,9 +60,11 @@ def test_pose_error_is_position_difference_and_rotation_from_actual_to_desired()
 def _scenario(folder, controller, displacement, name):
     robot = write_flex7_pose(folder)
     path = folder / f"{name}.toml"
-    path.write_text(f'# pose\nrobot = "{robot.name}"\ncontroller = "{controller}"\nsettle = {SETTLE}\n'
-                    f"[initial]\nq = {Q0}\n[path]\ntype = \"line\"\ndisplacement = {displacement}\nduration = {DURATION}\n"
-                    "[gains]\nb_b_threshold = 1.0e6\n")
+    path.write_text(
+        f'# pose\nrobot = "{robot.name}"\ncontroller = "{controller}"\nsettle = {SETTLE}\n'
+        f'[initial]\nq = {Q0}\n[path]\ntype = "line"\ndisplacement = {displacement}\nduration = {DURATION}\n'
+        "[gains]\nb_b_threshold = 1.0e6\n"
+    )
     return path
 
 
@@ -81,7 +87,10 @@ def runs(tmp_path_factory):
     for label, (controller, displacement, plant) in cases.items():
         scenario = _scenario(folder, controller, displacement, label)
         assert cli.main(["run", str(scenario), "--plant", plant, "--no-plots", "--out", str(folder / label)]) == 0
-        out[label] = (pd.read_csv(folder / label / "timeseries.csv"), np.array(displacement + [0.0] * (6 - len(displacement))))
+        out[label] = (
+            pd.read_csv(folder / label / "timeseries.csv"),
+            np.array(displacement + [0.0] * (6 - len(displacement))),
+        )
     return load_robot_toml(folder / "flex7_pose.toml"), out
 
 
@@ -118,12 +127,42 @@ def test_pose_task_tracks_a_line_with_a_turn(runs, label):
 
 
 def test_pose_csv_has_the_spec_columns_first_then_the_extras(runs):
-    """SPEC section 5's columns in its order (a 3-D task adds tip_z, tip_des_z), then arm_com_z/az, then the rotation vectors."""
+    """SPEC section 5's columns in its order (a 3-D task adds tip_z, tip_des_z), then arm_com_z/az, then the rotation
+    vectors."""
     robot, results = runs
     header = list(results["pinv-vs-pinocchio"][0].columns)
     k, n = robot.k, robot.n
-    spec = (["t"] + [f"{c}_{j}" for c, count in (("xi", k), ("vb", k), ("ab", k), ("q", n), ("dq", n), ("tau", n))
-                     for j in range(1, count + 1)]
-            + ["tip_x", "tip_y", "tip_z", "tip_des_x", "tip_des_y", "tip_des_z", "tip_err", "det_jvs", "b_b", "vs_active",
-               "arm_com_x", "arm_com_y", "arm_com_ax", "arm_com_ay"])
-    assert header == spec + ["arm_com_z", "arm_com_az", "tip_r1", "tip_r2", "tip_r3", "tip_des_r1", "tip_des_r2", "tip_des_r3"]
+    spec = (
+        ["t"]
+        + [
+            f"{c}_{j}"
+            for c, count in (("xi", k), ("vb", k), ("ab", k), ("q", n), ("dq", n), ("tau", n))
+            for j in range(1, count + 1)
+        ]
+        + [
+            "tip_x",
+            "tip_y",
+            "tip_z",
+            "tip_des_x",
+            "tip_des_y",
+            "tip_des_z",
+            "tip_err",
+            "det_jvs",
+            "b_b",
+            "vs_active",
+            "arm_com_x",
+            "arm_com_y",
+            "arm_com_ax",
+            "arm_com_ay",
+        ]
+    )
+    assert header == spec + [
+        "arm_com_z",
+        "arm_com_az",
+        "tip_r1",
+        "tip_r2",
+        "tip_r3",
+        "tip_des_r1",
+        "tip_des_r2",
+        "tip_des_r3",
+    ]

@@ -71,9 +71,19 @@ def browser(tmp_path_factory):
 
     options = webdriver.ChromeOptions()
     options.binary_location = str(CHROMIUM)
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
-                 "--disable-dev-shm-usage", "--window-size=1000,700", f"--user-data-dir={tmp_path_factory.mktemp('chromium')}"):
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--enable-unsafe-swiftshader",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--disable-dev-shm-usage",
+        "--window-size=1000,700",
+        f"--user-data-dir={tmp_path_factory.mktemp('chromium')}",
+    ):
         options.add_argument(flag)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
@@ -89,14 +99,18 @@ def _open(driver, page: Path) -> dict:
                                  "names: v.shapeNames, unresolved: v.unresolved};")
     log = driver.get_log("browser")
     # no error, and no warning but the software GL driver's own ("GPU stall due to ReadPixels")
-    assert not [e for e in log if e["level"] == "SEVERE" or (e["level"] == "WARNING" and e["source"] != "rendering")], log
+    assert not [e for e in log if e["level"] == "SEVERE" or (e["level"] == "WARNING" and e["source"] != "rendering")], (
+        log
+    )
     assert view is not None, "the page did not set window.flexbaseView"
     assert driver.execute_script("return performance.getEntriesByType('resource').length") == 0  # nothing fetched
     return view
 
 
 def _set(driver, i: int) -> tuple[float, list]:
-    return driver.execute_script(f"flexbaseView.setFrame({i}); return [flexbaseView.time(), flexbaseView.tipPosition()];")
+    return driver.execute_script(
+        f"flexbaseView.setFrame({i}); return [flexbaseView.time(), flexbaseView.tipPosition()];"
+    )
 
 
 def _row(cols, t: float) -> int:
@@ -109,8 +123,12 @@ def test_flex7_page_follows_the_run(flex7_run, browser, tmp_path):
     page, _ = write_view(flex7_run, tmp_path / "flex7.html", exaggerate=1.0)
     view = _open(browser, page)
     urdf = ET.parse(FLEX7.parent / "flex7.urdf").getroot()
-    visual = [l.get("name") for l in urdf.findall("link") if l.find("visual") is not None]
-    massive = [l.get("name") for l in urdf.findall("link") if l.find("inertial") is not None and l.get("name") not in visual]
+    visual = [link.get("name") for link in urdf.findall("link") if link.find("visual") is not None]
+    massive = [
+        link.get("name")
+        for link in urdf.findall("link")
+        if link.find("inertial") is not None and link.get("name") not in visual
+    ]
     assert view["meshCount"] == len(visual) + len(massive) == len(view["names"])  # every link drawn once
     assert view["meshFileCount"] == 0  # flex7's visuals are cylinders
     _, cols, _ = load_run(flex7_run)
@@ -132,7 +150,9 @@ def test_slider_play_and_screenshot(flex7_run, browser, tmp_path):
     robot, cols, _ = load_run(flex7_run)
     xi = np.column_stack([cols[f"xi_{j + 1}"] for j in range(robot.k)])
     shown = view["factor"] * np.linalg.norm(xi[:, :2], axis=1).max()  # flex7's mount translates in x, y
-    assert view["factor"] > 1 and SHOWN_SHARE / 2.5 < shown / reach_of(robot)[2] <= SHOWN_SHARE  # visible, not beyond the share
+    assert (
+        view["factor"] > 1 and SHOWN_SHARE / 2.5 < shown / reach_of(robot)[2] <= SHOWN_SHARE
+    )  # visible, not beyond the share
     assert f"\u00d7 {view['factor']:g}" in browser.find_element(By.ID, "factor").text
     link = view["names"].index("link_7_0")
     before = browser.execute_script(f"return flexbaseView.worldPosition({link})")
@@ -202,10 +222,12 @@ def mesh_robot_run(flex7_run, tmp_path_factory):
     vertices = np.array([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0, 0, 0.1]])
     triangles = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
     _write_stl(root / "meshpkg" / "meshes" / "a.stl", vertices, triangles)
-    (root / "meshpkg" / "meshes" / "b.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in vertices)
-                                                       + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in triangles))
+    (root / "meshpkg" / "meshes" / "b.obj").write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in vertices)
+        + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in triangles)
+    )
     tree = ET.parse(FLEX7.parent / "flex7.urdf")
-    links = {l.get("name"): l for l in tree.getroot().findall("link")}
+    links = {link.get("name"): link for link in tree.getroot().findall("link")}
     for name, filename, scale in (("link_1", "package://meshpkg/meshes/a.stl", "2 2 2"),
                                   ("link_2", "../meshes/b.obj", "1 1 1"), ("link_3", "package://nope/x.stl", "1 1 1")):
         geometry = links[name].find("visual/geometry")
@@ -249,7 +271,9 @@ def test_meshes_resolve_embed_and_fall_back(mesh_robot_run, browser, tmp_path):
         pin.framesForwardKinematics(pm.model, pm.data, q)
         for shape, link in ((stl, "link_1"), (obj, "link_2")):
             expected = pm.data.oMf[pm.model.getFrameId(link)].translation
-            assert np.allclose(browser.execute_script(f"return flexbaseView.worldPosition({shape})"), expected, atol=2e-6)
+            assert np.allclose(
+                browser.execute_script(f"return flexbaseView.worldPosition({shape})"), expected, atol=2e-6
+            )
 
 
 def test_real_robot_meshes_from_example_robot_data(browser, tmp_path_factory, tmp_path):
@@ -294,7 +318,9 @@ def test_inertia_box_has_the_links_inertia():
         rotation = pin.rpy.rpyToMatrix(0.3, -0.2, 1.1)
         got, axes = inertia_box(4.0, rotation @ inertia @ rotation.T, min_side=0.01)
         assert np.allclose(sorted(got), sorted(sides), atol=1e-12)
-        assert np.allclose(axes @ np.diag(got ** 2) @ axes.T, rotation @ np.diag(np.square(sides)) @ rotation.T, atol=1e-12)
+        assert np.allclose(
+            axes @ np.diag(got**2) @ axes.T, rotation @ np.diag(np.square(sides)) @ rotation.T, atol=1e-12
+        )
 
 
 def test_cli_writes_the_page(paper_run, capsys):

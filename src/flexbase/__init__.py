@@ -9,12 +9,23 @@ Quick start::
 
 from . import _jit  # noqa: F401  (first: sets numba's cache folder before any compiled function is defined)
 from .errors import FlexbaseError
-from .robots.model import PRESETS, PlanarChain, Robot, load_robot
+from .loop.controller import Controller
 from .loop.scenario import Scenario, load_scenario
 from .loop.simulate import SimulationResult, simulate
-from .loop.controller import Controller
 from .results.io import write_run
+from .robots.model import PRESETS, PlanarChain, Robot, load_robot
 
-__all__ = ["Controller", "FlexbaseError", "PRESETS", "PlanarChain", "Robot", "Scenario", "SimulationResult", "load_robot", "load_scenario",
-           "simulate", "write_run"]
+__all__ = [
+    "Controller",
+    "FlexbaseError",
+    "PRESETS",
+    "PlanarChain",
+    "Robot",
+    "Scenario",
+    "SimulationResult",
+    "load_robot",
+    "load_scenario",
+    "simulate",
+    "write_run",
+]
 __version__ = "0.1.0"

@@ -44,7 +44,11 @@ def named_or_path(spec: str | Path, field: str, folder: str) -> Path:
         return shipped[str(spec)]
     path = Path(spec)
     if path.is_dir():
-        raise FlexbaseError(f"{field}: {path} is a folder; allowed: {', '.join(sorted(shipped))} or a path to a .toml file")
+        raise FlexbaseError(
+            f"{field}: {path} is a folder; allowed: {', '.join(sorted(shipped))} or a path to a .toml file"
+        )
     if path.suffix != ".toml":
-        raise FlexbaseError(f"{field}: unknown {str(spec)!r}; allowed: {', '.join(sorted(shipped))} or a path to a .toml file")
+        raise FlexbaseError(
+            f"{field}: unknown {str(spec)!r}; allowed: {', '.join(sorted(shipped))} or a path to a .toml file"
+        )
     return path

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..results.io import check_out, prepare_dir, write_run
-from ..results.plots import comparison_figure
 from ..loop.scenario import load_scenario
 from ..loop.simulate import print_progress, simulate
+from ..results.io import check_out, prepare_dir, write_run
+from ..results.plots import comparison_figure
 
 SCENARIOS = ("paper-slow", "paper-fast")
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
@@ -103,28 +103,48 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         T = load_scenario(name).duration
         results, summaries = zip(*(run(name, ctrl) for ctrl in ctrls))
         comparison_figure(results, root / name / figure, f"{name}: {title} (T = {T:g} s)")
-        return [f"{heading} {name} (T = {T:g} s)", "", table(summaries, columns), "", f"![{caption}]({name}/{figure})", ""]
+        return [
+            f"{heading} {name} (T = {T:g} s)",
+            "",
+            table(summaries, columns),
+            "",
+            f"![{caption}]({name}/{figure})",
+            "",
+        ]
 
     for name in scenarios:
         lines += section(name, controllers, "base_deflection.png", "base deflection", "##", "base deflection", TABLE)
     if beyond:
-        lines += ["## Beyond the paper", "",
-                  "The methods of README \"Beyond the paper\" against the paper's pinv-vs, same plant, scenario and sampling.",
-                  "Distance from path: from the tip to the geometric line (the replanned timing changes when the tip is where).",
-                  ""]
+        lines += [
+            "## Beyond the paper",
+            "",
+            'The methods of README "Beyond the paper" against the paper\'s pinv-vs, same plant, scenario and sampling.',
+            "Distance from path: from the tip to the geometric line (the replanned timing changes when the tip is "
+            "where).",
+            "",
+        ]
         for name in scenarios:
             lines += section(name, beyond, "beyond_deflection.png", "beyond the paper", "###",
                              "base deflection, beyond the paper", BEYOND_TABLE)
     if real:
-        lines += ["## Real robots", "",
-                  "Unmodified example-robot-data arms on a declared elastic mount (`[mount]`, SPEC section 7), gravity on,",
-                  "started at the base's static equilibrium xi_eq; grippers locked.  Each scenario's controller on both plants.",
-                  "Vibration: the translational part of xi - xi_eq (the deflection includes the static sag).", ""]
+        lines += [
+            "## Real robots",
+            "",
+            "Unmodified example-robot-data arms on a declared elastic mount (`[mount]`, SPEC section 7), gravity on,",
+            "started at the base's static equilibrium xi_eq; grippers locked.  Each scenario's controller on both "
+            "plants.",
+            "Vibration: the translational part of xi - xi_eq (the deflection includes the static sag).",
+            "",
+        ]
         for name in real:
             scenario = load_scenario(name)
             results, summaries = zip(*(run(name, scenario.controller, plant) for plant in PLANTS))
-            comparison_figure(results, root / name / "vibration.png", f"{name}: base vibration (T = {scenario.duration:g} s)",
-                              vibration=True)
+            comparison_figure(
+                results,
+                root / name / "vibration.png",
+                f"{name}: base vibration (T = {scenario.duration:g} s)",
+                vibration=True,
+            )
             robot = scenario.robot
             locked = ", ".join(f"{j} = {v:g}" for j, v in robot.locked.items()) or "none"
             lines += [f"### {name} (T = {scenario.duration:g} s)", "",

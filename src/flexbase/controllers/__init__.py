@@ -8,7 +8,16 @@ from .base import control_params
 
 CONTROLLERS: dict[str, ModuleType] = {
     mod.NAME: mod
-    for mod in (pinv_vs, pinv, extended_jacobian, singularity_consistent, rns, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan)
+    for mod in (
+        pinv_vs,
+        pinv,
+        extended_jacobian,
+        singularity_consistent,
+        rns,
+        pinv_bvs,
+        pinv_bvs_sd,
+        pinv_bvs_sd_replan,
+    )
 }
 
 

@@ -13,9 +13,8 @@ when k < n - m), with b_b = 1 / vol(J_vs).
 import numpy as np
 from numba import njit
 
-from ..structs import ControlOutput
-
 from ..dynamics.linalg import extended_jacobian, mv
+from ..structs import ControlOutput
 
 NAME = "extended-jacobian"
 DESCRIPTION = "Square extended Jacobian J_vs = [J; H_bm] inverted (eq. 7); unbounded at algorithmic singularities"

@@ -8,8 +8,8 @@ the paper's closing remark on end-tip speed replanning.  The tip stays on
 the geometric path; its timing, and so the time of arrival, changes.
 """
 
-from .trajectory import warped_line as reference  # noqa: F401 (the reference this controller tracks)
 from .pinv_bvs_sd import GAINS, resolve  # noqa: F401
+from .trajectory import warped_line as reference  # noqa: F401 (the reference this controller tracks)
 
 NAME = "pinv-bvs-sd-replan"
 DESCRIPTION = "pinv-bvs-sd on a replanned tip timing: path rate slowed where det J_vs is near 0 (beyond the paper)"

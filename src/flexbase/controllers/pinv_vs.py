@@ -19,9 +19,8 @@ test: off while |b_b| exceeds the threshold, i.e. near a rank loss of H_bm P.
 import numpy as np
 from numba import njit
 
-from ..structs import ControlOutput
-
 from ..dynamics.linalg import extended_jacobian, mv, right_pinv
+from ..structs import ControlOutput
 
 NAME = "pinv-vs"
 DESCRIPTION = "Pseudoinverse tip tracking + switched vibration-suppression null-space term (the paper, eqs. 16-20)"

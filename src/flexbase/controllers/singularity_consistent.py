@@ -26,9 +26,8 @@ least-squares solution map), so that b adj -> X away from a rank loss and
 
 from numba import njit
 
-from ..structs import ControlOutput
-
 from ..dynamics.linalg import extended_jacobian, mv
+from ..structs import ControlOutput
 
 NAME = "singularity-consistent"
 DESCRIPTION = "b_m n_m + b_b n_b from the column-augmented Jacobian (eqs. 8-14), b = det/(det^2+eps^2) bounded"

@@ -28,7 +28,8 @@ def quintic(s):
 
 @njit(cache=True)
 def _on_line(p0, d, T, tau, tau_dot, tau_ddot):
-    """Point, velocity and acceleration of the quintic line at virtual time ``tau`` with rate ``tau_dot``, ``tau_ddot``."""
+    """Point, velocity and acceleration of the quintic line at virtual time ``tau`` with rate ``tau_dot``,
+    ``tau_ddot``."""
     sigma, ds, dds = quintic(tau / T)
     return p0 + sigma * d, (ds * tau_dot / T) * d, (dds * tau_dot * tau_dot / (T * T) + ds * tau_ddot / T) * d
 
@@ -114,7 +115,11 @@ def warped_line_reference(t, z, terms, k, params):
 
 def line(p0, displacement, duration, dt) -> tuple:
     """``(line_reference, params)``: the paper's quintic straight line from ``p0`` [m] over ``duration`` [s]."""
-    return line_reference, (np.asarray(p0, dtype=float).copy(), np.asarray(displacement, dtype=float).copy(), float(duration))
+    return line_reference, (
+        np.asarray(p0, dtype=float).copy(),
+        np.asarray(displacement, dtype=float).copy(),
+        float(duration),
+    )
 
 
 #: Coupling-warped timing (see :func:`warped_line_reference`): rho [-], f_min [-], omega [1/s], lag budget B [s];

@@ -6,8 +6,9 @@ call: ``terms(x, params) -> Terms`` and ``forward(x, tau, params) -> acc``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 
 @dataclass(frozen=True)

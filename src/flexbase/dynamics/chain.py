@@ -248,7 +248,9 @@ def _kinematics(x, p):
                 rw[i, c] = Rw[par, c, 0] * pp[i, 0] + Rw[par, c, 1] * pp[i, 1] + Rw[par, c, 2] * pp[i, 2]
                 pw[i, c] = pw[par, c]
                 for e in range(3):
-                    Rw[i, c, e] = Rw[par, c, 0] * PR[i, 0, e] + Rw[par, c, 1] * PR[i, 1, e] + Rw[par, c, 2] * PR[i, 2, e]
+                    Rw[i, c, e] = (
+                        Rw[par, c, 0] * PR[i, 0, e] + Rw[par, c, 1] * PR[i, 1, e] + Rw[par, c, 2] * PR[i, 2, e]
+                    )
             vx, vy, vz, ox, oy, oz = vw[par, 0], vw[par, 1], vw[par, 2], vw[par, 3], vw[par, 4], vw[par, 5]
             ax, ay, az, bx, by, bz = aw[par, 0], aw[par, 1], aw[par, 2], aw[par, 3], aw[par, 4], aw[par, 5]
         lx, ly, lz = axis[i, 0], axis[i, 1], axis[i, 2]

@@ -242,8 +242,11 @@ def base_equilibrium(pm: PinocchioModel, q0: np.ndarray, xi_start: np.ndarray | 
         if np.linalg.norm(residual) <= EQUILIBRIUM_TOLERANCE * (1.0 + np.linalg.norm(g)):
             if np.any(np.linalg.eigvalsh((stiffness + stiffness.T) / 2) <= 0):
                 raise FlexbaseError(
-                    f"initial.xi: the base's static equilibrium under gravity, xi = {np.round(xi, 6).tolist()}, is unstable "
-                    "(the mount is too soft to hold the arm at initial.q); allowed: a stiffer mount, or initial.xi given near a stable one")
+                    f"initial.xi: the base's static equilibrium under gravity, xi = {np.round(xi, 6).tolist()}, is "
+                    "unstable "
+                    "(the mount is too soft to hold the arm at initial.q); allowed: a stiffer mount, or initial.xi "
+                    "given near a stable one"
+                )
             return xi
         try:
             xi = xi - np.linalg.solve(stiffness, residual)

@@ -17,9 +17,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..robots.model import Robot
 from ..structs import Terms
 from .linalg import spd_solve
-from ..robots.model import Robot
 
 
 def planar_params(robot: Robot) -> tuple:

@@ -15,7 +15,6 @@ Given the states a simulation logged, ``step`` returns exactly the torques it ap
 from __future__ import annotations
 
 import numpy as np
-
 from numba import njit
 
 from .._jit import specialize
@@ -96,7 +95,7 @@ class Controller:
         self._setup(scenario)
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario) -> "Controller":
+    def from_scenario(cls, scenario: Scenario) -> Controller:
         """The controller ``scenario`` runs, with its robot, path, gains and control rate."""
         self = cls.__new__(cls)
         self._setup(scenario)
@@ -119,7 +118,9 @@ class Controller:
             self._model_p = (model.params,)
         else:
             named = hasattr(model.params, "_fields")
-            self._call = specialize(_call, True, control_step=step, model_params=type(model.params) if named else _as_tuple)
+            self._call = specialize(
+                _call, True, control_step=step, model_params=type(model.params) if named else _as_tuple
+            )
             self._model_p = tuple(model.params)
         self._ctrl_p = tuple(self._ctrl_p)
         self._cfg = loop_config(scenario, robot)

@@ -326,7 +326,8 @@ def control_law(scenario: Scenario, model, p0: np.ndarray):
 
 
 class _Interrupt:
-    """Within ``with _Interrupt() as flag``: Ctrl-C (SIGINT) sets ``flag.raised`` instead of raising (main thread only)."""
+    """Within ``with _Interrupt() as flag``: Ctrl-C (SIGINT) sets ``flag.raised`` instead of raising (main thread
+    only)."""
 
     def __enter__(self):
         self.raised = False
@@ -406,7 +407,9 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     with _Interrupt() as interrupt:
         while done < N and status == 0 and not interrupt.raised:
             start = time.perf_counter()
-            done, status, state = loop(done, min(N, done + chunk), state, cfg, model.params, plant.params, ctrl_p, ref_p, log)
+            done, status, state = loop(
+                done, min(N, done + chunk), state, cfg, model.params, plant.params, ctrl_p, ref_p, log
+            )
             wall += time.perf_counter() - start
             if progress is not None:
                 progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done

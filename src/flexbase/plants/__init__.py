@@ -10,8 +10,9 @@ builds either by name.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 #: The plant names of SPEC section 6.
 PLANTS = ("pinocchio", "mujoco")

@@ -25,7 +25,7 @@ def translational(result, about=None) -> np.ndarray:
 def sign_changes(t: np.ndarray, y: np.ndarray) -> list[float]:
     """Times where ``y`` changes sign, linearly interpolated between samples [s]."""
     s = np.sign(y)
-    idx = np.flatnonzero((s[:-1] * s[1:] < 0))
+    idx = np.flatnonzero(s[:-1] * s[1:] < 0)
     return [float(t[i] + (t[i + 1] - t[i]) * y[i] / (y[i] - y[i + 1])) for i in idx]
 
 

@@ -37,10 +37,25 @@ def run_figure(result, path: Path) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend()
     panels = [
-        (axes[0, 1], [(result.xi * 1e3, [f"xi_{j + 1}" for j in range(result.xi.shape[1])])], "base deflection [mm]", "(b) base deflection"),
+        (
+            axes[0, 1],
+            [(result.xi * 1e3, [f"xi_{j + 1}" for j in range(result.xi.shape[1])])],
+            "base deflection [mm]",
+            "(b) base deflection",
+        ),
         (axes[1, 0], [(result.arm_com_acc[:, :2], ["x", "y"])], "[m/s$^2$]", "(c) arm CoM acceleration"),
-        (axes[1, 1], [(result.dq, [f"dq_{j + 1}" for j in range(result.dq.shape[1])])], "[rad/s]", "(d) joint velocities"),
-        (axes[2, 0], [(result.det_jvs[:, None], ["det J_vs"])], "det J_vs", "(e) det J_vs (red: vibration suppression off)"),
+        (
+            axes[1, 1],
+            [(result.dq, [f"dq_{j + 1}" for j in range(result.dq.shape[1])])],
+            "[rad/s]",
+            "(d) joint velocities",
+        ),
+        (
+            axes[2, 0],
+            [(result.det_jvs[:, None], ["det J_vs"])],
+            "det J_vs",
+            "(e) det J_vs (red: vibration suppression off)",
+        ),
     ]
     for ax, series, ylabel, name in panels:
         for data, labels in series:
@@ -79,8 +94,11 @@ def comparison_figure(results, path: Path, title: str, vibration: bool = False) 
     if finished:  # keep the completed runs readable; a diverged one leaves the axis upwards
         ax.set_ylim(0.0, 1.4 * max(finished))
     ax.axvline(results[0].params["duration"], color="grey", ls=":", lw=1, label="path ends")
-    ax.set(xlabel="t [s]", ylabel="|base vibration| (about the equilibrium) [mm]" if vibration else "|base deflection| [mm]",
-           title=title)
+    ax.set(
+        xlabel="t [s]",
+        ylabel="|base vibration| (about the equilibrium) [mm]" if vibration else "|base deflection| [mm]",
+        title=title,
+    )
     ax.grid(alpha=0.3)
     ax.legend()
     fig.savefig(path, dpi=110)

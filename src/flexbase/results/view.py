@@ -134,10 +134,14 @@ def _link_inertias(root: ET.Element) -> dict[str, tuple[float, pin.SE3, np.ndarr
             continue
         mass = float(inertial.find("mass").get("value", 0))
         origin = inertial.find("origin")
-        xyz, rpy = (np.array(("0 0 0" if origin is None else origin.get(key, "0 0 0")).split(), float) for key in ("xyz", "rpy"))
+        xyz, rpy = (
+            np.array(("0 0 0" if origin is None else origin.get(key, "0 0 0")).split(), float) for key in ("xyz", "rpy")
+        )
         el = inertial.find("inertia")
         i = {key: 0.0 if el is None else float(el.get(key, 0)) for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-        inertia = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]])
+        inertia = np.array(
+            [[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]]
+        )
         if mass > 0:
             out[link.get("name")] = (mass, pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz), inertia)
     return out
@@ -205,8 +209,10 @@ def robot_geometry(robot, pm, reach: float) -> tuple[pin.GeometryModel, list[str
     try:
         gmodel = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL)
     except (RuntimeError, ValueError) as exc:
-        raise FlexbaseError(f"urdf: the visual geometry of {robot.urdf.name} cannot be read: {str(exc).splitlines()[0]}; "
-                            f"allowed: boxes, cylinders, spheres and {', '.join(MESH_SUFFIXES)} meshes") from None
+        raise FlexbaseError(
+            f"urdf: the visual geometry of {robot.urdf.name} cannot be read: {str(exc).splitlines()[0]}; "
+            f"allowed: boxes, cylinders, spheres and {', '.join(MESH_SUFFIXES)} meshes"
+        ) from None
     for obj in gmodel.geometryObjects:
         if not obj.overrideMaterial:
             obj.meshColor = np.array(VISUAL_COLOUR)
@@ -257,7 +263,9 @@ def _shape(obj: pin.GeometryObject) -> dict:
         out.update(kind="mesh", file=Path(obj.meshPath).name, vertices=_b64(geo.vertices(), "<f4"),
                    triangles=_b64(triangles, "<u4"))
     else:
-        raise FlexbaseError(f"urdf: visual {obj.name!r} has a {type(geo).__name__} shape; allowed: box, cylinder, sphere, mesh")
+        raise FlexbaseError(
+            f"urdf: visual {obj.name!r} has a {type(geo).__name__} shape; allowed: box, cylinder, sphere, mesh"
+        )
     return out
 
 
@@ -274,16 +282,22 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> dict:
     Returns
     -------
     data : dict
-        ``title``, ``robot`` (preset or TOML file name), ``factor``, ``equilibrium`` (k,), ``t`` (F,) [s], ``shapes`` (G dicts),
-        ``poses`` (base64 float32, (F, G, 7): position [m] and quaternion x y z w per shape), ``tipShown`` (F, 3) [m] (the tip of the
+        ``title``, ``robot`` (preset or TOML file name), ``factor``, ``equilibrium`` (k,), ``t`` (F,) [s], ``shapes``
+        (G dicts),
+        ``poses`` (base64 float32, (F, G, 7): position [m] and quaternion x y z w per shape), ``tipShown`` (F, 3) [m]
+        (the tip of the
         drawn, exaggerated arm), ``tip`` and ``tipDesired`` (F, 3) [m] as simulated, ``unresolved`` (the mesh
         file names that did not resolve).
     """
     if exaggerate is not None and not (np.isfinite(exaggerate) and exaggerate > 0):
-        raise FlexbaseError(f"--exaggerate: must be a finite number > 0 (1 shows the true deflection), got {exaggerate:g}")
+        raise FlexbaseError(
+            f"--exaggerate: must be a finite number > 0 (1 shows the true deflection), got {exaggerate:g}"
+        )
     robot, cols, summary = load_run(folder)
     scene = Scene(robot, cols)
-    rest = as_float_array("RESULT_DIR: summary.json base_equilibrium", summary.get("base_equilibrium", np.zeros(robot.k)), robot.k)
+    rest = as_float_array(
+        "RESULT_DIR: summary.json base_equilibrium", summary.get("base_equilibrium", np.zeros(robot.k)), robot.k
+    )
     factor = exaggeration(scene.xi - rest, robot, SHOWN_SHARE) if exaggerate is None else float(exaggerate)
     reach = reach_of(robot)[2]
     reach = reach if np.isfinite(reach) else 1.0
@@ -294,7 +308,9 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> dict:
     poses = np.zeros((len(frames), gmodel.ngeoms, 7))
     tip_shown = np.zeros((len(frames), 3))
     for row, i in enumerate(frames):
-        pin.framesForwardKinematics(pm.model, pm.data, np.concatenate([rest + factor * (scene.xi[i] - rest), scene.q[i]]))
+        pin.framesForwardKinematics(
+            pm.model, pm.data, np.concatenate([rest + factor * (scene.xi[i] - rest), scene.q[i]])
+        )
         pin.updateGeometryPlacements(pm.model, pm.data, gmodel, gdata)
         for g, placement in enumerate(gdata.oMg):
             poses[row, g] = pin.SE3ToXYZQUAT(placement)

@@ -159,18 +159,26 @@ class PlanarChain:
         if axes.shape[0] == 2 and abs(np.linalg.det(axes)) < 1e-6:
             raise FlexbaseError("base.axes: the two directions are parallel")
         object.__setattr__(self, "base_axes", axes)
-        object.__setattr__(self, "base_mass", float(check_finite_positive("base.mass", scalar("base.mass", self.base_mass))))
+        object.__setattr__(
+            self, "base_mass", float(check_finite_positive("base.mass", scalar("base.mass", self.base_mass)))
+        )
         lengths = check_finite_positive("links.lengths", self.link_lengths)
         n = lengths.size
         if lengths.ndim != 1 or n < 2:
             raise FlexbaseError("links.lengths: must list at least 2 links")
         object.__setattr__(self, "link_lengths", lengths)
-        object.__setattr__(self, "link_masses", check_finite_positive("links.masses", per_axis("links.masses", self.link_masses, n)))
+        object.__setattr__(
+            self, "link_masses", check_finite_positive("links.masses", per_axis("links.masses", self.link_masses, n))
+        )
         com = check_finite_positive("links.com", per_axis("links.com", self.link_com, n), allow_zero=True)
         if np.any(com > lengths):
             raise FlexbaseError("links.com: each centre of mass must lie on its link (0 <= com <= length)")
         object.__setattr__(self, "link_com", com)
-        object.__setattr__(self, "link_inertia", check_finite_positive("links.inertia", per_axis("links.inertia", self.link_inertia, n)))
+        object.__setattr__(
+            self,
+            "link_inertia",
+            check_finite_positive("links.inertia", per_axis("links.inertia", self.link_inertia, n)),
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,7 +210,9 @@ class Mount:
     def __post_init__(self):
         axes = self.axes
         if not isinstance(axes, (list, tuple)) or not 1 <= len(axes) <= 6 or not all(isinstance(a, str) for a in axes):
-            raise FlexbaseError(f"mount.axes: must be a list of 1 to 6 axis names, got {axes!r}; allowed: {', '.join(MOUNT_AXES)}")
+            raise FlexbaseError(
+                f"mount.axes: must be a list of 1 to 6 axis names, got {axes!r}; allowed: {', '.join(MOUNT_AXES)}"
+            )
         for a in axes:
             if a not in MOUNT_AXES:
                 raise FlexbaseError(f"mount.axes: unknown axis {a!r}; allowed: {', '.join(MOUNT_AXES)}")
@@ -214,7 +224,9 @@ class Mount:
         if inertia.shape == (3,):
             inertia = np.diag(inertia)
         if inertia.shape != (3, 3):
-            raise FlexbaseError(f"mount.inertia: must be 3 principal values or a 3x3 list [kg m^2], got shape {inertia.shape}")
+            raise FlexbaseError(
+                f"mount.inertia: must be 3 principal values or a 3x3 list [kg m^2], got shape {inertia.shape}"
+            )
         if not np.allclose(inertia, inertia.T) or np.any(np.linalg.eigvalsh(inertia) <= 0):
             raise FlexbaseError(f"mount.inertia: must be symmetric positive definite, got {inertia.tolist()}")
         object.__setattr__(self, "inertia", inertia)
@@ -286,7 +298,11 @@ class Robot:
         table = "base" if self.mount is None else "mount"  # where the robot file gives K_b and D_b
         object.__setattr__(self, "K_b", square_matrix(f"{table}.stiffness", self.K_b, self.k))
         object.__setattr__(self, "D_b", square_matrix(f"{table}.damping", self.D_b, self.k))
-        object.__setattr__(self, "D_m", check_finite_positive("joint_damping", per_axis("joint_damping", self.D_m, self.n), allow_zero=True))
+        object.__setattr__(
+            self,
+            "D_m",
+            check_finite_positive("joint_damping", per_axis("joint_damping", self.D_m, self.n), allow_zero=True),
+        )
         object.__setattr__(self, "gravity", as_float_array("gravity", self.gravity, 3))
         for label, mat in ((f"{table}.stiffness", self.K_b), (f"{table}.damping", self.D_b)):
             if not np.allclose(mat, mat.T):
@@ -294,9 +310,13 @@ class Robot:
         if np.any(np.linalg.eigvalsh(self.K_b) <= 0):
             raise FlexbaseError(f"{table}.stiffness: must be positive (definite), got " + str(self.K_b.tolist()))
         if np.any(np.linalg.eigvalsh(self.D_b) < 0):
-            raise FlexbaseError(f"{table}.damping: must be >= 0 (positive semi-definite), got " + str(self.D_b.tolist()))
+            raise FlexbaseError(
+                f"{table}.damping: must be >= 0 (positive semi-definite), got " + str(self.D_b.tolist())
+            )
         if self.n <= self.m:
-            raise FlexbaseError(f"task: {self.task} needs more than {self.m} arm joints for redundancy, the arm has {self.n}")
+            raise FlexbaseError(
+                f"task: {self.task} needs more than {self.m} arm joints for redundancy, the arm has {self.n}"
+            )
         if self.planar is not None and self.task != "position-2d":
             raise FlexbaseError("task: a planar chain supports only position-2d")
 
@@ -391,7 +411,10 @@ def load_robot(spec: str, relative_to: Path | None = None) -> Robot:
     if relative_to is not None and not path.is_absolute():
         path = relative_to / path
     if path.suffix != ".toml":
-        raise FlexbaseError(f"robot: unknown preset {spec!r}; allowed: {', '.join([*PRESETS, *sorted(shipped)])} or a path to a robot .toml")
+        raise FlexbaseError(
+            f"robot: unknown preset {spec!r}; allowed: {', '.join([*PRESETS, *sorted(shipped)])} or a path to a robot "
+            ".toml"
+        )
 
     return load_robot_toml(path)
 
