@@ -1,6 +1,7 @@
 """pinv-vs on paper-fast with a wrong, an identified and the true K_b as the controller's model (docs/identify.md).
 
-Run: ``PYTHONPATH=src .venv/bin/python benchmarks/identify_table.py [--out DIR]``; prints the Markdown of docs/identify.md.
+Run: ``PYTHONPATH=src .venv/bin/python benchmarks/identify_table.py [--out DIR]``; prints the Markdown of
+docs/identify.md.
 
 1. Identification experiment: paper-fast with ``pinv`` (no vibration suppression) and the base released from
    xi = 10 mm, logged with seeded Gaussian noise (NOISE, per column) and fitted by ``flexbase identify`` (the CLI,
@@ -36,7 +37,9 @@ def identification_log(path: Path) -> None:
     for name, values in result.columns().items():
         if name.split("_")[0] in NOISE:
             cols[name] = values + rng.normal(0.0, NOISE[name.split("_")[0]], values.shape)
-    np.savetxt(path, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+    np.savetxt(
+        path, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
+    )
 
 
 def main() -> None:
@@ -57,10 +60,15 @@ def main() -> None:
     models["identified"] = root / "identified.toml"
     models["true (paper-3r)"] = None
     scenario = load_scenario("paper-fast")
-    print(f"Identified from the log (noise std {NOISE}, seed {SEED}): K_b = {fit['stiffness'][0][0]:.2f} "
-          f"+- {fit['stiffness_std'][0][0]:.2f} N/m, D_b = {fit['damping'][0][0]:.3f} +- {fit['damping_std'][0][0]:.3f} "
-          f"N s/m (true: 500, 1.0); residual rms {fit['residual_rms']:.3g} N\n")
-    print("| controller model | K_b [N/m] | peak base deflection [mm] | residual base deflection [mm] | max tip error [mm] | completed |")
+    print(
+        f"Identified from the log (noise std {NOISE}, seed {SEED}): K_b = {fit['stiffness'][0][0]:.2f} "
+        f"+- {fit['stiffness_std'][0][0]:.2f} N/m, D_b = {fit['damping'][0][0]:.3f} +- {fit['damping_std'][0][0]:.3f} "
+        f"N s/m (true: 500, 1.0); residual rms {fit['residual_rms']:.3g} N\n"
+    )
+    print(
+        "| controller model | K_b [N/m] | peak base deflection [mm] | residual base deflection [mm] | max tip error "
+        "[mm] | completed |"
+    )
     print("|---|---|---|---|---|---|")
     from flexbase.robots.model import load_robot
 
@@ -70,8 +78,11 @@ def main() -> None:
             row = robustness(scenario, out, controllers=["pinv-vs"], samples=1, seed=SEED, model_error_pct=0.0,
                              workers=1, progress=False, plots=False, identified=identified).iloc[0]
         k_b = (identified or scenario.robot).K_b[0, 0]
-        print(f"| {label} | {k_b:.2f} | {row.peak_base_deflection_m * 1e3:.3f} | {row.residual_base_deflection_m * 1e3:.4f} | "
-              f"{row.max_tip_error_m * 1e3:.3f} | {bool(row.completed)} |")
+        print(
+            f"| {label} | {k_b:.2f} | {row.peak_base_deflection_m * 1e3:.3f} | "
+            f"{row.residual_base_deflection_m * 1e3:.4f} | "
+            f"{row.max_tip_error_m * 1e3:.3f} | {bool(row.completed)} |"
+        )
 
 
 if __name__ == "__main__":

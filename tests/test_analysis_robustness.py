@@ -1,4 +1,5 @@
-"""Robustness studies: reproducible from the seed, perturbations within their bounds, the nominal case equal to a plain run."""
+"""Robustness studies: reproducible from the seed, perturbations within their bounds, the nominal case equal to a plain
+run."""
 
 import numpy as np
 import pytest
@@ -6,9 +7,9 @@ import pytest
 from flexbase.analysis.robustness import perturb, plan, robustness
 from flexbase.cli import main
 from flexbase.errors import FlexbaseError
-from flexbase.robots.model import load_robot, paper_3r
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
+from flexbase.robots.model import load_robot, paper_3r
 
 
 def _short():
@@ -85,13 +86,16 @@ def test_bad_options_are_one_line_errors(tmp_path, capsys, argv, field):
 
 def test_model_error_is_reported_in_percent_as_typed(tmp_path, capsys):
     assert main(["robustness", "paper-slow", "--out", str(tmp_path / "r"), "--model-error", "200"]) == 2
-    assert capsys.readouterr().err.strip() == "flexbase: error: --model-error: must be a percentage in [0, 100), got 200"
+    assert (
+        capsys.readouterr().err.strip() == "flexbase: error: --model-error: must be a percentage in [0, 100), got 200"
+    )
     with pytest.raises(FlexbaseError, match=r"^--model-error: must be a single number"):
         plan(_short(), ["pinv"], 1, 0, [5.0, 10.0], None, 0.0, 0.0, None, None)
 
 
 def test_identified_model_is_the_controllers_and_the_plant_stays_true(tmp_path):
-    """--identified: the controller computes with the file's K_b (a wrong one tracks differently), the plant is the preset."""
+    """--identified: the controller computes with the file's K_b (a wrong one tracks differently), the plant is the
+    preset."""
     wrong = tmp_path / "wrong.toml"
     wrong.write_text('preset = "paper-3r"\n[[base]]\nstiffness = 350.0\ndamping = 1.0\n')
     tasks, _ = plan(_short(), ["pinv-vs"], 2, 0, 0.0, None, 0.0, 0.0, None, None, load_robot(str(wrong)))
@@ -99,7 +103,9 @@ def test_identified_model_is_the_controllers_and_the_plant_stays_true(tmp_path):
         assert task["controller_robot"].K_b[0, 0] == 350.0 and task["scenario"].robot.K_b[0, 0] == 500.0
     table = robustness(_short(), tmp_path / "r", controllers=["pinv-vs"], samples=1, model_error_pct=0.0, workers=1,
                        progress=False, plots=False, identified=load_robot(str(wrong)))
-    assert table.loc[0, "peak_base_deflection_m"] != pytest.approx(simulate(_short()).summary()["peak_base_deflection_m"], rel=1e-6)
+    assert table.loc[0, "peak_base_deflection_m"] != pytest.approx(
+        simulate(_short()).summary()["peak_base_deflection_m"], rel=1e-6
+    )
     assert main(["robustness", "paper-slow", "--out", str(tmp_path / "bad"), "--identified", "planar-4r-xy"]) == 2
     assert not (tmp_path / "bad").exists()
 

@@ -11,9 +11,9 @@ from flexbase.analysis.self_motion import nearest_configuration, self_motion, si
 from flexbase.analysis.singularity_map import joint_space_map, manifold_stats, singularity_map
 from flexbase.cli import main
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
-from flexbase.robots.model import paper_3r
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
+from flexbase.robots.model import paper_3r
 
 PAPER_Q = np.array([0.0, 0.5, 0.5])
 
@@ -46,7 +46,9 @@ def test_kinematic_singularities_are_the_stretched_and_folded_arm():
     frame = joint_space_map(robot, [0.3, 0.0, 0.0], resolution=37)
     jjt = frame["det_jjt"].to_numpy()
     singular = jjt <= 1e-12 * jjt.max()
-    analytic = np.isclose(np.abs(np.sin(frame["q_2"])), 0, atol=1e-9) & np.isclose(np.abs(np.sin(frame["q_3"])), 0, atol=1e-9)
+    analytic = np.isclose(np.abs(np.sin(frame["q_2"])), 0, atol=1e-9) & np.isclose(
+        np.abs(np.sin(frame["q_3"])), 0, atol=1e-9
+    )
     assert singular.sum() == 9  # (0 or +-pi)^2 on the closed grid
     np.testing.assert_array_equal(singular, analytic)
 
@@ -120,12 +122,22 @@ def test_paper_slow_crosses_the_mapped_singularity(tmp_path, capsys):
         pytest.fail("the run's configuration at the crossing is not on its tip's self-motion manifold")
 
 
-@pytest.mark.parametrize("option, value, most", [("--resolution", "0", 1441), ("--resolution", "1", 1441),
-                                                 ("--workspace-resolution", "1", 201), ("--workspace-resolution", "202", 201)])
+@pytest.mark.parametrize(
+    "option, value, most",
+    [
+        ("--resolution", "0", 1441),
+        ("--resolution", "1", 1441),
+        ("--workspace-resolution", "1", 201),
+        ("--workspace-resolution", "202", 201),
+    ],
+)
 def test_cli_rejects_grids_out_of_bounds(tmp_path, capsys, option, value, most):
     assert main(["singularity-map", option, value, "--out", str(tmp_path / "m")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == f"flexbase: error: {option}: must be a whole number of grid points per axis from 2 to {most}, got {value}"
+    assert (
+        err
+        == f"flexbase: error: {option}: must be a whole number of grid points per axis from 2 to {most}, got {value}"
+    )
     assert not (tmp_path / "m").exists()
 
 

@@ -130,7 +130,9 @@ def _copy_cases(reference, out) -> list[str]:
     spec, _, frame = reference
     (out / "cases").mkdir(parents=True)
     for case_id in frame.case_id:
-        (out / "cases" / f"{case_id}.json").write_text((Path(spec).parent / "out" / "cases" / f"{case_id}.json").read_text())
+        (out / "cases" / f"{case_id}.json").write_text(
+            (Path(spec).parent / "out" / "cases" / f"{case_id}.json").read_text()
+        )
     return list(frame.case_id)
 
 
@@ -158,7 +160,9 @@ def test_cases_stored_by_other_code_are_run_again(reference, tmp_path):
     ids = _copy_cases(reference, out)
     assert all(json.loads((out / "cases" / f"{i}.json").read_text())["source"] == source_hash() for i in ids)
     old = json.loads((out / "cases" / f"{ids[0]}.json").read_text())
-    (out / "cases" / f"{ids[0]}.json").write_text(json.dumps({**old, "source": "0123456789abcdef"}))  # edited code since
+    (out / "cases" / f"{ids[0]}.json").write_text(
+        json.dumps({**old, "source": "0123456789abcdef"})
+    )  # edited code since
     older = json.loads((out / "cases" / f"{ids[1]}.json").read_text())
     del older["source"]
     (out / "cases" / f"{ids[1]}.json").write_text(json.dumps(older))  # a record from before versions were stored
@@ -202,8 +206,10 @@ def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
     assert summary["skipped_already_stored"] == len(stored) and summary["run_now"] == len(frame) - len(stored)
     assert all((out / "cases" / name).read_text() == text for name, text in before.items())  # not run again
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
-    pd.testing.assert_frame_equal(_comparable(pd.read_csv(out / "table.csv", keep_default_na=False, na_values=[""])),
-                                  _comparable(pd.read_csv(Path(spec).parent / "out" / "table.csv", keep_default_na=False, na_values=[""])))
+    pd.testing.assert_frame_equal(
+        _comparable(pd.read_csv(out / "table.csv", keep_default_na=False, na_values=[""])),
+        _comparable(pd.read_csv(Path(spec).parent / "out" / "table.csv", keep_default_na=False, na_values=[""])),
+    )
 
 
 @pytest.mark.parametrize("content", [b"[]", b"\xff\xfe not utf-8", b'{"case_id": "x", "source": "y"}', b"{half"])
@@ -213,19 +219,27 @@ def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path, 
     first = _copy_cases(reference, out)[0]
     (out / "cases" / f"{first}.json").write_bytes(content)
     summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)
-    assert summary["rerun_unreadable"] == 1 and summary["run_now"] == 1 and summary["skipped_already_stored"] == len(frame) - 1
+    assert (
+        summary["rerun_unreadable"] == 1
+        and summary["run_now"] == 1
+        and summary["skipped_already_stored"] == len(frame) - 1
+    )
     assert json.loads((out / "cases" / f"{first}.json").read_text())["summary"]["completed"] is True
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
 
 
 def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
     """Two sweeps started together into one folder (threads of this process: flock locks conflict between them too)."""
-    spec = _write(tmp_path, TINY.replace("durations = [1.0]", "durations = [60.0]"))  # ~1 s per case: the sweeps overlap
+    spec = _write(
+        tmp_path, TINY.replace("durations = [1.0]", "durations = [60.0]")
+    )  # ~1 s per case: the sweeps overlap
     out = tmp_path / "out"
     sweep = load_sweep(spec)
     results = [{}, {}]
-    threads = [threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, workers=1, progress=False, plots=False)))
-               for r in results]
+    threads = [
+        threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, workers=1, progress=False, plots=False)))
+        for r in results
+    ]
     for t in threads:
         t.start()
     for t in threads:
@@ -251,10 +265,16 @@ def test_a_repeated_controller_runs_once(tmp_path):
     assert sweep.controllers == ("pinv-vs", "pinv")
 
 
-@pytest.mark.parametrize("edit, field", [
-    (("x = [0.55, 0.75, 3]", "x = [0.55, 0.75, 100001]"), "start.x: 100001 start points; allowed: at most 100000"),
-    (("y = [0.25, 0.35, 2]", "y = [0.25, 0.35, 40000]"), "start.x, start.y: 120000 start points; allowed: at most 100000"),
-])
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (("x = [0.55, 0.75, 3]", "x = [0.55, 0.75, 100001]"), "start.x: 100001 start points; allowed: at most 100000"),
+        (
+            ("y = [0.25, 0.35, 2]", "y = [0.25, 0.35, 40000]"),
+            "start.x, start.y: 120000 start points; allowed: at most 100000",
+        ),
+    ],
+)
 def test_sweep_grids_are_bounded(tmp_path, edit, field):
     with pytest.raises(FlexbaseError, match="^" + re.escape(field)):
         load_sweep(_write(tmp_path, TINY.replace(*edit)))
@@ -270,7 +290,9 @@ def cluster():
 
 def test_dask_local_cluster_gives_the_local_table(reference, cluster, tmp_path):
     spec, summary, frame = reference
-    got = run_sweep(load_sweep(spec), tmp_path / "out", scheduler=cluster.scheduler_address, progress=False, plots=False)
+    got = run_sweep(
+        load_sweep(spec), tmp_path / "out", scheduler=cluster.scheduler_address, progress=False, plots=False
+    )
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(tmp_path / "out" / "table.parquet")), _comparable(frame))
     assert got["shares"] == summary["shares"]
 
@@ -279,13 +301,18 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, clust
     from distributed import Client
 
     _, _, frame = reference
-    spec = _write(tmp_path, TINY.replace("durations = [1.0]", "durations = [1.0, 4.0]"))  # longer cases: killed mid-sweep
+    spec = _write(
+        tmp_path, TINY.replace("durations = [1.0]", "durations = [1.0, 4.0]")
+    )  # longer cases: killed mid-sweep
     out = tmp_path / "out"
     with Client(cluster.scheduler_address) as client:
         pids = list(client.run(os.getpid).values())
     result = {}
-    runner = threading.Thread(target=lambda: result.update(run_sweep(load_sweep(spec), out, scheduler=cluster.scheduler_address,
-                                                                     progress=False, plots=False)))
+    runner = threading.Thread(
+        target=lambda: result.update(
+            run_sweep(load_sweep(spec), out, scheduler=cluster.scheduler_address, progress=False, plots=False)
+        )
+    )
     runner.start()
     deadline = time.time() + 120
     while not list((out / "cases").glob("*.json")) and time.time() < deadline:

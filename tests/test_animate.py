@@ -51,7 +51,9 @@ def test_cli_writes_default_gif_and_still(run_dir, capsys):
     assert (run_dir / "animation.gif").is_file()
     out, err = capsys.readouterr()
     frames = int(out.split("(")[1].split()[0])
-    assert err.strip().splitlines()[-1].startswith(f"animate animation.gif: {frames}/{frames} done")  # progress on stderr
+    assert (
+        err.strip().splitlines()[-1].startswith(f"animate animation.gif: {frames}/{frames} done")
+    )  # progress on stderr
     assert cli.main(["animate", str(run_dir), "--at", "0.5"]) == 0
     with Image.open(run_dir / "still-0.5s.png") as im:
         assert np.asarray(im.convert("L")).std() > 5

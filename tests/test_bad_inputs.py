@@ -42,8 +42,10 @@ damping = 1.5
 
 
 def _link(name, mass=1.0, inertia=0.01):
-    return (f'<link name="{name}"><inertial><origin xyz="0.1 0 0"/><mass value="{mass}"/><inertia ixx="{inertia}" ixy="0" '
-            f'ixz="0" iyy="{inertia}" iyz="0" izz="{inertia}"/></inertial></link>')
+    return (
+        f'<link name="{name}"><inertial><origin xyz="0.1 0 0"/><mass value="{mass}"/><inertia ixx="{inertia}" ixy="0" '
+        f'ixz="0" iyy="{inertia}" iyz="0" izz="{inertia}"/></inertial></link>'
+    )
 
 
 def _urdf(mass="1.0", inertia="0.01", limit='<limit lower="-3" upper="3" effort="10" velocity="5"/>'):
@@ -55,7 +57,9 @@ def _urdf(mass="1.0", inertia="0.01", limit='<limit lower="-3" upper="3" effort=
     for i, (parent, xyz) in enumerate((("sled", "0 0 0"), ("l1", "0.4 0 0"), ("l2", "0.3 0 0")), start=1):
         joints.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>'
                       f'<origin xyz="{xyz}"/><axis xyz="0 0 1"/>{limit}</joint>')
-    joints.append('<joint name="tool" type="fixed"><parent link="l3"/><child link="tip"/><origin xyz="0.2 0 0"/></joint>')
+    joints.append(
+        '<joint name="tool" type="fixed"><parent link="l3"/><child link="tip"/><origin xyz="0.2 0 0"/></joint>'
+    )
     return f'<robot name="arm">{"".join(links)}<link name="tip"/>{"".join(joints)}</robot>'
 
 
@@ -64,63 +68,169 @@ def _robot_scenario(urdf: str) -> dict:
             .replace("[-1.0, 0.0]", "[-0.2, 0.0]")}
 
 
-BROKEN_CSV = "t,xi_1,vb_1,ab_1,q_1,q_2,q_3,tip_x,tip_y,tip_des_x,tip_des_y\n0,0,0,0,0,0.5,0.5,0.7,0.3,0.7,0.3\n0.001,0,0,0"
+BROKEN_CSV = (
+    "t,xi_1,vb_1,ab_1,q_1,q_2,q_3,tip_x,tip_y,tip_des_x,tip_des_y\n0,0,0,0,0,0.5,0.5,0.7,0.3,0.7,0.3\n0.001,0,0,0"
+)
 
 #: (id, files to write: name -> text or bytes, arguments ({tmp} is the folder), message pattern)
 ROWS = [
-    ("scenario-not-utf8", {"s.toml": PAPER.encode().replace(b"a user's", b"a user\xe9s")},
-     ["run", "{tmp}/s.toml"], r"scenario: .*s\.toml is not UTF-8 text \(byte 0xe9 at offset 8\)"),
-    ("robot-not-utf8", {"robot.toml": b"# \xff\n" + URDF_ROBOT.encode(), "s.toml": PAPER.replace('"paper-3r"', '"robot.toml"')},
-     ["run", "{tmp}/s.toml"], r"robot: .*robot\.toml is not UTF-8 text"),
-    ("sweep-not-utf8", {"w.toml": b"# \xfe\n" + SWEEP.encode()}, ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"],
-     r"sweep: .*w\.toml is not UTF-8 text"),
-    ("seed-negative", {"s.toml": PAPER + "[simulation]\nseed = -1\n"}, ["run", "{tmp}/s.toml"],
-     r"simulation\.seed: must be a whole number >= 0, got -1"),
-    ("robustness-seed-negative", {}, ["robustness", "paper-fast", "--seed", "-5", "--out", "{tmp}/out"],
-     r"--seed: must be a whole number >= 0, got -5"),
-    ("duration-1e308", {"s.toml": PAPER.replace("duration = 9.0", "duration = 1e308")}, ["run", "{tmp}/s.toml"],
-     r"control_rate: path\.duration \+ settle = 1e\+308 s at 1000 Hz is inf control steps; allowed: at most 1e\+09"),
-    ("duration-option-1e9", {}, ["run", "paper-fast", "--duration", "1e9"],
-     r"control_rate: path\.duration \+ settle = 1e\+09 s at 1000 Hz is 1e\+12 control steps; allowed: at most 1e\+09"),
-    ("control-rate-1e9", {"s.toml": PAPER.replace("[initial]", "control_rate = 1e9\n[initial]")}, ["run", "{tmp}/s.toml"],
-     r"control_rate: .* is 1\.2e\+10 control steps; allowed: at most 1e\+09"),
-    ("memory-budget", {}, ["run", "paper-fast", "--duration", "2000", "--max-memory", "100M"],
-     # 2003001 samples x (26 logged + 2 noise values + 2 x 25 CSV columns) x 8 bytes = 1.16 GiB (Scenario.memory_estimate's formula)
-     r"--max-memory: the run needs about 1\.16 GiB \(2003001 control samples, 2003001 logged\), above the budget of 0\.0977 GiB"),
+    (
+        "scenario-not-utf8",
+        {"s.toml": PAPER.encode().replace(b"a user's", b"a user\xe9s")},
+        ["run", "{tmp}/s.toml"],
+        r"scenario: .*s\.toml is not UTF-8 text \(byte 0xe9 at offset 8\)",
+    ),
+    (
+        "robot-not-utf8",
+        {"robot.toml": b"# \xff\n" + URDF_ROBOT.encode(), "s.toml": PAPER.replace('"paper-3r"', '"robot.toml"')},
+        ["run", "{tmp}/s.toml"],
+        r"robot: .*robot\.toml is not UTF-8 text",
+    ),
+    (
+        "sweep-not-utf8",
+        {"w.toml": b"# \xfe\n" + SWEEP.encode()},
+        ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"],
+        r"sweep: .*w\.toml is not UTF-8 text",
+    ),
+    (
+        "seed-negative",
+        {"s.toml": PAPER + "[simulation]\nseed = -1\n"},
+        ["run", "{tmp}/s.toml"],
+        r"simulation\.seed: must be a whole number >= 0, got -1",
+    ),
+    (
+        "robustness-seed-negative",
+        {},
+        ["robustness", "paper-fast", "--seed", "-5", "--out", "{tmp}/out"],
+        r"--seed: must be a whole number >= 0, got -5",
+    ),
+    (
+        "duration-1e308",
+        {"s.toml": PAPER.replace("duration = 9.0", "duration = 1e308")},
+        ["run", "{tmp}/s.toml"],
+        r"control_rate: path\.duration \+ settle = 1e\+308 s at 1000 Hz is inf control steps; allowed: at most 1e\+09",
+    ),
+    (
+        "duration-option-1e9",
+        {},
+        ["run", "paper-fast", "--duration", "1e9"],
+        r"control_rate: path\.duration \+ settle = 1e\+09 s at 1000 Hz is 1e\+12 control steps; allowed: at most "
+        r"1e\+09",
+    ),
+    (
+        "control-rate-1e9",
+        {"s.toml": PAPER.replace("[initial]", "control_rate = 1e9\n[initial]")},
+        ["run", "{tmp}/s.toml"],
+        r"control_rate: .* is 1\.2e\+10 control steps; allowed: at most 1e\+09",
+    ),
+    (
+        "memory-budget",
+        {},
+        ["run", "paper-fast", "--duration", "2000", "--max-memory", "100M"],
+        # 2003001 samples x (26 logged + 2 noise values + 2 x 25 CSV columns) x 8 bytes = 1.16 GiB
+        # (Scenario.memory_estimate's formula)
+        r"--max-memory: the run needs about 1\.16 GiB \(2003001 control samples, 2003001 logged\), above the budget of "
+        r"0\.0977 GiB",
+    ),
     ("max-memory-unreadable", {}, ["run", "paper-fast", "--max-memory", "lots"], r"--max-memory: cannot read 'lots'"),
-    ("log-rate-not-a-divisor", {"s.toml": PAPER + "[simulation]\nlog_rate = 3.0\n"}, ["run", "{tmp}/s.toml"],
-     r"simulation\.log_rate: must be > 0 Hz, divide control_rate = 1000 Hz a whole number of times"),
-    ("substeps-huge", {"s.toml": PAPER + "[simulation]\nsubsteps = 1000000\n"}, ["run", "{tmp}/s.toml"],
-     r"simulation\.substeps: must be a whole number from 1 to 1000, got 1000000"),
-    ("q-nested", {"s.toml": PAPER.replace("q = [0.0, 0.5, 0.5]", "q = [[0], [0.5], [0.5]]")}, ["run", "{tmp}/s.toml"],
-     r"initial\.q: must be a flat list of 3 numbers, got a nested list of shape \(3, 1\)"),
-    ("q-bools", {"s.toml": PAPER.replace("q = [0.0, 0.5, 0.5]", "q = [true, false, true]")}, ["run", "{tmp}/s.toml"],
-     r"initial\.q: must be a number or a list of numbers, not true/false"),
+    (
+        "log-rate-not-a-divisor",
+        {"s.toml": PAPER + "[simulation]\nlog_rate = 3.0\n"},
+        ["run", "{tmp}/s.toml"],
+        r"simulation\.log_rate: must be > 0 Hz, divide control_rate = 1000 Hz a whole number of times",
+    ),
+    (
+        "substeps-huge",
+        {"s.toml": PAPER + "[simulation]\nsubsteps = 1000000\n"},
+        ["run", "{tmp}/s.toml"],
+        r"simulation\.substeps: must be a whole number from 1 to 1000, got 1000000",
+    ),
+    (
+        "q-nested",
+        {"s.toml": PAPER.replace("q = [0.0, 0.5, 0.5]", "q = [[0], [0.5], [0.5]]")},
+        ["run", "{tmp}/s.toml"],
+        r"initial\.q: must be a flat list of 3 numbers, got a nested list of shape \(3, 1\)",
+    ),
+    (
+        "q-bools",
+        {"s.toml": PAPER.replace("q = [0.0, 0.5, 0.5]", "q = [true, false, true]")},
+        ["run", "{tmp}/s.toml"],
+        r"initial\.q: must be a number or a list of numbers, not true/false",
+    ),
     ("out-in-sys", {}, ["run", "paper-fast", "--out", "/sys/flexbase-x"], r"--out: cannot create /sys/flexbase-x"),
-    ("urdf-negative-inertia", _robot_scenario(_urdf(inertia="-0.01")), ["run", "{tmp}/s.toml"],
-     r"urdf: the link moved by joint 'j3' has a negative principal moment of inertia"),
-    ("urdf-negative-mass", _robot_scenario(_urdf(mass="-1.0")), ["run", "{tmp}/s.toml"],
-     r"urdf: the link moved by joint 'j3' has a negative mass"),
-    ("urdf-unparsable-value", _robot_scenario(_urdf(mass="heavy")), ["run", "{tmp}/s.toml"],
-     r"urdf: the link moved by joint 'j3' has zero or missing inertia"),
-    ("singularity-map-resolution", {}, ["singularity-map", "--resolution", "100000", "--out", "{tmp}/out"],
-     r"--resolution: must be a whole number of grid points per axis from 2 to 1441, got 100000"),
-    ("singularity-map-robot-mismatch", {}, ["singularity-map", "paper-3r", "--scenario", "planar-4r-xy", "--out", "{tmp}/out"],
-     r"--scenario: planar-4r-xy is written for robot planar-4r-xy \(k = 2, n = 4\), the map is of paper-3r \(k = 1, n = 3\)"),
-    ("sweep-grid-count", {"w.toml": SWEEP.replace("x = [0.55, 0.75, 3]", "x = [0.55, 0.75, 100000]")},
-     ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"], r"start\.x, start\.y: 200000 start points; allowed: at most 100000"),
-    ("sweep-workers-0", {"w.toml": SWEEP}, ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out", "--workers", "0"],
-     r"--workers: must be a whole number >= 1, got 0"),
-    ("robustness-control-rate-1e9", {}, ["robustness", "paper-fast", "--control-rates", "1e9", "--out", "{tmp}/out"],
-     r"control_rate: .* is 6e\+09 control steps; allowed: at most 1e\+09"),
-    ("animate-truncated-csv", {"run/timeseries.csv": BROKEN_CSV, "run/summary.json": '{"robot": "paper-3r"}'},
-     ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"], r"RESULT_DIR: .*timeseries\.csv cannot be read as the CSV flexbase run writes"),
-    ("animate-malformed-summary", {"run/timeseries.csv": BROKEN_CSV, "run/summary.json": '{"robot": "paper-3r"'},
-     ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"], r"RESULT_DIR: .*summary\.json is not valid JSON"),
-    ("animate-summary-not-an-object", {"run/timeseries.csv": BROKEN_CSV, "run/summary.json": "[]"},
-     ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"], r"RESULT_DIR: .*summary\.json holds list, not a JSON object"),
-    ("run-folder-without-settings", {"old/summary.json": '{"scenario": "paper-fast"}'}, ["run", "{tmp}/old"],
-     r"scenario: .*old/summary\.json has no settings"),
+    (
+        "urdf-negative-inertia",
+        _robot_scenario(_urdf(inertia="-0.01")),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: the link moved by joint 'j3' has a negative principal moment of inertia",
+    ),
+    (
+        "urdf-negative-mass",
+        _robot_scenario(_urdf(mass="-1.0")),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: the link moved by joint 'j3' has a negative mass",
+    ),
+    (
+        "urdf-unparsable-value",
+        _robot_scenario(_urdf(mass="heavy")),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: the link moved by joint 'j3' has zero or missing inertia",
+    ),
+    (
+        "singularity-map-resolution",
+        {},
+        ["singularity-map", "--resolution", "100000", "--out", "{tmp}/out"],
+        r"--resolution: must be a whole number of grid points per axis from 2 to 1441, got 100000",
+    ),
+    (
+        "singularity-map-robot-mismatch",
+        {},
+        ["singularity-map", "paper-3r", "--scenario", "planar-4r-xy", "--out", "{tmp}/out"],
+        r"--scenario: planar-4r-xy is written for robot planar-4r-xy \(k = 2, n = 4\), the map is of paper-3r \(k = 1, "
+        r"n = 3\)",
+    ),
+    (
+        "sweep-grid-count",
+        {"w.toml": SWEEP.replace("x = [0.55, 0.75, 3]", "x = [0.55, 0.75, 100000]")},
+        ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"],
+        r"start\.x, start\.y: 200000 start points; allowed: at most 100000",
+    ),
+    (
+        "sweep-workers-0",
+        {"w.toml": SWEEP},
+        ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out", "--workers", "0"],
+        r"--workers: must be a whole number >= 1, got 0",
+    ),
+    (
+        "robustness-control-rate-1e9",
+        {},
+        ["robustness", "paper-fast", "--control-rates", "1e9", "--out", "{tmp}/out"],
+        r"control_rate: .* is 6e\+09 control steps; allowed: at most 1e\+09",
+    ),
+    (
+        "animate-truncated-csv",
+        {"run/timeseries.csv": BROKEN_CSV, "run/summary.json": '{"robot": "paper-3r"}'},
+        ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"],
+        r"RESULT_DIR: .*timeseries\.csv cannot be read as the CSV flexbase run writes",
+    ),
+    (
+        "animate-malformed-summary",
+        {"run/timeseries.csv": BROKEN_CSV, "run/summary.json": '{"robot": "paper-3r"'},
+        ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"],
+        r"RESULT_DIR: .*summary\.json is not valid JSON",
+    ),
+    (
+        "animate-summary-not-an-object",
+        {"run/timeseries.csv": BROKEN_CSV, "run/summary.json": "[]"},
+        ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"],
+        r"RESULT_DIR: .*summary\.json holds list, not a JSON object",
+    ),
+    (
+        "run-folder-without-settings",
+        {"old/summary.json": '{"scenario": "paper-fast"}'},
+        ["run", "{tmp}/old"],
+        r"scenario: .*old/summary\.json has no settings",
+    ),
 ]
 
 

@@ -39,7 +39,9 @@ def noisy_log(result, seed, with_vb=False):
 
 def gravity_flex7(folder: Path) -> Path:
     """flex7 with gravity on (its tilt axes then carry the arm's weight)."""
-    text = FLEX7.read_text().replace('urdf = "flex7.urdf"', f'urdf = "{FLEX7.with_suffix(".urdf")}"\ngravity = [0.0, 0.0, -9.81]')
+    text = FLEX7.read_text().replace(
+        'urdf = "flex7.urdf"', f'urdf = "{FLEX7.with_suffix(".urdf")}"\ngravity = [0.0, 0.0, -9.81]'
+    )
     path = folder / "flex7-gravity.toml"
     path.write_text(text)
     return path
@@ -47,15 +49,18 @@ def gravity_flex7(folder: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """Identification experiments: the base released from a deflection while the arm moves (pinv: no damping by the arm)."""
+    """Identification experiments: the base released from a deflection while the arm moves (pinv: no damping by the
+    arm)."""
     coupled = replace(planar_4r_xy(), K_b=[[500.0, 150.0], [150.0, 800.0]], D_b=[[1.0, 0.2], [0.2, 1.5]])
     g7 = load_robot(str(gravity_flex7(tmp_path_factory.mktemp("g7"))))
     specs = {
         "paper-3r": load_scenario("paper-fast").replace(controller="pinv", xi0=[0.01]),
-        "planar-4r-xy-coupled": load_scenario("planar-4r-xy").replace(robot=coupled, controller="pinv", xi0=[0.01, -0.01],
-                                                                     duration=3.0, settle=3.0),
-        "flex7-gravity": load_scenario("flex7-line").replace(robot=g7, controller="pinv", xi0=[0.005, -0.005, 0.005, -0.005],
-                                                            settle=2.0),
+        "planar-4r-xy-coupled": load_scenario("planar-4r-xy").replace(
+            robot=coupled, controller="pinv", xi0=[0.01, -0.01], duration=3.0, settle=3.0
+        ),
+        "flex7-gravity": load_scenario("flex7-line").replace(
+            robot=g7, controller="pinv", xi0=[0.005, -0.005, 0.005, -0.005], settle=2.0
+        ),
     }
     out = {}
     for name, scenario in specs.items():
@@ -91,11 +96,15 @@ def test_diagonal_fit_and_cli_json_and_out(runs, tmp_path):
     _, result = runs["paper-3r"]
     log = tmp_path / "log.csv"
     cols = noisy_log(result, 0)
-    np.savetxt(log, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+    np.savetxt(
+        log, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
+    )
     out = tmp_path / "identified.toml"
     assert main(["identify", str(log), "--robot", "paper-3r", "--json", "--diagonal", "--out", str(out)]) == 0
     identified = load_robot(str(out))
-    assert identified.K_b[0, 0] == pytest.approx(500.0, rel=0.03) and identified.D_b[0, 0] == pytest.approx(1.0, rel=0.2)
+    assert identified.K_b[0, 0] == pytest.approx(500.0, rel=0.03) and identified.D_b[0, 0] == pytest.approx(
+        1.0, rel=0.2
+    )
     assert identified.planar is not None and identified.n == 3  # the preset's arm, with the identified mount
 
 
@@ -103,7 +112,9 @@ def test_json_keys_exact(runs, tmp_path, capsys):
     _, result = runs["planar-4r-xy-coupled"]
     cols = noisy_log(result, 1)
     log = tmp_path / "log.csv"
-    np.savetxt(log, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+    np.savetxt(
+        log, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
+    )
     capsys.readouterr()
     robot_file = tmp_path / "coupled.toml"  # the plant's coupled mount, as a robot file (the values are not used)
     robot_file.write_text('preset = "planar-4r-xy"\n[[base]]\nstiffness = [500.0, 150.0]\ndamping = [1.0, 0.2]\n'
@@ -116,7 +127,9 @@ def test_json_keys_exact(runs, tmp_path, capsys):
 
 
 def _write(path, cols):
-    np.savetxt(path, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+    np.savetxt(
+        path, np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
+    )
 
 
 def still_log(robot, seed=0, rows=4000):
@@ -136,7 +149,12 @@ def test_no_excitation_refused(preset, tmp_path, capsys):
     _write(log, still_log(robot))
     assert main(["identify", str(log), "--robot", preset, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert "not enough excitation" in err and "condition number" in err and "stiffness[" in err and len(err.splitlines()) == 1
+    assert (
+        "not enough excitation" in err
+        and "condition number" in err
+        and "stiffness[" in err
+        and len(err.splitlines()) == 1
+    )
     assert not out.exists()
 
 

@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 
 from flexbase.errors import FlexbaseError
-from flexbase.robots.model import PlanarChain, Robot, load_robot, paper_3r
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
+from flexbase.robots.model import PlanarChain, Robot, load_robot, paper_3r
 
 PAPER = """robot = "paper-3r"
 [initial]
@@ -53,7 +53,9 @@ def test_bad_robot_parameters_name_the_field(field, changes):
         chain(**changes)
 
 
-@pytest.mark.parametrize("K_b, field", [(0.0, "base.stiffness"), (-500.0, "base.stiffness"), (float("inf"), "base.stiffness")])
+@pytest.mark.parametrize(
+    "K_b, field", [(0.0, "base.stiffness"), (-500.0, "base.stiffness"), (float("inf"), "base.stiffness")]
+)
 def test_bad_stiffness(K_b, field):
     with pytest.raises(FlexbaseError, match=field):
         Robot(name="r", k=1, n=3, task="position-2d", K_b=K_b, D_b=1.0, D_m=0.05, planar=chain())
@@ -64,24 +66,36 @@ def test_unknown_preset():
         load_robot("paper-4r")
 
 
-@pytest.mark.parametrize("text, pattern", [
-    (PAPER.replace("q = [0.0, 0.5, 0.5]", "q = [0.0, 0.5]"), r"initial\.q: must have 3 values, got 2"),
-    (PAPER + "[gains]\nkp = nan\n", r"gains\.kp: must be finite"),
-    (PAPER.replace("[-1.0, 0.0]", "[-1.0, inf]"), r"path\.displacement: must be finite"),
-    (PAPER.replace("duration = 9.0", "duration = 0.0"), r"path\.duration: must be > 0"),
-    (PAPER + "colour = 'red'\n", r"colour: unknown key"),
-    (PAPER + "[gains]\nk_p = 1.0\n", r"gains\.k_p: unknown key; allowed: kp, kv, g_b, b_b_threshold"),
-    (PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\ncontroller = "pid"'), r"controller: unknown 'pid'; allowed: pinv-vs"),
-    (PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\nplant = "bullet"'), r"plant: unknown 'bullet'; allowed: pinocchio, mujoco"),
-    (PAPER.replace("duration = 9.0\n", ""), r"path\.duration: required key is missing"),
-    (PAPER.replace('robot = "paper-3r"', 'robot = "nope"'), r"robot: unknown preset 'nope'"),
-    (PAPER + "[gains]\ng_b = [1.0, 2.0]\n", r"gains\.g_b: must be a scalar, 1 values or a 1x1 matrix"),
-    (PAPER.replace("duration = 9.0", "duration = [9.0, 3.0]"), r"path\.duration: must be a single number"),
-    (PAPER + "[simulation]\nsubsteps = true\n", r"simulation\.substeps: must be a whole number from 1 to 1000"),
-    (PAPER + "[simulation]\nseed = 1.5\n", r"simulation\.seed: must be a whole number"),
-    (PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\ncontrol_rate = 0.1'), r"control_rate: 0\.1 Hz must give"),
-    (PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\nsettle = 0.0005'), r"whole number of steps"),
-])
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        (PAPER.replace("q = [0.0, 0.5, 0.5]", "q = [0.0, 0.5]"), r"initial\.q: must have 3 values, got 2"),
+        (PAPER + "[gains]\nkp = nan\n", r"gains\.kp: must be finite"),
+        (PAPER.replace("[-1.0, 0.0]", "[-1.0, inf]"), r"path\.displacement: must be finite"),
+        (PAPER.replace("duration = 9.0", "duration = 0.0"), r"path\.duration: must be > 0"),
+        (PAPER + "colour = 'red'\n", r"colour: unknown key"),
+        (PAPER + "[gains]\nk_p = 1.0\n", r"gains\.k_p: unknown key; allowed: kp, kv, g_b, b_b_threshold"),
+        (
+            PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\ncontroller = "pid"'),
+            r"controller: unknown 'pid'; allowed: pinv-vs",
+        ),
+        (
+            PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\nplant = "bullet"'),
+            r"plant: unknown 'bullet'; allowed: pinocchio, mujoco",
+        ),
+        (PAPER.replace("duration = 9.0\n", ""), r"path\.duration: required key is missing"),
+        (PAPER.replace('robot = "paper-3r"', 'robot = "nope"'), r"robot: unknown preset 'nope'"),
+        (PAPER + "[gains]\ng_b = [1.0, 2.0]\n", r"gains\.g_b: must be a scalar, 1 values or a 1x1 matrix"),
+        (PAPER.replace("duration = 9.0", "duration = [9.0, 3.0]"), r"path\.duration: must be a single number"),
+        (PAPER + "[simulation]\nsubsteps = true\n", r"simulation\.substeps: must be a whole number from 1 to 1000"),
+        (PAPER + "[simulation]\nseed = 1.5\n", r"simulation\.seed: must be a whole number"),
+        (
+            PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\ncontrol_rate = 0.1'),
+            r"control_rate: 0\.1 Hz must give",
+        ),
+        (PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\nsettle = 0.0005'), r"whole number of steps"),
+    ],
+)
 def test_bad_scenario_files(tmp_path, text, pattern):
     with pytest.raises(FlexbaseError, match=pattern):
         load_scenario(write(tmp_path, text))
@@ -110,7 +124,11 @@ def test_cli_errors_are_one_line_without_traceback(tmp_path):
         assert "Traceback" not in proc.stderr
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("flexbase: error: "), proc.stderr
-    for args in (["run", "paper-slow", "--controller", "pid"], ["run", "paper-slow", "--duration", "abc"], ["list", "--xml"]):
+    for args in (
+        ["run", "paper-slow", "--controller", "pid"],
+        ["run", "paper-slow", "--duration", "abc"],
+        ["list", "--xml"],
+    ):
         proc = cli(*args)  # argparse's own checks: one line too
         assert proc.returncode == 2 and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr

@@ -9,11 +9,11 @@ import signal
 import subprocess
 import sys
 import time
-import tomllib
 
 import numpy as np
 import pandas as pd
 import pytest
+import tomllib
 
 import flexbase
 from flexbase.cli import main
@@ -50,7 +50,12 @@ def test_settings_say_the_scenario_file_and_rerunning_a_folder_reproduces_it(tmp
         assert settings[key] == toml[key]
     for table in ("initial", "path"):
         assert settings[table] == {**toml[table], **SPEC_DEFAULTS.get(table, {})}
-    assert settings["gains"] == {"kp": [20000.0, 20000.0], "kv": [200.0, 200.0], "g_b": [[30.0]], "b_b_threshold": 1.0e4}
+    assert settings["gains"] == {
+        "kp": [20000.0, 20000.0],
+        "kv": [200.0, 200.0],
+        "g_b": [[30.0]],
+        "b_b_threshold": 1.0e4,
+    }
     assert settings["simulation"] == SPEC_DEFAULTS["simulation"]
     assert (first / "figure.png").exists()
     before = (first / "timeseries.csv").read_bytes()
@@ -73,8 +78,10 @@ def test_a_second_writer_is_refused_and_changes_nothing(tmp_path, capsys, fast):
     finally:
         os.close(fd)
     err = capsys.readouterr().err.strip()
-    assert err == (f"flexbase: error: --out: {out} is being written by another flexbase process (it holds {out / io.LOCK}); "
-                   "allowed: wait for it to finish, or another folder")
+    assert err == (
+        f"flexbase: error: --out: {out} is being written by another flexbase process (it holds {out / io.LOCK}); "
+        "allowed: wait for it to finish, or another folder"
+    )
     assert _files(out) == before
 
 
@@ -156,7 +163,8 @@ def test_log_rate_keeps_every_nth_control_sample(fast):
 
 
 def test_warnings_go_to_the_summary_and_stderr(tmp_path, capsys):
-    """A torque limit of 1e-6 N m: the arm hardly moves, the tip misses the path; a settle shorter than the residual window."""
+    """A torque limit of 1e-6 N m: the arm hardly moves, the tip misses the path; a settle shorter than the residual
+    window."""
     text = shipped_files("scenarios")["paper-fast"].read_text().replace("settle = 3.0", "settle = 0.5")
     path = tmp_path / "weak.toml"
     path.write_text(text + "\n[simulation]\ntorque_limit = 1e-6\n")
@@ -170,7 +178,8 @@ def test_warnings_go_to_the_summary_and_stderr(tmp_path, capsys):
 
 
 def test_the_memory_estimate_bounds_what_a_run_allocates(fast):
-    """Python's allocation tracer (numpy reports its buffers to it) sees at most the estimate while simulating and writing."""
+    """Python's allocation tracer (numpy reports its buffers to it) sees at most the estimate while simulating and
+    writing."""
     import tempfile
     import tracemalloc
 

@@ -17,9 +17,9 @@ def _warn(lines) -> None:
 
 
 def _run(args) -> int:
-    from .results.io import check_out, locked, start_warnings, write_run
     from .loop.scenario import load_scenario
     from .loop.simulate import print_progress, simulate
+    from .results.io import check_out, locked, start_warnings, write_run
 
     scenario = load_scenario(args.scenario)
     changes = {k: v for k, v in (("controller", args.controller), ("plant", args.plant)) if v is not None}
@@ -35,7 +35,9 @@ def _run(args) -> int:
     early = start_warnings(scenario)
     _warn(early)
     with locked(out):
-        result = simulate(scenario, progress=print_progress(f"{scenario.name} {scenario.controller}"), max_memory=max_memory)
+        result = simulate(
+            scenario, progress=print_progress(f"{scenario.name} {scenario.controller}"), max_memory=max_memory
+        )
         summary = write_run(result, out, plots=not args.no_plots, scenario=scenario)
     _warn(summary["warnings"][len(early):])
     print(json.dumps({k: summary[k] for k in ("status", "t_end", "peak_base_deflection_m", "residual_base_deflection_m",
@@ -43,7 +45,10 @@ def _run(args) -> int:
                                                "max_tip_error_m", "singularity_crossings_s")}))
     print(f"wrote {out}")
     if result.status == "interrupted":
-        print(f"flexbase: interrupted after t = {summary['t_end']:g} s; the files hold what was simulated", file=sys.stderr)
+        print(
+            f"flexbase: interrupted after t = {summary['t_end']:g} s; the files hold what was simulated",
+            file=sys.stderr,
+        )
         return 130
     if not result.completed:
         print(f"flexbase: run diverged: {result.message}", file=sys.stderr)
@@ -60,8 +65,10 @@ def memory_option(text: str | None) -> float | None:
         return None
     match = re.fullmatch(r"\s*([0-9.]+(?:[eE][+-]?[0-9]+)?)\s*([KMGT]?)(?:i?B)?\s*", text, re.IGNORECASE)
     if not match or not float(match[1]) > 0:
-        raise FlexbaseError(f"--max-memory: cannot read {text!r}; allowed: a number of bytes > 0 with an optional K, M, G or T "
-                            "suffix (powers of 1024), e.g. 4G")
+        raise FlexbaseError(
+            f"--max-memory: cannot read {text!r}; allowed: a number of bytes > 0 with an optional K, M, G or T "
+            "suffix (powers of 1024), e.g. 4G"
+        )
     return float(match[1]) * _UNITS[match[2].upper()]
 
 
@@ -81,8 +88,11 @@ def _view(args) -> int:
     from .results.view import write_view
 
     out, data = write_view(args.result_dir, args.out, args.exaggerate)
-    print(f"wrote {out} ({len(data['t'])} frames, base deflection x {data['factor']:g}"
-          + (f"; {len(data['unresolved'])} meshes not found, drawn as inertia boxes" if data["unresolved"] else "") + ")")
+    print(
+        f"wrote {out} ({len(data['t'])} frames, base deflection x {data['factor']:g}"
+        + (f"; {len(data['unresolved'])} meshes not found, drawn as inertia boxes" if data["unresolved"] else "")
+        + ")"
+    )
     return 0
 
 
@@ -96,13 +106,19 @@ def _reproduce(args) -> int:
 
 def _singularity_map(args) -> int:
     from .analysis.singularity_map import conditioning_statistics, singularity_map
-    from .robots.model import load_robot
     from .loop.scenario import load_scenario
+    from .robots.model import load_robot
 
     robot = load_robot(args.robot)
     if not (robot.planar is not None and robot.n == 3 and robot.k == 1):
-        summary = conditioning_statistics(robot, args.out, samples=args.samples, seed=args.seed, b_b_threshold=args.b_b_threshold,
-                                          scenario=load_scenario(args.scenario) if args.scenario else None)
+        summary = conditioning_statistics(
+            robot,
+            args.out,
+            samples=args.samples,
+            seed=args.seed,
+            b_b_threshold=args.b_b_threshold,
+            scenario=load_scenario(args.scenario) if args.scenario else None,
+        )
         print(f"{summary['samples']} joint-space samples: {100 * summary['share_in_switched_off_band']:.1f}% in the "
               f"switched-off band; median |det J_vs| {summary['abs_det_jvs_quantiles']['p50']:.3g}")
         print(f"wrote {args.out}")
@@ -158,7 +174,9 @@ def _identify(args) -> int:
     log = read_log(args.log, robot)
     if args.free_decay:
         if args.diagonal:
-            raise FlexbaseError("--diagonal: --free-decay fits each base direction alone (diagonal) already; give one of the two")
+            raise FlexbaseError(
+                "--diagonal: --free-decay fits each base direction alone (diagonal) already; give one of the two"
+            )
         result = free_decay(log, robot)
     else:
         result = identify(log, robot, diagonal=args.diagonal, width_s=args.width)
@@ -173,13 +191,15 @@ def catalogue() -> dict:
     """Presets, scenarios and controllers, as ``flexbase list --json`` prints them."""
     from .controllers import CONTROLLERS
     from .files import shipped_files
-    from .robots.model import PRESETS
     from .loop.scenario import builtin_scenarios, scenario_description
+    from .robots.model import PRESETS
 
     return {
         "presets": [{"name": n, "description": d} for n, (_, d) in PRESETS.items()]
         + [{"name": n, "description": scenario_description(p)} for n, p in sorted(shipped_files("robots").items())],
-        "scenarios": [{"name": n, "description": scenario_description(p)} for n, p in sorted(builtin_scenarios().items())],
+        "scenarios": [
+            {"name": n, "description": scenario_description(p)} for n, p in sorted(builtin_scenarios().items())
+        ],
         "controllers": [{"name": n, "description": m.DESCRIPTION} for n, m in CONTROLLERS.items()],
     }
 
@@ -217,15 +237,22 @@ def parser() -> argparse.ArgumentParser:
     p = _Parser(prog="flexbase", description="Redundant manipulators on flexible bases: dynamics, control, simulation.")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="simulate one scenario in closed loop")
-    run.add_argument("scenario", help="scenario name (flexbase list), path to a scenario .toml, or a result folder (re-run its settings)")
+    run.add_argument(
+        "scenario",
+        help="scenario name (flexbase list), path to a scenario .toml, or a result folder (re-run its settings)",
+    )
     run.add_argument("--controller", choices=list(CONTROLLERS))
     run.add_argument("--plant", choices=PLANTS)
     run.add_argument("--duration", type=float, help="path duration T [s] (overrides the file)")
     run.add_argument("--out", help="output folder (default results/SCENARIO-CONTROLLER-PLANT)")
     run.add_argument("--no-plots", action="store_true", help="skip figure.png")
-    run.add_argument("--max-memory", metavar="BYTES", help="memory budget of the run, e.g. 4G (default: 25%% of the RAM)")
+    run.add_argument(
+        "--max-memory", metavar="BYTES", help="memory budget of the run, e.g. 4G (default: 25%% of the RAM)"
+    )
     run.set_defaults(func=_run)
-    rep = sub.add_parser("reproduce", help="the paper's simulations with pinv-vs, pinv and extended-jacobian, and report.md")
+    rep = sub.add_parser(
+        "reproduce", help="the paper's simulations with pinv-vs, pinv and extended-jacobian, and report.md"
+    )
     rep.add_argument("--out", default="results", help="output folder (default results)")
     rep.set_defaults(func=_reproduce)
     ani = sub.add_parser("animate", help="animate a run (arm, exaggerated base deflection, path, tip trace)")
@@ -238,18 +265,32 @@ def parser() -> argparse.ArgumentParser:
     viw.add_argument("--out", help="FILE.html (default RESULT_DIR/view.html)")
     viw.add_argument("--exaggerate", type=float, metavar="F", help="base deflection drawn F times (default: visible)")
     viw.set_defaults(func=_view)
-    smap = sub.add_parser("singularity-map", help="det J_vs maps in joint space and over the workspace, with a run's path")
-    smap.add_argument("robot", nargs="?", default="paper-3r",
-                      help="preset or robot TOML (default paper-3r); a planar 3R arm gets the exact maps, any other robot "
-                           "the sampled distribution of det J_vs")
+    smap = sub.add_parser(
+        "singularity-map", help="det J_vs maps in joint space and over the workspace, with a run's path"
+    )
+    smap.add_argument(
+        "robot",
+        nargs="?",
+        default="paper-3r",
+        help="preset or robot TOML (default paper-3r); a planar 3R arm gets the exact maps, any other robot "
+        "the sampled distribution of det J_vs",
+    )
     smap.add_argument("--scenario", help="the run drawn over the maps (planar 3R default paper-slow; others: none)")
-    smap.add_argument("--samples", type=int, default=2000, help="joint-space samples for robots other than planar 3R (default 2000)")
+    smap.add_argument(
+        "--samples", type=int, default=2000, help="joint-space samples for robots other than planar 3R (default 2000)"
+    )
     smap.add_argument("--seed", type=int, default=0, help="seed of the joint-space samples (default 0)")
-    smap.add_argument("--b-b-threshold", type=float, default=1.0e4,
-                      help="pinv-vs's switching threshold for the band, robots other than planar 3R without --scenario (default 1e4)")
+    smap.add_argument(
+        "--b-b-threshold",
+        type=float,
+        default=1.0e4,
+        help="pinv-vs's switching threshold for the band, robots other than planar 3R without --scenario (default 1e4)",
+    )
     smap.add_argument("--out", default=os.path.join("results", "singularity-map"), help="output folder")
     smap.add_argument("--resolution", type=int, default=361, help="joint-space grid points per axis (default 361)")
-    smap.add_argument("--workspace-resolution", type=int, default=61, help="workspace grid points per axis (default 61)")
+    smap.add_argument(
+        "--workspace-resolution", type=int, default=61, help="workspace grid points per axis (default 61)"
+    )
     smap.set_defaults(func=_singularity_map)
     swp = sub.add_parser("sweep", help="closed-loop runs over start positions, paths and controllers (local or Dask)")
     swp.add_argument("sweep", metavar="SPEC.toml", help="a sweep file, or a shipped one: paper-3r-workspace")
@@ -257,32 +298,64 @@ def parser() -> argparse.ArgumentParser:
     _add_executor_options(swp)
     swp.add_argument("--no-plots", action="store_true", help="skip the map figures")
     swp.set_defaults(func=_sweep)
-    rob = sub.add_parser("robustness", help="seeded Monte Carlo: model error, sensor noise, control rate, torque limits")
+    rob = sub.add_parser(
+        "robustness", help="seeded Monte Carlo: model error, sensor noise, control rate, torque limits"
+    )
     rob.add_argument("scenario", help="scenario name (flexbase list) or path to a scenario .toml")
-    rob.add_argument("--samples", type=int, default=20, help="Monte Carlo samples, each run with every controller (default 20)")
+    rob.add_argument(
+        "--samples", type=int, default=20, help="Monte Carlo samples, each run with every controller (default 20)"
+    )
     rob.add_argument("--seed", type=int, default=0, help="seed of every draw (default 0)")
-    rob.add_argument("--controllers", nargs="+", default=["pinv-vs", "pinv", "extended-jacobian"], choices=list(CONTROLLERS))
+    rob.add_argument(
+        "--controllers", nargs="+", default=["pinv-vs", "pinv", "extended-jacobian"], choices=list(CONTROLLERS)
+    )
     rob.add_argument("--model-error", type=float, default=10.0, metavar="PCT",
                      help="controller model masses, inertias, K_b, D_b off by up to +-PCT %% (default 10)")
-    rob.add_argument("--control-rates", type=float, nargs="+", metavar="HZ", help="control rates drawn from (default: the scenario's)")
-    rob.add_argument("--base-acceleration", choices=["model", "measured"], help="base acceleration source (default: the scenario's)")
-    rob.add_argument("--accel-noise", type=float, default=0.0, help="std of the measured base acceleration's noise [m/s^2]")
-    rob.add_argument("--velocity-noise", type=float, default=0.0, help="std of the measured base velocity's noise [m/s]")
+    rob.add_argument(
+        "--control-rates",
+        type=float,
+        nargs="+",
+        metavar="HZ",
+        help="control rates drawn from (default: the scenario's)",
+    )
+    rob.add_argument(
+        "--base-acceleration", choices=["model", "measured"], help="base acceleration source (default: the scenario's)"
+    )
+    rob.add_argument(
+        "--accel-noise", type=float, default=0.0, help="std of the measured base acceleration's noise [m/s^2]"
+    )
+    rob.add_argument(
+        "--velocity-noise", type=float, default=0.0, help="std of the measured base velocity's noise [m/s]"
+    )
     rob.add_argument("--torque-limit", type=float, help="joint torque bound [N m] (default: the scenario's)")
-    rob.add_argument("--identified", metavar="ROBOT.toml",
-                     help="the controllers' model: this robot (e.g. what flexbase identify --out wrote), perturbed by --model-error")
+    rob.add_argument(
+        "--identified",
+        metavar="ROBOT.toml",
+        help="the controllers' model: this robot (e.g. what flexbase identify --out wrote), perturbed by --model-error",
+    )
     rob.add_argument("--out", help="output folder (default results/robustness-SCENARIO)")
     _add_executor_options(rob)
     rob.add_argument("--no-plots", action="store_true", help="skip distributions.png")
     rob.set_defaults(func=_robustness)
     idf = sub.add_parser("identify", help="fit the mount's K_b and D_b to a measured log (the base rows of eq. (1))")
-    idf.add_argument("log", metavar="LOG.csv", help="CSV with t, xi_*, q_*, dq_* (vb_*, ab_*, tau_* optional; timeseries.csv names)")
+    idf.add_argument(
+        "log", metavar="LOG.csv", help="CSV with t, xi_*, q_*, dq_* (vb_*, ab_*, tau_* optional; timeseries.csv names)"
+    )
     idf.add_argument("--robot", required=True, help="the arm's model: preset or robot TOML (its K_b, D_b are not used)")
     idf.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     idf.add_argument("--out", metavar="FILE.toml", help="write the robot TOML with the identified K_b, D_b")
     idf.add_argument("--diagonal", action="store_true", help="fit diagonal K_b, D_b only")
-    idf.add_argument("--free-decay", action="store_true", help="the arm held still, base released: per-axis frequency and damping ratio")
-    idf.add_argument("--width", type=float, metavar="S", help="standard deviation of the Gaussian smoothing kernel [s] (default 0.01)")
+    idf.add_argument(
+        "--free-decay",
+        action="store_true",
+        help="the arm held still, base released: per-axis frequency and damping ratio",
+    )
+    idf.add_argument(
+        "--width",
+        type=float,
+        metavar="S",
+        help="standard deviation of the Gaussian smoothing kernel [s] (default 0.01)",
+    )
     idf.set_defaults(func=_identify)
     lst = sub.add_parser("list", help="presets, scenarios and controllers")
     lst.add_argument("--json", action="store_true")
@@ -304,7 +377,10 @@ def main(argv=None) -> int:
     except Exception as exc:  # one line, no traceback, unless asked for
         if os.environ.get("FLEXBASE_DEBUG"):
             raise
-        print(f"flexbase: internal error: {type(exc).__name__}: {exc} (set FLEXBASE_DEBUG=1 for the traceback)", file=sys.stderr)
+        print(
+            f"flexbase: internal error: {type(exc).__name__}: {exc} (set FLEXBASE_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
         return 1
 
 

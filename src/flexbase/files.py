@@ -25,8 +25,10 @@ def read_toml(path: Path, field: str) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise FlexbaseError(f"{field}: {path} is not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
-        raise FlexbaseError(f"{field}: {path} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
-                            "allowed: a TOML file in UTF-8") from None
+        raise FlexbaseError(
+            f"{field}: {path} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
+            "allowed: a TOML file in UTF-8"
+        ) from None
     except OSError as exc:  # no permission, a device
         raise FlexbaseError(f"{field}: cannot read {path}: {exc.strerror or exc}") from None
 

@@ -111,7 +111,9 @@ def _local(fn, tasks, workers):
             finished = True
         finally:
             if not finished:  # Ctrl-C or an error here: stop the tasks already running too (they may store results)
-                for process in list((getattr(pool, "_processes", None) or {}).values()):  # no public API before Python 3.14
+                for process in list(
+                    (getattr(pool, "_processes", None) or {}).values()
+                ):  # no public API before Python 3.14
                     process.terminate()
             pool.shutdown(wait=finished, cancel_futures=True)
     for key in pending:
@@ -129,7 +131,9 @@ def _dask(fn, tasks, scheduler):
         raise FlexbaseError(f"--scheduler: cannot connect to {scheduler!r}: {exc}") from None
     try:
         if not client.scheduler_info().get("workers"):
-            print(f"flexbase: waiting for a worker to join the scheduler at {scheduler} ...", file=sys.stderr, flush=True)
+            print(
+                f"flexbase: waiting for a worker to join the scheduler at {scheduler} ...", file=sys.stderr, flush=True
+            )
             client.wait_for_workers(1)
         futures = {client.submit(fn, task, key=f"flexbase-{key}", pure=False): key for key, task in tasks.items()}
         for future in as_completed(futures):

@@ -26,7 +26,8 @@ within each step, which biases D_b by about K_b dt / 2.
 
 Standard errors.  Each measured column is taken to carry white noise whose
 standard deviation is estimated from the log (what the filter removes from
-it: the median of what a short Savitzky-Golay smoothing removes).  That noise is propagated, to first order, through the filter, the
+it: the median of what a short Savitzky-Golay smoothing removes).  That noise is propagated, to first order, through
+the filter, the
 Pinocchio terms and the least-squares solution: the covariance of the
 estimate is ``B (sum_c sigma_c^2 h_c h_c^T) B`` with ``B = (A^T A)^-1`` and
 ``h_c`` the sensitivity of ``A^T r`` to each sample of column c (r the base-row residual).  This is what
@@ -85,7 +86,9 @@ MAX_CONDITION = 1.0e3
 MEASURED = {"xi": ("k", True), "vb": ("k", False), "ab": ("k", False), "q": ("n", True), "dq": ("n", True),
             "tau": ("n", False)}
 #: timeseries.csv columns that a log may carry but identification does not use (computed, not measured).
-IGNORED = re.compile(r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$")
+IGNORED = re.compile(
+    r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$"
+)
 #: Largest joint-angle range [rad] over a free-decay log ("the arm held still").
 HELD_RANGE_RAD = 1e-3
 
@@ -156,8 +159,10 @@ def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> Measur
         if m:
             groups[m.group(1)][int(m.group(2))] = name
         elif name != "t" and not IGNORED.match(name):
-            raise FlexbaseError(f"LOG: unknown column {name!r}; allowed: t, xi_i, vb_i, ab_i (i = 1..k), q_j, dq_j, tau_j "
-                                "(j = 1..n) and the other timeseries.csv columns")
+            raise FlexbaseError(
+                f"LOG: unknown column {name!r}; allowed: t, xi_i, vb_i, ab_i (i = 1..k), q_j, dq_j, tau_j "
+                "(j = 1..n) and the other timeseries.csv columns"
+            )
     arrays = {}
     for prefix, (size, required) in MEASURED.items():
         want = getattr(robot, size)
@@ -175,10 +180,14 @@ def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> Measur
     step = np.diff(t)
     if np.any(step <= 0):
         i = int(np.argmax(step <= 0)) + 1
-        raise FlexbaseError(f"t: must increase from row to row; row {i + 1} has t = {t[i]:.9g} s after t = {t[i - 1]:.9g} s")
+        raise FlexbaseError(
+            f"t: must increase from row to row; row {i + 1} has t = {t[i]:.9g} s after t = {t[i - 1]:.9g} s"
+        )
     if np.max(np.abs(step - step.mean())) > 1e-6 * step.mean():
-        raise FlexbaseError(f"t: the samples must be evenly spaced (the filter assumes it); steps from {step.min():.6g} "
-                            f"to {step.max():.6g} s")
+        raise FlexbaseError(
+            f"t: the samples must be evenly spaced (the filter assumes it); steps from {step.min():.6g} "
+            f"to {step.max():.6g} s"
+        )
     return MeasuredLog(t=t, source=source, **arrays)
 
 
@@ -191,7 +200,9 @@ def _numbers(values, name: str) -> np.ndarray:
         raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {values[bad]!r} is not a number") from None
     if not np.all(np.isfinite(arr)):
         bad = int(np.argmax(~np.isfinite(arr)))
-        raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {arr[bad]} (empty or not finite); allowed: finite numbers")
+        raise FlexbaseError(
+            f"LOG: column {name}, data row {bad + 1}: {arr[bad]} (empty or not finite); allowed: finite numbers"
+        )
     return arr
 
 
@@ -204,11 +215,13 @@ def _is_number(value) -> bool:
 
 
 class _Filter:
-    """The signal filter of a log (Gaussian kernel and its exact derivatives, interior rows only) and its noise estimate.
+    """The signal filter of a log (Gaussian kernel and its exact derivatives, interior rows only) and its noise
+    estimate.
 
     The smoothed signal is ``x~(t) = sum_s kappa(t - t_s) x_s`` with a Gaussian ``kappa`` of standard deviation
     ``width_s`` [s] (normalised to unit sum, cut at +-:data:`KERNEL_CUT` widths); velocities and accelerations are
-    the derivatives of that one function (with the cut kernel's moments, so exact on parabolas).  So the linear terms of eq. (1) stay balanced however fast the
+    the derivatives of that one function (with the cut kernel's moments, so exact on parabolas).  So the linear terms
+    of eq. (1) stay balanced however fast the
     base vibrates: every term is smoothed alike.
     """
 
@@ -236,7 +249,8 @@ class _Filter:
         return sliding_window_view(x, self.w, axis=0) @ self.coeffs[deriv]
 
     def noise_std(self, x: np.ndarray) -> np.ndarray:
-        """Standard deviation (c,) of white noise on the columns of ``x``: what a short Savitzky-Golay smoothing removes.
+        """Standard deviation (c,) of white noise on the columns of ``x``: what a short Savitzky-Golay smoothing
+        removes.
 
         The median absolute value (times 1.4826, exact for Gaussian noise) ignores the few samples
         where the signal itself changes faster than the smoothing follows (a switch of the controller).
@@ -373,8 +387,10 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     A2, y2 = A.reshape(T * k, p), y.reshape(T * k)
     norms = np.linalg.norm(A2, axis=0)
     if np.any(norms == 0):
-        raise FlexbaseError(f"LOG: not enough excitation: {_label(params[int(np.argmin(norms))])} has an all-zero regressor "
-                            "(the base does not move in that direction); nothing identified")
+        raise FlexbaseError(
+            f"LOG: not enough excitation: {_label(params[int(np.argmin(norms))])} has an all-zero regressor "
+            "(the base does not move in that direction); nothing identified"
+        )
     # sensitivities of y = -rnea_b to each filtered signal, (T, k, width)
     dy = {"xi": -dq_[:, :, :k], "q": -dq_[:, :, k:], "vb": -dv_[:, :, :k], "dq": -dv_[:, :, k:], "ab": -M_[:, :, :k],
           "ddq": -M_[:, :, k:]}
@@ -384,21 +400,23 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     source = {}  # (column, row) -> (raw column, its index, derivative) of the regressor entry
     for col, (kind, i, j) in enumerate(params):
         c, dz = ("xi", 0) if kind == "stiffness" else vb_from
-        for row, l in {(i, j), (j, i)}:
-            source[col, row] = (c, l, dz)
+        for row, other in {(i, j), (j, i)}:
+            source[col, row] = (c, other, dz)
     E_AA, E_Ay = np.zeros((p, p)), np.zeros(p)
-    for (col, row), (c, l, dz) in source.items():
-        E_Ay[col] += sigma[c][l] ** 2 * sum(filt.gram[dz, d] * dy[s][:, row, l].sum() for d, s in uses[c])
+    for (col, row), (c, other, dz) in source.items():
+        E_Ay[col] += sigma[c][other] ** 2 * sum(filt.gram[dz, d] * dy[s][:, row, other].sum() for d, s in uses[c])
         for (col2, row2), (c2, l2, dz2) in source.items():
-            if row2 == row and (c2, l2) == (c, l):
-                E_AA[col, col2] += T * sigma[c][l] ** 2 * filt.gram[dz, dz2]
+            if row2 == row and (c2, l2) == (c, other):
+                E_AA[col, col2] += T * sigma[c][other] ** 2 * filt.gram[dz, dz2]
     gram = A2.T @ A2 - E_AA  # what the signal, not the noise, contributes
     scaled = gram / np.outer(norms, norms)
     vals, vecs = np.linalg.eigh(scaled)
     if vals[0] <= 0 or vals[0] < vals[-1] / MAX_CONDITION**2:
-        raise FlexbaseError(f"LOG: not enough excitation: the log does not move the base along {_combination(vecs[:, 0], params)} "
-                            f"above the measurement noise (columns scaled to unit norm; condition number "
-                            f"{math.sqrt(vals[-1] / vals[0]) if vals[0] > 0 else math.inf:.3g}); nothing identified")
+        raise FlexbaseError(
+            f"LOG: not enough excitation: the log does not move the base along {_combination(vecs[:, 0], params)} "
+            f"above the measurement noise (columns scaled to unit norm; condition number "
+            f"{math.sqrt(vals[-1] / vals[0]) if vals[0] > 0 else math.inf:.3g}); nothing identified"
+        )
     condition = float(math.sqrt(vals[-1] / vals[0]))
     B = np.linalg.inv(gram)
     theta = B @ (A2.T @ y2 - E_Ay)
@@ -421,13 +439,27 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     K_std, D_std = _matrices(std, params, k)
     _check_identified(cov, params, K, D, condition)
-    return Identification(stiffness=K, damping=D, stiffness_std=K_std, damping_std=D_std,
-                          residual_rms=float(np.sqrt(np.mean(resid**2))), condition_number=condition, noise_std=noise,
-                          noise_ratio=ratio, width_s=width_s, window=filt.w, dt=log.dt, rows=T, diagonal=diagonal, source=log.source)
+    return Identification(
+        stiffness=K,
+        damping=D,
+        stiffness_std=K_std,
+        damping_std=D_std,
+        residual_rms=float(np.sqrt(np.mean(resid**2))),
+        condition_number=condition,
+        noise_std=noise,
+        noise_ratio=ratio,
+        width_s=width_s,
+        window=filt.w,
+        dt=log.dt,
+        rows=T,
+        diagonal=diagonal,
+        source=log.source,
+    )
 
 
 def _combination(u: np.ndarray, params) -> str:
-    """A parameter direction as text: its (at most four) largest coefficients, scaled to a largest of 1, with their names."""
+    """A parameter direction as text: its (at most four) largest coefficients, scaled to a largest of 1, with their
+    names."""
     u = u / u[np.argmax(np.abs(u))]
     top = sorted(np.argsort(-np.abs(u))[:4])
     text = " ".join(f"{'+' if u[i] > 0 else '-'} {abs(u[i]):.2f} {_label(params[i])}" for i in top if abs(u[i]) > 0.05)
@@ -442,16 +474,21 @@ def _check_identified(cov, params, K, D, condition) -> None:
             col = params.index((kind, i, i))
             if value <= MAX_RELATIVE_STD ** -1 * math.sqrt(cov[col, col]):
                 raise FlexbaseError(
-                    f"LOG: not enough excitation: {kind}[{i + 1}][{i + 1}] = {value:.4g} +- {math.sqrt(cov[col, col]):.3g} "
-                    f"is not determined by this log (base direction {i + 1} is not excited enough above the measurement noise; "
-                    f"condition number {condition:.3g}); nothing identified")
+                    f"LOG: not enough excitation: {kind}[{i + 1}][{i + 1}] = {value:.4g} +- "
+                    f"{math.sqrt(cov[col, col]):.3g} "
+                    f"is not determined by this log (base direction {i + 1} is not excited enough above the "
+                    "measurement noise; "
+                    f"condition number {condition:.3g}); nothing identified"
+                )
     scale = np.array([math.sqrt(diag[kind][i] * diag[kind][j]) for kind, i, j in params])
     rel = cov / np.outer(scale, scale)
     vals, vecs = np.linalg.eigh(rel)
     if math.sqrt(max(vals[-1], 0.0)) > MAX_RELATIVE_STD:
         raise FlexbaseError(
             f"LOG: not enough excitation: the combination {_combination(vecs[:, -1], params)} has a standard error of "
-            f"{100 * math.sqrt(vals[-1]):.0f}% of the stiffness/damping scale (condition number {condition:.3g}); nothing identified")
+            f"{100 * math.sqrt(vals[-1]):.0f}% of the stiffness/damping scale (condition number {condition:.3g}); "
+            "nothing identified"
+        )
 
 
 @dataclass
@@ -501,8 +538,10 @@ def free_decay(log: MeasuredLog, robot: Robot) -> FreeDecay:
     span = np.ptp(log.q, axis=0)
     if np.max(span) > HELD_RANGE_RAD:
         j = int(np.argmax(span))
-        raise FlexbaseError(f"q_{j + 1}: the arm must be held still for --free-decay; the joint moves over {span[j]:.3g} rad "
-                            f"(allowed: at most {HELD_RANGE_RAD:g} rad)")
+        raise FlexbaseError(
+            f"q_{j + 1}: the arm must be held still for --free-decay; the joint moves over {span[j]:.3g} rad "
+            f"(allowed: at most {HELD_RANGE_RAD:g} rad)"
+        )
     pm = build_pinocchio(robot)
     H_b = pin.crba(pm.model, pm.data, np.concatenate([np.zeros(robot.k), log.q.mean(axis=0)]))[: robot.k, : robot.k]
     t = log.t - log.t[0]
@@ -519,8 +558,10 @@ def free_decay(log: MeasuredLog, robot: Robot) -> FreeDecay:
         freqs = np.fft.rfftfreq(x.size, log.dt)
         peak = int(np.argmax(spectrum[1:])) + 1
         if peak >= freqs.size - 1 or spectrum[peak] < 10 * np.median(spectrum[1:]):
-            raise FlexbaseError(f"xi_{i + 1}: base direction {i + 1} does not oscillate in the log; --free-decay needs a released, "
-                                "decaying oscillation on every axis")
+            raise FlexbaseError(
+                f"xi_{i + 1}: base direction {i + 1} does not oscillate in the log; --free-decay needs a released, "
+                "decaying oscillation on every axis"
+            )
         guess = (x[0] - x.mean(), 0.0, x.mean(), 1.0 / max(t[-1], 1e-9), 2 * np.pi * freqs[peak])
         try:
             theta, cov = curve_fit(model, t, x, p0=guess, maxfev=20000)
@@ -549,29 +590,41 @@ def report(result, robot: Robot) -> str:
     from ..robots.urdf import prismatic_mask
 
     prismatic = prismatic_mask(robot)
-    units = {"stiffness": ["N/m" if p else "N m/rad" for p in prismatic], "damping": ["N s/m" if p else "N m s/rad" for p in prismatic]}
+    units = {
+        "stiffness": ["N/m" if p else "N m/rad" for p in prismatic],
+        "damping": ["N s/m" if p else "N m s/rad" for p in prismatic],
+    }
     lines = []
     if isinstance(result, FreeDecay):
         lines.append(f"free decay of {result.source}: a decaying sinusoid per base direction (arm held still)")
         for i in range(robot.k):
-            lines.append(f"  base {i + 1}: f = {result.frequency_hz[i]:.5g} +- {result.frequency_hz_std[i]:.2g} Hz, "
-                         f"damping ratio {result.damping_ratio[i]:.4g} +- {result.damping_ratio_std[i]:.2g}; with H_b of the "
-                         f"model: K = {result.stiffness[i, i]:.6g} +- {result.stiffness_std[i, i]:.3g}, "
-                         f"D = {result.damping[i, i]:.4g} +- {result.damping_std[i, i]:.3g} "
-                         f"({units['stiffness'][i]}, {units['damping'][i]})")
+            lines.append(
+                f"  base {i + 1}: f = {result.frequency_hz[i]:.5g} +- {result.frequency_hz_std[i]:.2g} Hz, "
+                f"damping ratio {result.damping_ratio[i]:.4g} +- {result.damping_ratio_std[i]:.2g}; with H_b of the "
+                f"model: K = {result.stiffness[i, i]:.6g} +- {result.stiffness_std[i, i]:.3g}, "
+                f"D = {result.damping[i, i]:.4g} +- {result.damping_std[i, i]:.3g} "
+                f"({units['stiffness'][i]}, {units['damping'][i]})"
+            )
         lines.append(f"residual rms of the fits: {result.residual_rms:.3g} (m or rad)")
         return "\n".join(lines)
-    lines.append(f"{result.source}: {result.rows} samples fitted ({'diagonal' if result.diagonal else 'full symmetric'} K_b, D_b), "
-                 f"Gaussian kernel of {result.width_s:.3g} s standard deviation "
-                 f"({result.window} samples); {'ab' if 'vb_1' in result.noise_std else 'vb, ab'} and ddq are its derivatives")
+    lines.append(
+        f"{result.source}: {result.rows} samples fitted ({'diagonal' if result.diagonal else 'full symmetric'} K_b, "
+        f"D_b), Gaussian kernel of {result.width_s:.3g} s standard deviation "
+        f"({result.window} samples); {'ab' if 'vb_1' in result.noise_std else 'vb, ab'} and ddq are its derivatives"
+    )
     lines.append("  noise std estimated per column: " + ", ".join(f"{c} {v:.2g}" for c, v in result.noise_std.items()))
-    for kind, value, std in (("stiffness", result.stiffness, result.stiffness_std), ("damping", result.damping, result.damping_std)):
+    for kind, value, std in (
+        ("stiffness", result.stiffness, result.stiffness_std),
+        ("damping", result.damping, result.damping_std),
+    ):
         lines.append(f"{kind} (estimate +- standard error; rows in {', '.join(units[kind])}):")
         for i in range(robot.k):
             lines.append("  " + "  ".join(f"{value[i, j]:12.6g} +- {std[i, j]:<9.2g}" for j in range(robot.k)))
-    lines.append(f"residual rms {result.residual_rms:.3g} (N or N m): its variance is {result.noise_ratio:.2f} times what "
-                 f"the measurement noise explains{' (standard errors scaled up to match)' if result.noise_ratio > 1 else ''}; "
-                 f"condition number {result.condition_number:.3g}")
+    lines.append(
+        f"residual rms {result.residual_rms:.3g} (N or N m): its variance is {result.noise_ratio:.2f} times what "
+        f"the measurement noise explains{' (standard errors scaled up to match)' if result.noise_ratio > 1 else ''}; "
+        f"condition number {result.condition_number:.3g}"
+    )
     return "\n".join(lines)
 
 
@@ -609,8 +662,11 @@ def write_identified(robot: Robot, result, out, command: str = "flexbase identif
             data["mount"].update(stiffness=result.stiffness.tolist(), damping=result.damping.tolist())
         else:
             data["base"] = [{**old, **new} for old, new in zip(data["base"], rows)]
-    header = (f"# {Path(robot.name).name} with the mount identified by {command} from {result.source}\n"
-              f"# stiffness std: {np.asarray(result.stiffness_std).tolist()}\n# damping std: {np.asarray(result.damping_std).tolist()}\n")
+    header = (
+        f"# {Path(robot.name).name} with the mount identified by {command} from {result.source}\n"
+        f"# stiffness std: {np.asarray(result.stiffness_std).tolist()}\n# damping std: "
+        f"{np.asarray(result.damping_std).tolist()}\n"
+    )
     tmp = out.with_name(out.name + ".partial")
     tmp.write_text(header + _toml(data))
     os.replace(tmp, out)
@@ -628,7 +684,11 @@ def _toml(data: dict, prefix: str = "") -> str:
             return "[" + ", ".join(value(x) for x in v) + "]"
         return repr(float(v)) if isinstance(v, float) else str(v)
 
-    plain = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))]
+    plain = [
+        f"{k} = {value(v)}"
+        for k, v in data.items()
+        if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))
+    ]
     parts = ["\n".join(plain) + "\n"]
     for k, v in data.items():
         if isinstance(v, dict):

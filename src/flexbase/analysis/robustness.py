@@ -34,10 +34,10 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
-from ..results.io import atomic, prepare_dir, write_summary
-from ..robots.model import Robot, scalar
 from ..loop.scenario import Scenario
 from ..loop.simulate import simulate
+from ..results.io import atomic, prepare_dir, write_summary
+from ..robots.model import Robot, scalar
 from .execute import Progress, check_workers, run_tasks
 
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
@@ -67,13 +67,18 @@ def perturb(robot: Robot, fraction: float, rng: np.random.Generator) -> tuple[Ro
                **{f"f_inertia_{j + 1}": f[1 + n + j] for j in range(n)}, "f_K_b": f[2 * n + 1], "f_D_b": f[2 * n + 2]}
     new_chain = replace(chain, base_mass=chain.base_mass * f[0], link_masses=chain.link_masses * f[1 : n + 1],
                         link_inertia=chain.link_inertia * f[n + 1 : 2 * n + 1])
-    return replace(robot, planar=new_chain, K_b=robot.K_b * f[2 * n + 1], D_b=robot.D_b * f[2 * n + 2]), {k: float(v) for k, v in factors.items()}
+    return replace(robot, planar=new_chain, K_b=robot.K_b * f[2 * n + 1], D_b=robot.D_b * f[2 * n + 2]), {
+        k: float(v) for k, v in factors.items()
+    }
 
 
 def run_sample(task: dict) -> dict:
     """Simulate one sample with one controller; ``{"summary": ..., "error": ...}`` (error: None or one line)."""
     try:
-        return {"summary": simulate(task["scenario"], controller_robot=task["controller_robot"]).summary(), "error": None}
+        return {
+            "summary": simulate(task["scenario"], controller_robot=task["controller_robot"]).summary(),
+            "error": None,
+        }
     except Exception as exc:  # recorded in the table; the study goes on
         return {"summary": None, "error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
 
@@ -98,7 +103,9 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
                             f"{scenario.robot.k}, n = {scenario.robot.n} and task {scenario.robot.task}")
     base_acceleration = base_acceleration or scenario.base_acceleration
     if accel_noise > 0 and base_acceleration != "measured":
-        raise FlexbaseError("--accel-noise: acts only on a measured base acceleration; add --base-acceleration measured")
+        raise FlexbaseError(
+            "--accel-noise: acts only on a measured base acceleration; add --base-acceleration measured"
+        )
     rates = list(control_rates or [scenario.control_rate])
     settings = {"base_acceleration": base_acceleration, "accel_noise": accel_noise, "velocity_noise": velocity_noise,
                 "torque_limit": torque_limit if torque_limit is not None else scenario.torque_limit}
@@ -120,11 +127,26 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
     return tasks, draws
 
 
-def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 20, seed: int = 0, model_error_pct: float = 10.0,
-               control_rates=None, accel_noise: float = 0.0, velocity_noise: float = 0.0, base_acceleration: str | None = None,
-               torque_limit=None, workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-               plots: bool = True, identified: Robot | None = None) -> pd.DataFrame:
-    """Run the study (module docstring) and write ``table.parquet``, ``table.csv``, ``summary.json``, ``distributions.png``.
+def robustness(
+    scenario: Scenario,
+    out,
+    controllers=CONTROLLERS,
+    samples: int = 20,
+    seed: int = 0,
+    model_error_pct: float = 10.0,
+    control_rates=None,
+    accel_noise: float = 0.0,
+    velocity_noise: float = 0.0,
+    base_acceleration: str | None = None,
+    torque_limit=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    plots: bool = True,
+    identified: Robot | None = None,
+) -> pd.DataFrame:
+    """Run the study (module docstring) and write ``table.parquet``, ``table.csv``, ``summary.json``,
+    ``distributions.png``.
 
     Parameters
     ----------
@@ -157,8 +179,19 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
     DataFrame
         The table: one row per sample and controller, in that order.
     """
-    tasks, draws = plan(scenario, controllers, samples, seed, model_error_pct, control_rates, accel_noise, velocity_noise,
-                        base_acceleration, torque_limit, identified)
+    tasks, draws = plan(
+        scenario,
+        controllers,
+        samples,
+        seed,
+        model_error_pct,
+        control_rates,
+        accel_noise,
+        velocity_noise,
+        base_acceleration,
+        torque_limit,
+        identified,
+    )
     check_workers(workers)
     root = prepare_dir(out)
     bar = Progress(f"robustness {scenario.name}", len(tasks)) if progress else None
@@ -175,9 +208,14 @@ def robustness(scenario: Scenario, out, controllers=CONTROLLERS, samples: int = 
         for k, v in summary.items():  # lists and tables (crossings, locked joints, ...) as JSON text in one cell
             if isinstance(v, (list, dict)):
                 summary[k] = json.dumps(v)
-        rows.append({**draws[task["sample"]], "controller": task["controller"], "error": results[key]["error"] or "", **summary})
+        rows.append(
+            {**draws[task["sample"]], "controller": task["controller"], "error": results[key]["error"] or "", **summary}
+        )
     frame = pd.DataFrame(rows)
-    for key in ("completed", *(m for m, _, _ in METRICS)):  # read by the summary and figure: NaN if no run has a summary
+    for key in (
+        "completed",
+        *(m for m, _, _ in METRICS),
+    ):  # read by the summary and figure: NaN if no run has a summary
         if key not in frame:
             frame[key] = np.nan
     for name, write in (("table.parquet", frame.to_parquet), ("table.csv", frame.to_csv)):
@@ -199,8 +237,16 @@ def _summary(scenario, frame, controllers, seed, samples, model_error_pct) -> di
         per[c] = {"completed_share": len(ok) / len(rows), "errors": int((rows.error != "").sum())}
         for key, _, _ in METRICS:
             values = ok[key].to_numpy(dtype=float)
-            per[c][key] = {"median": float(np.median(values)), "p90": float(np.percentile(values, 90))} if len(values) else None
-    return {"scenario": scenario.name, "seed": seed, "samples": samples, "model_error_pct": float(model_error_pct), "controllers": per}
+            per[c][key] = (
+                {"median": float(np.median(values)), "p90": float(np.percentile(values, 90))} if len(values) else None
+            )
+    return {
+        "scenario": scenario.name,
+        "seed": seed,
+        "samples": samples,
+        "model_error_pct": float(model_error_pct),
+        "controllers": per,
+    }
 
 
 def _figure(scenario, frame, controllers, path) -> None:

@@ -47,13 +47,12 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
+from ..loop.scenario import Scenario
+from ..loop.simulate import simulate
 from ..results.io import atomic, prepare_dir, write_summary
 from ..results.metrics import sign_changes
 from ..robots.model import Robot
-from ..loop.scenario import Scenario
-from ..loop.simulate import simulate
 from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
-
 
 #: Most joint-space grid points per axis (0.25 degree steps; each panel then has 2.1 million points).
 MAX_RESOLUTION = 1441
@@ -142,7 +141,9 @@ def manifold_stats(robot: Robot, tip, q_ref, b_b_threshold: float = 1.0e4, sampl
             "singular_free_loop": free, "det_jvs_nearest": float(nearest)}
 
 
-def workspace_map(robot: Robot, q_ref, resolution: int = 61, b_b_threshold: float = 1.0e4, samples: int = 181) -> pd.DataFrame:
+def workspace_map(
+    robot: Robot, q_ref, resolution: int = 61, b_b_threshold: float = 1.0e4, samples: int = 181
+) -> pd.DataFrame:
     """:func:`manifold_stats` for every tip position of a square grid over the outer reach.
 
     Returns
@@ -153,7 +154,9 @@ def workspace_map(robot: Robot, q_ref, resolution: int = 61, b_b_threshold: floa
     require_planar(robot, "the workspace map", n=3)
     _, outer = robot.reach()
     axis = np.linspace(-outer, outer, resolution)
-    rows = [{"x": x, "y": y, **manifold_stats(robot, (x, y), q_ref, b_b_threshold, samples)} for y in axis for x in axis]
+    rows = [
+        {"x": x, "y": y, **manifold_stats(robot, (x, y), q_ref, b_b_threshold, samples)} for y in axis for x in axis
+    ]
     return pd.DataFrame(rows)
 
 
@@ -201,7 +204,13 @@ def _joint_figure(robot, frames, q_fixed, result, crossings, threshold, path: Pa
         kin = jjt <= 1e-9 * jjt.max()
         ax.plot(frame[f"q_{n - 1}"][kin], frame[f"q_{n}"][kin], "kx", ms=8, mew=2, label="det J J$^T$ = 0 (kinematic)")
         ax.plot([], [], "k-", label="det J$_{vs}$ = 0 (algorithmic)")
-        ax.plot(_broken(result.q[:, n - 2]), _broken(result.q[:, n - 1]), color="tab:green", lw=2, label=f"{result.scenario} q(t)")
+        ax.plot(
+            _broken(result.q[:, n - 2]),
+            _broken(result.q[:, n - 1]),
+            color="tab:green",
+            lw=2,
+            label=f"{result.scenario} q(t)",
+        )
         ax.plot(*wrap(result.q[0, n - 2 :]), "o", color="tab:green", ms=7, label="start")
         if cross is not None:
             t_c, q_c, _ = cross
@@ -244,13 +253,18 @@ def _workspace_figure(robot, ws, result, crossings, threshold, path: Path) -> No
         for r in (inner, outer):
             if r > 0:
                 ax.add_patch(plt.Circle((0, 0), r, fill=False, color="k", lw=1.5))
-        ax.plot(result.tip_des[:, 0], result.tip_des[:, 1], color="tab:green", lw=2, label=f"{result.scenario} tip path")
+        ax.plot(
+            result.tip_des[:, 0], result.tip_des[:, 1], color="tab:green", lw=2, label=f"{result.scenario} tip path"
+        )
         ax.plot(*result.tip[0], "o", color="tab:green", ms=7)
         for t_c, _, tip_c in crossings:
             ax.plot(*tip_c, "*", color="gold", mec="k", ms=16, label=f"crossing t = {t_c:.3f} s")
         ax.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
         ax.legend(fontsize=8, loc="lower left")
-    fig.suptitle(f"{robot.name}: self-motion manifolds over the workspace (white: out of reach; black circle: kinematic boundary)")
+    fig.suptitle(
+        f"{robot.name}: self-motion manifolds over the workspace (white: out of reach; black circle: kinematic "
+        "boundary)"
+    )
     with atomic(path) as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
@@ -259,7 +273,9 @@ def _workspace_figure(robot, ws, result, crossings, threshold, path: Path) -> No
 def _self_motion_figure(robot, crossings, threshold, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(crossings), 1, figsize=(9, 3.2 * len(crossings)), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        len(crossings), 1, figsize=(9, 3.2 * len(crossings)), constrained_layout=True, squeeze=False
+    )
     for ax, (t_c, q_c, tip_c) in zip(axes[:, 0], crossings):
         loops = self_motion(robot, tip_c, 721)
         for j, loop in enumerate(loops):
@@ -309,12 +325,18 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
     resolution = _grid_count("--resolution", resolution, MAX_RESOLUTION)
     workspace_resolution = _grid_count("--workspace-resolution", workspace_resolution, MAX_WORKSPACE_RESOLUTION)
     if (scenario.robot.k, scenario.robot.n, scenario.robot.task) != (robot.k, robot.n, robot.task):
-        raise FlexbaseError(f"--scenario: {scenario.name} is written for robot {scenario.robot.name} (k = {scenario.robot.k}, "
-                            f"n = {scenario.robot.n}), the map is of {robot.name} (k = {robot.k}, n = {robot.n}); "
-                            "allowed: a scenario for a robot with the same k, n and task")
+        raise FlexbaseError(
+            f"--scenario: {scenario.name} is written for robot {scenario.robot.name} (k = {scenario.robot.k}, "
+            f"n = {scenario.robot.n}), the map is of {robot.name} (k = {robot.k}, n = {robot.n}); "
+            "allowed: a scenario for a robot with the same k, n and task"
+        )
     if scenario.robot is not robot:
         scenario = scenario.replace(robot=robot)
-    say = (lambda text: print(f"singularity-map: {text}", file=sys.stderr, flush=True)) if progress else (lambda text: None)
+    say = (
+        (lambda text: print(f"singularity-map: {text}", file=sys.stderr, flush=True))
+        if progress
+        else (lambda text: None)
+    )
     root = prepare_dir(out)
     say(f"simulating {scenario.name} with {scenario.controller}")
     result = simulate(scenario)
@@ -346,7 +368,9 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
         "q_ref_rad": scenario.q0.tolist(),
         "workspace_points_inside": int(inside.sum()),
         "workspace_points_with_a_singular_free_loop": int(ws["singular_free_loop"].sum()),
-        "algorithmic_singularities_per_manifold_range": [int(v) for v in ws.loc[inside, "algorithmic_singularities"].agg(["min", "max"])],
+        "algorithmic_singularities_per_manifold_range": [
+            int(v) for v in ws.loc[inside, "algorithmic_singularities"].agg(["min", "max"])
+        ],
         "regular_share_range": [float(v) for v in ws.loc[inside, "regular_share"].agg(["min", "max"])],
     }
     write_summary(summary, root / "summary.json")
@@ -457,8 +481,11 @@ def _distribution_figure(robot, det, smin, threshold, path, out: Path) -> None:
     if path is not None:
         axes[0].hist(np.log10(path + tiny), bins=bins, density=True, alpha=0.5, label="along the run's path")
     axes[0].axvline(np.log10(1.0 / threshold), color="k", ls="--", label=f"switched-off band |det| < 1/{threshold:g}")
-    axes[0].set(xlabel="log10 |det J_vs|" + ("" if robot.k == robot.n - robot.m else " (volume of J_vs)"), ylabel="density",
-                title=f"{Path(robot.name).name}: {100 * np.mean(np.abs(det) < 1 / threshold):.1f} % of samples in the band")
+    axes[0].set(
+        xlabel="log10 |det J_vs|" + ("" if robot.k == robot.n - robot.m else " (volume of J_vs)"),
+        ylabel="density",
+        title=f"{Path(robot.name).name}: {100 * np.mean(np.abs(det) < 1 / threshold):.1f} % of samples in the band",
+    )
     axes[0].legend(fontsize=8)
     axes[1].hist(np.log10(smin + tiny), bins=60, density=True, alpha=0.7)
     axes[1].set(xlabel="log10 sigma_min(H_bm P)", ylabel="density", title="vibration-suppression conditioning")

@@ -65,10 +65,10 @@ from .._jit import source_hash
 from ..controllers import CONTROLLERS
 from ..errors import FlexbaseError
 from ..files import named_or_path, read_toml, shipped_files
-from ..results.io import atomic, prepare_dir, write_summary
-from ..robots.model import as_float_array, load_robot, scalar
 from ..loop.scenario import scenario_from_dict
 from ..loop.simulate import check_path, simulate
+from ..results.io import atomic, prepare_dir, write_summary
+from ..robots.model import as_float_array, load_robot, scalar
 from .execute import Progress, check_workers, run_tasks
 from .self_motion import nearest_configuration, require_planar
 
@@ -141,7 +141,10 @@ def _nonempty(name: str, value) -> list:
 def _axis(name: str, value) -> np.ndarray:
     lo, hi, count = as_float_array(name, value, 3)
     if count != int(count) or count < 1 or hi < lo or (count == 1 and hi != lo):
-        raise FlexbaseError(f"{name}: must be [min, max, count] with min <= max and a whole count >= 1 (count 1 needs min = max), got {value!r}")
+        raise FlexbaseError(
+            f"{name}: must be [min, max, count] with min <= max and a whole count >= 1 (count 1 needs min = max), got "
+            f"{value!r}"
+        )
     _bounded(name, count)
     return np.linspace(lo, hi, int(count))
 
@@ -202,7 +205,10 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
     for key in ("directions", "lengths", "durations"):
         if key not in path:
             raise FlexbaseError(f"path.{key}: required key is missing")
-    directions = [as_float_array(f"path.directions[{i}]", d, robot.m) for i, d in enumerate(_nonempty("path.directions", path["directions"]))]
+    directions = [
+        as_float_array(f"path.directions[{i}]", d, robot.m)
+        for i, d in enumerate(_nonempty("path.directions", path["directions"]))
+    ]
     if any(np.linalg.norm(d) == 0 for d in directions):
         raise FlexbaseError("path.directions: a direction has zero length")
     lengths = as_float_array("path.lengths", _nonempty("path.lengths", path["lengths"]))
@@ -217,10 +223,19 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
         if bound <= 0:
             raise FlexbaseError(f"success.{key}: must be > 0, got {bound}")
         criteria[key] = bound
-    sweep = Sweep(name=name, robot=data["robot"], relative_to=None if relative_to is None else str(relative_to),
-                  controllers=controllers, points=points, grid=grid, q_ref=q_ref, displacements=displacements,
-                  durations=tuple(float(d) for d in durations), scenario={k: data[k] for k in SCENARIO_KEYS if k in data},
-                  criteria=criteria)
+    sweep = Sweep(
+        name=name,
+        robot=data["robot"],
+        relative_to=None if relative_to is None else str(relative_to),
+        controllers=controllers,
+        points=points,
+        grid=grid,
+        q_ref=q_ref,
+        displacements=displacements,
+        durations=tuple(float(d) for d in durations),
+        scenario={k: data[k] for k in SCENARIO_KEYS if k in data},
+        criteria=criteria,
+    )
     for c in controllers:  # every scenario setting, controller and duration checked once, before any case runs
         for T in sweep.durations:
             _scenario(sweep, c, q_ref, displacements[0], T)
@@ -304,10 +319,13 @@ def plan(sweep: Sweep, inside: np.ndarray) -> dict[str, dict]:
 
 
 def _simulated(case: dict) -> dict:
-    """Simulate one case (no plots, no time series): ``case_id``, ``summary`` (or None), ``error`` (or None), ``source``."""
+    """Simulate one case (no plots, no time series): ``case_id``, ``summary`` (or None), ``error`` (or None),
+    ``source``."""
     record = {"case_id": case["case_id"], "summary": None, "error": None, "source": source_hash()}
     try:
-        scenario = scenario_from_dict(case["layout"], case["name"], Path(case["relative_to"]) if case["relative_to"] else None)
+        scenario = scenario_from_dict(
+            case["layout"], case["name"], Path(case["relative_to"]) if case["relative_to"] else None
+        )
         record["summary"] = simulate(scenario).summary()
     except Exception as exc:  # recorded with the case; the sweep goes on
         record["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
@@ -346,7 +364,8 @@ def run_case(case: dict) -> dict:
 
 @contextmanager
 def _case_lock(folder: Path, case_id: str, wait: bool):
-    """Hold ``folder/<case_id>.lock`` (flock) while the block runs; yields False if another process holds it (``wait=False``)."""
+    """Hold ``folder/<case_id>.lock`` (flock) while the block runs; yields False if another process holds it
+    (``wait=False``)."""
     fd = os.open(folder / f"{case_id}.lock", os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
@@ -384,15 +403,24 @@ def read_record(folder: Path, case_id: str) -> tuple[str, dict | None]:
         return "missing", None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return "unreadable", None
-    if not (isinstance(record, dict) and record.get("case_id") == case_id
-            and (isinstance(record.get("summary"), dict) and "completed" in record["summary"] and record.get("error") is None
-                 or record.get("summary", 0) is None and isinstance(record.get("error"), str))):
+    if not (
+        isinstance(record, dict)
+        and record.get("case_id") == case_id
+        and (
+            isinstance(record.get("summary"), dict)
+            and "completed" in record["summary"]
+            and record.get("error") is None
+            or record.get("summary", 0) is None
+            and isinstance(record.get("error"), str)
+        )
+    ):
         return "unreadable", None
     return ("stored", record) if record.get("source") == source_hash() else ("other-source", None)
 
 
 def stored_records(folder: Path, cases: dict) -> tuple[dict[str, dict], dict[str, int]]:
-    """The stored records of ``cases`` made by this code (case_id -> record), and how many files were of each other kind.
+    """The stored records of ``cases`` made by this code (case_id -> record), and how many files were of each other
+    kind.
 
     Missing and unreadable files, and records of other code (see
     :func:`read_record`), count as not stored.
@@ -430,7 +458,11 @@ def table(cases: dict, records: dict, criteria: dict) -> pd.DataFrame:
         row.update({k: v for k, v in summary.items() if k != "controller"})
         rows.append(row)
     frame = pd.DataFrame(rows)
-    for key in ("completed", "peak_base_deflection_m", *criteria):  # read by the shares and maps: NaN if no case has a summary
+    for key in (
+        "completed",
+        "peak_base_deflection_m",
+        *criteria,
+    ):  # read by the shares and maps: NaN if no case has a summary
         if key not in frame:
             frame[key] = np.nan
     return frame
@@ -443,7 +475,8 @@ def _group(frame: pd.DataFrame, controller: str, displacement, duration) -> pd.D
 
 
 def shares(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray) -> list[dict]:
-    """Per controller, path and duration: reachable start points (``inside`` from :func:`reachable`), successes, share."""
+    """Per controller, path and duration: reachable start points (``inside`` from :func:`reachable`), successes,
+    share."""
     out = []
     for i, d in enumerate(sweep.displacements):
         for T in sweep.durations:
@@ -452,10 +485,19 @@ def shares(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray) -> list[dict]:
                 n_in = int(inside[i].sum())
                 ok = int(group.success.sum())
                 completed = group[group.completed == True]  # noqa: E712 (NaN for errors)
-                out.append({"controller": c, "displacement_m": d.tolist(), "duration_s": T, "reachable_start_points": n_in,
-                            "succeeded": ok, "completed": len(completed), "errors": int((group.error != "").sum()),
-                            "completed_but_above": {k: int((completed[k] > v).sum()) for k, v in sweep.criteria.items()},
-                            "share": ok / n_in})
+                out.append(
+                    {
+                        "controller": c,
+                        "displacement_m": d.tolist(),
+                        "duration_s": T,
+                        "reachable_start_points": n_in,
+                        "succeeded": ok,
+                        "completed": len(completed),
+                        "errors": int((group.error != "").sum()),
+                        "completed_but_above": {k: int((completed[k] > v).sum()) for k, v in sweep.criteria.items()},
+                        "share": ok / n_in,
+                    }
+                )
     return out
 
 
@@ -488,7 +530,9 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     labels = ["outside the workspace", "succeeded", "missed a criterion", "diverged", "error"]
     peaks = frame.loc[frame.error == "", "peak_base_deflection_m"].to_numpy(dtype=float) * 1e3
     positive = peaks[peaks > 0]
-    norm = LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size else LogNorm(1.0, 10.0)  # no run: any scale
+    norm = (
+        LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size else LogNorm(1.0, 10.0)
+    )  # no run: any scale
     for kind in ("success", "peak_deflection"):
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.4 * nrow), constrained_layout=True, squeeze=False)
         size = (4.6 * 72 * 0.7 / side) ** 2
@@ -502,15 +546,22 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
                 else:
                     ax.scatter(x[cat == 0], y[cat == 0], c="0.88", marker="s", s=size, lw=0)
                     ok = np.isfinite(peak)
-                    mesh = ax.scatter(x[ok], y[ok], c=peak[ok] * 1e3, norm=norm, cmap="viridis", marker="s", s=size, lw=0)
+                    mesh = ax.scatter(
+                        x[ok], y[ok], c=peak[ok] * 1e3, norm=norm, cmap="viridis", marker="s", s=size, lw=0
+                    )
                     ax.scatter(x[cat == 3], y[cat == 3], c="r", marker="x", s=size / 3, lw=1)
                 for rad in (inner, outer):
                     if rad > 0:
                         ax.add_patch(plt.Circle((0, 0), rad, fill=False, color="k", lw=1))
                 d = sweep.displacements[i]
                 s = share_of[(c, tuple(d.tolist()), T)]
-                ax.set(xlabel="start x [m]", ylabel="start y [m]", aspect="equal",
-                       title=f"{c}, T = {T:g} s, d = ({d[0]:g}, {d[1]:g}) m\nsucceeds on {100 * s['share']:.1f}% of {s['reachable_start_points']} reachable starts")
+                ax.set(
+                    xlabel="start x [m]",
+                    ylabel="start y [m]",
+                    aspect="equal",
+                    title=f"{c}, T = {T:g} s, d = ({d[0]:g}, {d[1]:g}) m\nsucceeds on {100 * s['share']:.1f}% of "
+                          f"{s['reachable_start_points']} reachable starts",
+                )
         if kind == "success":
             handles = [plt.Line2D([], [], marker="s", ls="", color=colors(k), ms=10) for k in range(5)]
             fig.legend(handles, labels, loc="outside lower center", ncol=5)
@@ -518,7 +569,10 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
             fig.colorbar(mesh, ax=axes, shrink=0.6, label="peak base deflection [mm] (same scale in every panel)")
             axes[0, 0].scatter([], [], c="r", marker="x", label="diverged")
             axes[0, 0].legend(loc="lower left", fontsize=8)
-        fig.suptitle(f"sweep {sweep.name} ({robot.name}): " + ("success over the start positions" if kind == "success" else "peak base deflection"))
+        fig.suptitle(
+            f"sweep {sweep.name} ({robot.name}): "
+            + ("success over the start positions" if kind == "success" else "peak base deflection")
+        )
         with atomic(out / f"{kind}.png") as tmp:
             fig.savefig(tmp, dpi=100)
         plt.close(fig)
@@ -561,7 +615,9 @@ def run_sweep(sweep: Sweep, out, workers: int | None = None, scheduler: str | No
     while todo:
         local = None if scheduler else str(folder)
         held = {}
-        for case_id, record, lost in run_tasks(run_case, {k: {**c, "folder": local} for k, c in todo.items()}, workers, scheduler):
+        for case_id, record, lost in run_tasks(
+            run_case, {k: {**c, "folder": local} for k, c in todo.items()}, workers, scheduler
+        ):
             if lost is not None:
                 record = {"case_id": case_id, "summary": None, "error": lost, "source": here}
             elif record.get("held"):

@@ -121,7 +121,10 @@ class Scenario:
         if self.path_type != "line":
             raise FlexbaseError(f"path.type: unknown {self.path_type!r}; allowed: line")
         if self.base_acceleration not in BASE_ACCELERATION:
-            raise FlexbaseError(f"simulation.base_acceleration: unknown {self.base_acceleration!r}; allowed: {', '.join(BASE_ACCELERATION)}")
+            raise FlexbaseError(
+                f"simulation.base_acceleration: unknown {self.base_acceleration!r}; allowed: "
+                f"{', '.join(BASE_ACCELERATION)}"
+            )
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         set_("q0", as_float_array("initial.q", self.q0, r.n))
         set_("xi0_given", self.xi0 is not None)
@@ -130,12 +133,21 @@ class Scenario:
         set_("xi0", self.xi_eq.copy() if xi0 is None else xi0)
         set_("vb0", np.zeros(r.k) if self.vb0 is None else as_float_array("initial.vb", self.vb0, r.k))
         set_("displacement", _displacement(self.displacement, r.m))
-        for name, label in (("duration", "path.duration"), ("control_rate", "control_rate"), ("b_b_threshold", "gains.b_b_threshold"), ("max_joint_speed", "simulation.max_joint_speed")):
+        for name, label in (
+            ("duration", "path.duration"),
+            ("control_rate", "control_rate"),
+            ("b_b_threshold", "gains.b_b_threshold"),
+            ("max_joint_speed", "simulation.max_joint_speed"),
+        ):
             value = scalar(label, getattr(self, name))
             if value <= 0:
                 raise FlexbaseError(f"{label}: must be > 0, got {value}")
             set_(name, value)
-        for name, label in (("settle", "settle"), ("accel_noise", "simulation.accel_noise"), ("velocity_noise", "simulation.velocity_noise")):
+        for name, label in (
+            ("settle", "settle"),
+            ("accel_noise", "simulation.accel_noise"),
+            ("velocity_noise", "simulation.velocity_noise"),
+        ):
             value = scalar(label, getattr(self, name))
             if value < 0:
                 raise FlexbaseError(f"{label}: must be >= 0, got {value}")
@@ -149,31 +161,46 @@ class Scenario:
         if np.any(np.linalg.eigvalsh((G_b + G_b.T) / 2) < 0):
             raise FlexbaseError(f"gains.g_b: must be >= 0 (positive semi-definite), got {G_b.tolist()}")
         set_("G_b", G_b)
-        set_("controller_gains", {name: scalar(f"gains.{name}", value) for name, value in self.controller_gains.items()})
+        set_(
+            "controller_gains", {name: scalar(f"gains.{name}", value) for name, value in self.controller_gains.items()}
+        )
         self.control_params()  # unknown gains of this controller: a one-line error now
         if self.torque_limit is not None:
-            set_("torque_limit", check_finite_positive("simulation.torque_limit", per_axis("simulation.torque_limit", self.torque_limit, r.n)))
+            set_(
+                "torque_limit",
+                check_finite_positive(
+                    "simulation.torque_limit", per_axis("simulation.torque_limit", self.torque_limit, r.n)
+                ),
+            )
         if not _whole(self.substeps) or not 1 <= self.substeps <= MAX_SUBSTEPS:
-            raise FlexbaseError(f"simulation.substeps: must be a whole number from 1 to {MAX_SUBSTEPS}, got {self.substeps!r}")
+            raise FlexbaseError(
+                f"simulation.substeps: must be a whole number from 1 to {MAX_SUBSTEPS}, got {self.substeps!r}"
+            )
         if not _whole(self.seed) or self.seed < 0:
             raise FlexbaseError(f"simulation.seed: must be a whole number >= 0, got {self.seed!r}")
         steps = self.t_total * self.control_rate
         if not steps <= MAX_STEPS:
             raise FlexbaseError(
-                f"control_rate: path.duration + settle = {self.t_total:g} s at {self.control_rate:g} Hz is {steps:.3g} control "
-                f"steps; allowed: at most {MAX_STEPS:.0e} (shorten path.duration or settle, or lower control_rate)")
+                f"control_rate: path.duration + settle = {self.t_total:g} s at {self.control_rate:g} Hz is "
+                f"{steps:.3g} control steps; allowed: at most {MAX_STEPS:.0e} (shorten path.duration or settle, or "
+                "lower control_rate)"
+            )
         if self.duration * self.control_rate < 1 or abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise FlexbaseError(
-                f"control_rate: {self.control_rate:g} Hz must give at least one control step in path.duration and a whole "
-                f"number of steps in path.duration + settle = {self.t_total:g} s")
+                f"control_rate: {self.control_rate:g} Hz must give at least one control step in path.duration and a "
+                f"whole number of steps in path.duration + settle = {self.t_total:g} s"
+            )
         if self.log_rate is not None:
             rate = scalar("simulation.log_rate", self.log_rate)
             stride, samples = self.control_rate / rate if rate > 0 else 0.0, self.t_total * rate
             if not (rate > 0 and stride >= 1 - 1e-9 and abs(stride - round(stride)) <= 1e-9 * stride
                     and abs(samples - round(samples)) <= 1e-6 * max(1.0, samples)):
                 raise FlexbaseError(
-                    f"simulation.log_rate: must be > 0 Hz, divide control_rate = {self.control_rate:g} Hz a whole number of "
-                    f"times and give a whole number of samples in path.duration + settle = {self.t_total:g} s, got {self.log_rate!r}")
+                    f"simulation.log_rate: must be > 0 Hz, divide control_rate = {self.control_rate:g} Hz a whole "
+                    "number of "
+                    f"times and give a whole number of samples in path.duration + settle = {self.t_total:g} s, got "
+                    f"{self.log_rate!r}"
+                )
             set_("log_rate", rate)
 
     @property
@@ -259,7 +286,7 @@ class Scenario:
         values["gains"].update({**getattr(get_controller(self.controller), "GAINS", {}), **self.controller_gains})
         return _plain(values)
 
-    def replace(self, **changes) -> "Scenario":
+    def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (validated again; a defaulted xi0 is the new equilibrium)."""
         if not self.xi0_given:
             changes.setdefault("xi0", None)
@@ -288,9 +315,14 @@ def _displacement(value, m: int) -> np.ndarray:
     if d.shape == (3,):
         d = np.concatenate([d, np.zeros(3)])
     if d.shape != (6,):
-        raise FlexbaseError(f"path.displacement: the pose task takes 3 values (m) or 6 (m, then a rotation vector in rad), got {d.size}")
+        raise FlexbaseError(
+            f"path.displacement: the pose task takes 3 values (m) or 6 (m, then a rotation vector in rad), got {d.size}"
+        )
     if np.linalg.norm(d[3:]) >= np.pi:
-        raise FlexbaseError(f"path.displacement: the rotation vector (values 4 to 6) must be shorter than pi rad, got {np.linalg.norm(d[3:]):.4g}")
+        raise FlexbaseError(
+            "path.displacement: the rotation vector (values 4 to 6) must be shorter than pi rad, got "
+            f"{np.linalg.norm(d[3:]):.4g}"
+        )
     return d
 
 

@@ -413,7 +413,9 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
             wall += time.perf_counter() - start
             if progress is not None:
                 progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done
-    signals = {name: arr[:done:scenario.log_stride] for name, arr in log._asdict().items()}  # every log_stride-th sample
+    signals = {
+        name: arr[: done : scenario.log_stride] for name, arr in log._asdict().items()
+    }  # every log_stride-th sample
     signals["tip_err"] = np.linalg.norm(signals["tip_des"][:, : min(m, 3)] - signals["tip"][:, : min(m, 3)], axis=1)
     t_last = max(done - 1, 0) * dt
     if interrupt.raised and status == 0 and done < N:

@@ -23,12 +23,12 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from matplotlib import animation  # noqa: E402
 
+from ..analysis.execute import Progress  # noqa: E402
 from ..dynamics.pinocchio import build_pinocchio  # noqa: E402
 from ..errors import FlexbaseError  # noqa: E402
-from ..analysis.execute import Progress  # noqa: E402
-from .io import atomic, read_summary  # noqa: E402
 from ..robots.model import load_robot  # noqa: E402
 from ..robots.urdf import prismatic_mask, reach_of  # noqa: E402
+from .io import atomic, read_summary  # noqa: E402
 
 #: Exaggerated peak translational deflection, as a share of the arm's outer reach.
 SHOWN_SHARE = 0.05
@@ -65,7 +65,9 @@ def _robot_of(folder: Path, summary: dict):
                                 "is not a shipped scenario; re-run it with this version of flexbase")
         return load_scenario(summary["scenario"]).robot
     if not isinstance(spec, str):
-        raise FlexbaseError(f"RESULT_DIR: {folder}/summary.json has robot = {spec!r}; allowed: a preset name or a robot TOML path")
+        raise FlexbaseError(
+            f"RESULT_DIR: {folder}/summary.json has robot = {spec!r}; allowed: a preset name or a robot TOML path"
+        )
     return load_robot(spec)
 
 
@@ -81,7 +83,9 @@ def load_run(folder: str | Path):
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise FlexbaseError(f"RESULT_DIR: {folder} does not exist or is not a folder (a folder written by flexbase run)")
+        raise FlexbaseError(
+            f"RESULT_DIR: {folder} does not exist or is not a folder (a folder written by flexbase run)"
+        )
     for name in ("timeseries.csv", "summary.json"):
         if not (folder / name).is_file():
             raise FlexbaseError(f"RESULT_DIR: {folder} has no {name} (a folder written by flexbase run)")
@@ -91,12 +95,15 @@ def load_run(folder: str | Path):
     k = sum(1 for c in cols if c.startswith("xi_"))
     n = sum(1 for c in cols if c.startswith("q_"))
     if (k, n) != (robot.k, robot.n):
-        raise FlexbaseError(f"RESULT_DIR: the time series has k = {k}, n = {n} but robot {robot.name} has k = {robot.k}, n = {robot.n}")
+        raise FlexbaseError(
+            f"RESULT_DIR: the time series has k = {k}, n = {n} but robot {robot.name} has k = {robot.k}, n = {robot.n}"
+        )
     return robot, cols, summary
 
 
 def _columns(path: Path) -> dict:
-    """The columns of a ``timeseries.csv``, checked: a header with ``t``, ``tip_*``, ``tip_des_*``, at least one row, every value a finite number."""
+    """The columns of a ``timeseries.csv``, checked: a header with ``t``, ``tip_*``, ``tip_des_*``, at least one row,
+    every value a finite number."""
     try:
         with open(path, encoding="utf-8") as fh:
             data = np.genfromtxt(fh, delimiter=",", names=True, ndmin=1, invalid_raise=True)
@@ -106,13 +113,17 @@ def _columns(path: Path) -> dict:
     names = data.dtype.names or ()
     missing = [c for c in ("t", "tip_x", "tip_y", "tip_des_x", "tip_des_y") if c not in names]
     if missing:
-        raise FlexbaseError(f"RESULT_DIR: {path} has no column {missing[0]!r}; allowed: a timeseries.csv written by flexbase run")
+        raise FlexbaseError(
+            f"RESULT_DIR: {path} has no column {missing[0]!r}; allowed: a timeseries.csv written by flexbase run"
+        )
     cols = {name: np.atleast_1d(data[name]).astype(float) for name in names}
     if len(cols["t"]) < 1:
         raise FlexbaseError(f"RESULT_DIR: {path} has no rows")
     bad = [name for name, values in cols.items() if not np.all(np.isfinite(values))]
     if bad:
-        raise FlexbaseError(f"RESULT_DIR: {path} has missing or non-numeric values in column {bad[0]!r} (a truncated file?)")
+        raise FlexbaseError(
+            f"RESULT_DIR: {path} has missing or non-numeric values in column {bad[0]!r} (a truncated file?)"
+        )
     return cols
 
 
@@ -157,10 +168,14 @@ class Scene:
         k = self.robot.k
         pin.forwardKinematics(model, data, np.concatenate([self.factor * self.xi[i], self.q[i]]))
         pin.updateFramePlacements(model, data)
-        arm = np.array([data.oMi[j].translation for j in range(k + 1, model.njoints)] + [data.oMf[self.pm.tip_id].translation])
+        arm = np.array(
+            [data.oMi[j].translation for j in range(k + 1, model.njoints)] + [data.oMf[self.pm.tip_id].translation]
+        )
         mount = data.oMi[k]
         base = mount.translation.copy()
-        bars = np.array([[base - BASE_BAR * mount.rotation[:, a], base + BASE_BAR * mount.rotation[:, a]] for a in range(2)])
+        bars = np.array(
+            [[base - BASE_BAR * mount.rotation[:, a], base + BASE_BAR * mount.rotation[:, a]] for a in range(2)]
+        )
         pin.forwardKinematics(model, data, np.concatenate([np.zeros(k), self.q[i]]))
         rest = data.oMi[k].translation.copy()
         return arm, base, rest, bars
@@ -176,7 +191,10 @@ class Scene:
         bar_lines = [ax.plot([], [], "-", color="tab:green", lw=4)[0] for _ in range(2 if d == 3 else 1)]
         rest_mark, = ax.plot([], [], "s", mfc="none", mec="grey", ms=9, label="base at rest")
         base_mark, = ax.plot([], [], "s", color="tab:green", ms=8, label=f"base (deflection x {self.factor:g})")
-        everything = np.vstack([self.points(i)[0] for i in np.linspace(0, len(self.t) - 1, 12).astype(int)] + [self.tip_des[:, :d].reshape(-1, d) @ np.eye(d, 3)])
+        everything = np.vstack(
+            [self.points(i)[0] for i in np.linspace(0, len(self.t) - 1, 12).astype(int)]
+            + [self.tip_des[:, :d].reshape(-1, d) @ np.eye(d, 3)]
+        )
         lo, hi = everything.min(axis=0) - 0.15, everything.max(axis=0) + 0.15
         centre, half = (lo + hi) / 2, (hi - lo).max() / 2
         ax.set_xlim(centre[0] - half, centre[0] + half)
@@ -224,7 +242,8 @@ def sample_indices(t: np.ndarray, fps: float, max_frames: int | None = None) -> 
 
 
 def _title(summary: dict, factor: float) -> str:
-    return f"{summary.get('scenario')} - {summary.get('controller')} - {summary.get('plant')}  (base deflection x {factor:g})"
+    names = f"{summary.get('scenario')} - {summary.get('controller')} - {summary.get('plant')}"
+    return f"{names}  (base deflection x {factor:g})"
 
 
 def still(folder: str | Path, at: float, out: str | Path) -> Path:
@@ -245,7 +264,9 @@ def still(folder: str | Path, at: float, out: str | Path) -> Path:
     return out
 
 
-def animate(folder: str | Path, out: str | Path, fps: float = 15.0, max_frames: int = 200, progress: bool = True) -> tuple[Path, int]:
+def animate(
+    folder: str | Path, out: str | Path, fps: float = 15.0, max_frames: int = 200, progress: bool = True
+) -> tuple[Path, int]:
     """A GIF (Pillow) or MP4 (ffmpeg) of the run, one frame per 1/fps s of simulated time, at most ``max_frames``.
 
     ``progress`` writes the frames drawn to stderr (:class:`flexbase.analysis.execute.Progress`).

@@ -1,4 +1,5 @@
-"""Results on disk: ``timeseries.csv`` and ``summary.json`` exactly as SPEC section 5 says, written so nothing is half-written.
+"""Results on disk: ``timeseries.csv`` and ``summary.json`` exactly as SPEC section 5 says, written so nothing is
+half-written.
 
 Every file is written under a temporary name in its own folder and renamed
 into place (:func:`os.replace`), so a reader sees the old file or the new
@@ -203,12 +204,15 @@ def start_warnings(scenario) -> list[str]:
                    "residual_base_deflection_m, which therefore includes the end of the path's motion")
     size = csv_size(scenario)
     if size > CSV_WARN_BYTES:
-        out.append(f"timeseries.csv will take about {size / 2**20:.0f} MiB; [simulation] log_rate (Hz) logs fewer samples")
+        out.append(
+            f"timeseries.csv will take about {size / 2**20:.0f} MiB; [simulation] log_rate (Hz) logs fewer samples"
+        )
     return out
 
 
 def end_warnings(scenario, result, summary: dict) -> list[str]:
-    """Warnings about a finished run: a tip error above :data:`TIP_ERROR_SHARE` of the path length, saturated torques."""
+    """Warnings about a finished run: a tip error above :data:`TIP_ERROR_SHARE` of the path length, saturated
+    torques."""
     out = []
     length = float(np.linalg.norm(scenario.displacement[:3]))
     tolerance = TIP_ERROR_SHARE * length
@@ -218,7 +222,10 @@ def end_warnings(scenario, result, summary: dict) -> list[str]:
     if scenario.torque_limit is not None and len(result.t):
         saturated = np.isclose(np.abs(result.tau), scenario.torque_limit[None, :], rtol=1e-12, atol=0).any(axis=1)
         if saturated.any():
-            out.append(f"simulation.torque_limit: the torques were at the limit on {100 * saturated.mean():.1f} % of the samples")
+            out.append(
+                f"simulation.torque_limit: the torques were at the limit on {100 * saturated.mean():.1f} % "
+                "of the samples"
+            )
     return out
 
 
@@ -269,7 +276,12 @@ def read_summary(path: str | Path, field: str = "RESULT_DIR") -> dict:
     try:
         summary = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise FlexbaseError(f"{field}: {path} is not valid JSON ({exc}); allowed: a summary.json written by flexbase run") from None
+        raise FlexbaseError(
+            f"{field}: {path} is not valid JSON ({exc}); allowed: a summary.json written by flexbase run"
+        ) from None
     if not isinstance(summary, dict):
-        raise FlexbaseError(f"{field}: {path} holds {type(summary).__name__}, not a JSON object; allowed: a summary.json written by flexbase run")
+        raise FlexbaseError(
+            f"{field}: {path} holds {type(summary).__name__}, not a JSON object; allowed: a summary.json written by "
+            "flexbase run"
+        )
     return summary

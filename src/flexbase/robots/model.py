@@ -73,7 +73,9 @@ def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
         if arr.ndim == 0:
             raise FlexbaseError(f"{name}: must be a list of {length} numbers, got one number")
         if arr.ndim != 1:
-            raise FlexbaseError(f"{name}: must be a flat list of {length} numbers, got a nested list of shape {arr.shape}")
+            raise FlexbaseError(
+                f"{name}: must be a flat list of {length} numbers, got a nested list of shape {arr.shape}"
+            )
         if arr.shape != (length,):
             raise FlexbaseError(f"{name}: must have {length} values, got {arr.size}")
     return arr

@@ -90,8 +90,10 @@ def example_robot_data_urdf(name: str) -> Path:
     try:
         import example_robot_data as erd
     except ImportError:
-        raise FlexbaseError("urdf: example-robot-data:NAME needs the Python package example-robot-data-loaders "
-                            "(pip install example-robot-data-loaders); allowed otherwise: a path to a URDF file") from None
+        raise FlexbaseError(
+            "urdf: example-robot-data:NAME needs the Python package example-robot-data-loaders "
+            "(pip install example-robot-data-loaders); allowed otherwise: a path to a URDF file"
+        ) from None
     names = sorted(n for n, loader in erd.ROBOTS.items() if getattr(loader, "urdf_filename", ""))
     if name not in names:
         raise FlexbaseError(f"urdf: unknown example-robot-data robot {name!r}; allowed: {', '.join(names)}")
@@ -147,7 +149,8 @@ def _read_urdf(path: Path) -> ET.Element:
 
 
 def _axis(joint) -> np.ndarray:
-    """Unit axis (3,) of a moving URDF joint; raise unless ``<axis xyz>`` (default 1 0 0) is three finite numbers, not all zero."""
+    """Unit axis (3,) of a moving URDF joint; raise unless ``<axis xyz>`` (default 1 0 0) is three finite numbers, not
+    all zero."""
     axis = joint.find("axis")
     xyz = "1 0 0" if axis is None else axis.get("xyz", "1 0 0")
     try:
@@ -155,7 +158,9 @@ def _axis(joint) -> np.ndarray:
     except ValueError:
         vec = np.zeros(0)
     if vec.shape != (3,) or not np.all(np.isfinite(vec)) or not np.linalg.norm(vec) > 0:
-        raise FlexbaseError(f"urdf: joint {joint.get('name')!r} has axis xyz={xyz!r}; allowed: three finite numbers, not all zero")
+        raise FlexbaseError(
+            f"urdf: joint {joint.get('name')!r} has axis xyz={xyz!r}; allowed: three finite numbers, not all zero"
+        )
     return vec / np.linalg.norm(vec)
 
 
@@ -165,7 +170,8 @@ def _moving(root: ET.Element) -> dict:
 
 
 def _path_joints(root: ET.Element, tip_frame: str, file: str) -> list[str]:
-    """Names of the moving joints from the URDF root to the link of ``tip_frame`` (a link, else a joint's child link)."""
+    """Names of the moving joints from the URDF root to the link of ``tip_frame`` (a link, else a joint's child
+    link)."""
     joints = {j.get("name"): j for j in root.findall("joint")}
     links = [link.get("name") for link in root.findall("link")]
     if tip_frame in links:
@@ -173,7 +179,9 @@ def _path_joints(root: ET.Element, tip_frame: str, file: str) -> list[str]:
     elif tip_frame in joints:
         link = joints[tip_frame].find("child").get("link")
     else:
-        raise FlexbaseError(f"tip_frame: {tip_frame!r} is not a link or joint of {file}; allowed: {', '.join(links + list(joints))}")
+        raise FlexbaseError(
+            f"tip_frame: {tip_frame!r} is not a link or joint of {file}; allowed: {', '.join(links + list(joints))}"
+        )
     parent_joint = {j.find("child").get("link"): j for j in joints.values()}
     path = []
     while link in parent_joint:
@@ -245,7 +253,8 @@ def _lock(joint, value: float) -> None:
 
 
 def mount_names(mount: Mount) -> tuple:
-    """The links and joints :func:`urdf_text` generates for ``mount``: (world link, joint and link per axis, fixed joint)."""
+    """The links and joints :func:`urdf_text` generates for ``mount``: (world link, joint and link per axis, fixed
+    joint)."""
     return ("mount_world", *mount.joints, *(f"{j}_link" for j in mount.joints[:-1]), PLATFORM, f"{PLATFORM}_fixed")
 
 
@@ -277,9 +286,9 @@ def _prepend_mount(root: ET.Element, mount: Mount) -> None:
     inertial = ET.SubElement(link, "inertial")
     ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
     ET.SubElement(inertial, "mass", value=num([mount.mass]))
-    I = mount.inertia
-    ET.SubElement(inertial, "inertia", ixx=num([I[0, 0]]), ixy=num([I[0, 1]]), ixz=num([I[0, 2]]),
-                  iyy=num([I[1, 1]]), iyz=num([I[1, 2]]), izz=num([I[2, 2]]))
+    inertia = mount.inertia
+    ET.SubElement(inertial, "inertia", ixx=num([inertia[0, 0]]), ixy=num([inertia[0, 1]]), ixz=num([inertia[0, 2]]),
+                  iyy=num([inertia[1, 1]]), iyz=num([inertia[1, 2]]), izz=num([inertia[2, 2]]))
     fixed = ET.SubElement(root, "joint", name=f"{PLATFORM}_fixed", type="fixed")
     ET.SubElement(fixed, "parent", link=PLATFORM)
     ET.SubElement(fixed, "child", link=old_root)
@@ -327,7 +336,8 @@ def urdf_text(robot: Robot, mujoco_compiler: bool = False, with_mount: bool = Fa
 
 @contextmanager
 def _stderr_captured():
-    """Send what C++ code (urdfdom) writes to file descriptor 2 into a temporary file; yields a function giving its lines."""
+    """Send what C++ code (urdfdom) writes to file descriptor 2 into a temporary file; yields a function giving its
+    lines."""
     sys.stderr.flush()
     saved = os.dup(2)
     with tempfile.TemporaryFile(mode="w+b") as sink:
@@ -367,7 +377,9 @@ def _build(robot: Robot):
             model, failure = None, str(exc).splitlines()[0]
     if model is None:
         parser = next((line.strip() for line in said() if line.strip().startswith("Error:")), "")
-        raise FlexbaseError(f"urdf: Pinocchio cannot read {path}: {failure}" + (f" (urdfdom: {parser[6:].strip()})" if parser else ""))
+        raise FlexbaseError(
+            f"urdf: Pinocchio cannot read {path}: {failure}" + (f" (urdfdom: {parser[6:].strip()})" if parser else "")
+        )
     k = robot.k
     for j in range(k + 1, model.njoints):
         mass, principal = model.inertias[j].mass, np.linalg.eigvalsh(model.inertias[j].inertia)
@@ -403,7 +415,8 @@ def _check_task_rank(model, tip: int, k: int, task: str, seed: int = 0) -> None:
     if rank < m:
         raise FlexbaseError(
             f"task: {task} needs the tip to move in {m} directions, but the arm's joints move it in only {rank}; "
-            f"allowed: a task of at most {rank} dimensions ({', '.join(t for t, d in TASKS.items() if d <= rank) or 'none'})"
+            f"allowed: a task of at most {rank} dimensions "
+            f"({', '.join(t for t, d in TASKS.items() if d <= rank) or 'none'})"
         )
 
 
@@ -418,7 +431,9 @@ def _matrix_rows(label: str, rows: list, k: int) -> np.ndarray:
         elif arr.shape == (k,):
             out[i] = arr
         else:
-            raise FlexbaseError(f"{name}: must be a number or a list of {k} numbers (row {i + 1} of the matrix), got {row!r}")
+            raise FlexbaseError(
+                f"{name}: must be a number or a list of {k} numbers (row {i + 1} of the matrix), got {row!r}"
+            )
     return out
 
 
@@ -444,7 +459,8 @@ def _base_tables(base) -> tuple[tuple, np.ndarray, np.ndarray]:
 
 
 def _mount_table(mount) -> Mount:
-    """The ``[mount]`` table as a :class:`~flexbase.robots.model.Mount` (its stiffness and damping are read by the caller)."""
+    """The ``[mount]`` table as a :class:`~flexbase.robots.model.Mount` (its stiffness and damping are read by the
+    caller)."""
     if not isinstance(mount, dict):
         raise FlexbaseError("mount: must be a [mount] table")
     for key in mount:
@@ -453,7 +469,9 @@ def _mount_table(mount) -> Mount:
     for key in _MOUNT_REQUIRED:
         if key not in mount:
             raise FlexbaseError(f"mount.{key}: required key is missing")
-    return Mount(axes=mount["axes"], mass=mount["mass"], inertia=mount["inertia"], origin=mount.get("origin", np.zeros(6)))
+    return Mount(
+        axes=mount["axes"], mass=mount["mass"], inertia=mount["inertia"], origin=mount.get("origin", np.zeros(6))
+    )
 
 
 def load_robot_toml(path: Path) -> Robot:
@@ -479,7 +497,9 @@ def load_robot_toml(path: Path) -> Robot:
     if "mount" in data and "base" in data:
         raise FlexbaseError(f"mount: robot file {path.name} gives both [mount] and [[base]]; allowed: one of them")
     if "mount" not in data and "base" not in data:
-        raise FlexbaseError(f"base: required key is missing in robot file {path.name}; allowed: [[base]] tables or a [mount] table")
+        raise FlexbaseError(
+            f"base: required key is missing in robot file {path.name}; allowed: [[base]] tables or a [mount] table"
+        )
     task, tip_frame = data["task"], data["tip_frame"]
     if task not in TASKS:
         raise FlexbaseError(f"task: must be one of {', '.join(TASKS)}, got {task!r}")
@@ -496,15 +516,19 @@ def load_robot_toml(path: Path) -> Robot:
         taken = {el.get("name") for el in (*root.findall("link"), *root.findall("joint"))}
         for name in mount_names(mount):
             if name in taken:
-                raise FlexbaseError(f"mount.axes: the generated mount name {name!r} is already a link or joint of {urdf.name}; "
-                                    "allowed: a URDF without links or joints named mount_*")
+                raise FlexbaseError(
+                    f"mount.axes: the generated mount name {name!r} is already a link or joint of {urdf.name}; "
+                    "allowed: a URDF without links or joints named mount_*"
+                )
         arm = on_path
     else:
         joints, K_b, D_b = _base_tables(data["base"])
         moving = list(_moving(root))
         for b in joints:
             if b not in moving:
-                raise FlexbaseError(f"base.joint: {b!r} is not a moving joint of {urdf.name}; allowed: {', '.join(moving)}")
+                raise FlexbaseError(
+                    f"base.joint: {b!r} is not a moving joint of {urdf.name}; allowed: {', '.join(moving)}"
+                )
         if tuple(on_path[: len(joints)]) != joints:
             raise FlexbaseError(
                 f"base.joint: the base joints must be the first joints from the URDF root, in [[base]] order; "
@@ -512,8 +536,10 @@ def load_robot_toml(path: Path) -> Robot:
             )
         arm = on_path[len(joints):]
     if len(arm) <= TASKS[task]:
-        raise FlexbaseError(f"task: {task} needs more than {TASKS[task]} arm joints for redundancy; the arm joints (the moving "
-                            f"joints from the URDF root to tip_frame {tip_frame!r}) are {len(arm)}: {', '.join(arm) or 'none'}")
+        raise FlexbaseError(
+            f"task: {task} needs more than {TASKS[task]} arm joints for redundancy; the arm joints (the moving "
+            f"joints from the URDF root to tip_frame {tip_frame!r}) are {len(arm)}: {', '.join(arm) or 'none'}"
+        )
     robot = Robot(
         name=str(path.resolve()),
         k=len(joints),
@@ -555,7 +581,9 @@ def _preset_with_base(path: Path, data: dict) -> Robot:
     robot = PRESETS[data["preset"]][0]()
     base = data.get("base")
     if not isinstance(base, list) or len(base) != robot.k or not all(isinstance(b, dict) for b in base):
-        raise FlexbaseError(f"base: {data['preset']} needs {robot.k} [[base]] tables (stiffness, damping), one per base direction")
+        raise FlexbaseError(
+            f"base: {data['preset']} needs {robot.k} [[base]] tables (stiffness, damping), one per base direction"
+        )
     for i, b in enumerate(base):
         for key in ("stiffness", "damping"):
             if key not in b:
@@ -563,8 +591,12 @@ def _preset_with_base(path: Path, data: dict) -> Robot:
         for key in b:
             if key not in ("stiffness", "damping"):
                 raise FlexbaseError(f"base[{i}].{key}: unknown key; allowed: stiffness, damping")
-    return replace(robot, name=str(path.resolve()), K_b=_matrix_rows("stiffness", [b["stiffness"] for b in base], robot.k),
-                   D_b=_matrix_rows("damping", [b["damping"] for b in base], robot.k))
+    return replace(
+        robot,
+        name=str(path.resolve()),
+        K_b=_matrix_rows("stiffness", [b["stiffness"] for b in base], robot.k),
+        D_b=_matrix_rows("damping", [b["damping"] for b in base], robot.k),
+    )
 
 
 def urdf_model(robot: Robot):
@@ -593,10 +625,11 @@ def _mount_mujoco(arm, mount: Mount):
     host = mujoco.MjSpec()
     origin = _pose(mount.origin)
     quat = pin.Quaternion(origin.rotation)
-    I = mount.inertia
+    inertia = mount.inertia
     platform = host.worldbody.add_body(name=PLATFORM, pos=origin.translation, quat=[quat.w, quat.x, quat.y, quat.z],
                                        mass=mount.mass, ipos=[0.0, 0.0, 0.0], explicitinertial=True,
-                                       fullinertia=[I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
+                                       fullinertia=[inertia[0, 0], inertia[1, 1], inertia[2, 2],
+                                                    inertia[0, 1], inertia[0, 2], inertia[1, 2]])
     for axis, name in zip(mount.axes, mount.joints):
         kind, direction = MOUNT_AXES[axis]
         platform.add_joint(name=name, axis=direction,
