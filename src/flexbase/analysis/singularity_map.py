@@ -35,7 +35,7 @@ the controller computes it (det J_vs when square, else the volume of J_vs,
 see :func:`flexbase.dynamics.linalg.extended_jacobian`) and sigma_min(H_bm P),
 P = I - J^+ J.  ``samples.csv``, ``distribution.png`` and ``summary.json``
 give its distribution, the share of configurations in the switched-off band
-|det J_vs| < 1/b_b_threshold, and, for a given run, the same along its path.
+``|det J_vs|`` < 1/b_b_threshold, and, for a given run, the same along its path.
 """
 
 from __future__ import annotations
