@@ -23,17 +23,21 @@ import numpy as np
 from numba import njit
 from scipy.optimize import minimize_scalar
 
-from ..errors import FlexbaseError
 from ..dynamics.linalg import det_jvs, det_small, mm
-from ..robots.model import Robot
 from ..dynamics.planar import planar_params, planar_terms
+from ..errors import FlexbaseError
+from ..robots.model import Robot
 
 
 def require_planar(robot: Robot, what: str, n: int | None = None) -> None:
     """Raise a one-line error unless ``robot`` is a planar chain with a square J_vs (and ``n`` joints if given)."""
     ok = robot.planar is not None and robot.k == robot.n - robot.m and (n is None or (robot.n == n and robot.k == 1))
     if not ok:
-        need = "a planar 3-link arm with one base direction (n = 3, k = 1)" if n else "a planar chain with k = n - 2 base directions"
+        need = (
+            "a planar 3-link arm with one base direction (n = 3, k = 1)"
+            if n
+            else "a planar chain with k = n - 2 base directions"
+        )
         raise FlexbaseError(f"robot: {what} needs {need}; {robot.name} has n = {robot.n}, k = {robot.k}")
 
 
@@ -214,5 +218,7 @@ def nearest_configuration(robot: Robot, tip, q_ref, samples: int = 1441) -> np.n
             if best is None or res.fun < best[0]:
                 best = (res.fun, res.x, elbow)
     if best is None:
-        raise FlexbaseError(f"start: tip position {np.round(tip, 4).tolist()} m is outside the workspace of {robot.name}")
+        raise FlexbaseError(
+            f"start: tip position {np.round(tip, 4).tolist()} m is outside the workspace of {robot.name}"
+        )
     return q_ref + wrap(arm_ik(lengths, tip, [best[1]], best[2])[0] - q_ref)

@@ -7,9 +7,8 @@ J_vs (see :func:`flexbase.dynamics.linalg.extended_jacobian`).
 import numpy as np
 from numba import njit
 
-from ..structs import ControlOutput
-
 from ..dynamics.linalg import det_jvs, right_pinv
+from ..structs import ControlOutput
 
 NAME = "pinv"
 DESCRIPTION = "Pseudoinverse tip tracking, no vibration suppression (eq. 15, zeta_a = 0)"

@@ -24,13 +24,14 @@ untouched (J U = 0), so tip tracking is the pseudoinverse's everywhere.
 import numpy as np
 from numba import njit
 
-from ..structs import ControlOutput
-
 from ..dynamics.linalg import det_jvs, mv, right_pinv
+from ..structs import ControlOutput
 from .nullspace import self_motion_coupling
 
 NAME = "pinv-bvs"
-DESCRIPTION = "Pseudoinverse tip tracking + damped least-squares vibration suppression, never switched off (beyond the paper)"
+DESCRIPTION = (
+    "Pseudoinverse tip tracking + damped least-squares vibration suppression, never switched off (beyond the paper)"
+)
 
 #: The controller's own gains and their defaults (chosen by the rule in README "Beyond the paper"):
 #: rho = lambda / |H_bm|_F of the damped least squares (dimensionless, > 0).

@@ -14,12 +14,13 @@ inverse when k > n); det_jvs is then the volume of J_vs
 import numpy as np
 from numba import njit
 
+from ..dynamics.linalg import det_jvs
 from ..structs import ControlOutput
 
-from ..dynamics.linalg import det_jvs
-
 NAME = "rns"
-DESCRIPTION = "Reaction null-space: vibration control H_bm^+ G_b vb first, reactionless tip tracking in its null space (eq. 3)"
+DESCRIPTION = (
+    "Reaction null-space: vibration control H_bm^+ G_b vb first, reactionless tip tracking in its null space (eq. 3)"
+)
 
 
 @njit(cache=True)
