@@ -374,6 +374,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("flexbase: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`flexbase list | head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error when Python flushes stdout
+        return 0
     except Exception as exc:  # one line, no traceback, unless asked for
         if os.environ.get("FLEXBASE_DEBUG"):
             raise
