@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from flexbase.controllers import CONTROLLERS, control_params
+from flexbase.controllers.gain_rule import base_modes
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.dynamics.linalg import adjugate, det_small
 from flexbase.robots.model import paper_3r
@@ -131,7 +132,8 @@ def test_torque_realises_the_commanded_tip_acceleration(name):
         return ref_p[0], ref_p[1], ref_p[2], z
 
     step = make_control_step(pinocchio_terms, module.resolve, position_error, fixed_reference, False)
-    params = control_params(module, G * np.eye(1), THRESHOLD)
+    modes = base_modes(pinocchio_terms(np.zeros(2 * robot.nv), pm).M[:1, :1], robot.K_b, robot.D_b)  # gains left to the rule
+    params = control_params(module, G * np.eye(1), THRESHOLD, modes=modes)
     kp, kv = np.full(2, 2e4), np.full(2, 200.0)
     cfg = LoopConfig(dt=1e-3, k=1, kp=kp, kv=kv, K_b=robot.K_b, D_b=robot.D_b, D_m=robot.D_m, tau_max=np.full(3, np.inf),
                      qd_max=1e3, measured=False, noise=np.zeros((1, 2)))

@@ -169,6 +169,20 @@ def _identify(args) -> int:
     return 0
 
 
+def _benchmark(args) -> int:
+    from .analysis.benchmark import benchmark
+
+    out = args.out or os.path.join("results", "benchmark")
+    result = benchmark(args.scenarios, args.methods, out, workers=args.workers, scheduler=args.scheduler,
+                       plots=not args.no_plots, draws=args.draws)
+    print(f"{result['cases']} cases ({result['skipped_already_stored']} already stored, {result['errors']} errors)")
+    for c in result["targets"]:
+        print(f"  {result['recommended']} on {c['scenario']} ({c['plant']}): "
+              f"{'meets the targets' if not c['misses'] else '; '.join(c['misses'])}")
+    print(f"wrote {out}")
+    return 0
+
+
 def catalogue() -> dict:
     """Presets, scenarios and controllers, as ``flexbase list --json`` prints them."""
     from .controllers import CONTROLLERS
@@ -180,7 +194,8 @@ def catalogue() -> dict:
         "presets": [{"name": n, "description": d} for n, (_, d) in PRESETS.items()]
         + [{"name": n, "description": scenario_description(p)} for n, p in sorted(shipped_files("robots").items())],
         "scenarios": [{"name": n, "description": scenario_description(p)} for n, p in sorted(builtin_scenarios().items())],
-        "controllers": [{"name": n, "description": m.DESCRIPTION} for n, m in CONTROLLERS.items()],
+        "controllers": [{"name": n, "description": m.DESCRIPTION, "recommended": bool(getattr(m, "RECOMMENDED", False))}
+                        for n, m in CONTROLLERS.items()],
     }
 
 
@@ -192,7 +207,8 @@ def _list(args) -> int:
     for group, items in cat.items():
         print(f"{group}:")
         for item in items:
-            print(f"  {item['name']:<26} {item['description']}")
+            mark = " (recommended)" if item.get("recommended") else ""
+            print(f"  {item['name']:<26} {item['description']}{mark}")
     return 0
 
 
@@ -284,6 +300,14 @@ def parser() -> argparse.ArgumentParser:
     idf.add_argument("--free-decay", action="store_true", help="the arm held still, base released: per-axis frequency and damping ratio")
     idf.add_argument("--width", type=float, metavar="S", help="standard deviation of the Gaussian smoothing kernel [s] (default 0.01)")
     idf.set_defaults(func=_identify)
+    ben = sub.add_parser("benchmark", help="every method on every shipped scenario (or those named): benchmark.md and a figure")
+    ben.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="scenario names or .toml paths (default: every shipped one)")
+    ben.add_argument("--methods", nargs="+", choices=list(CONTROLLERS), help="controllers (default: all; pinv and pinv-vs always run)")
+    ben.add_argument("--draws", type=int, help="robustness draws (+-10 %% model error) per method and scenario (default 5)")
+    ben.add_argument("--out", help="output folder (default results/benchmark); finished cases there are skipped")
+    _add_executor_options(ben)
+    ben.add_argument("--no-plots", action="store_true", help="skip benchmark.png")
+    ben.set_defaults(func=_benchmark)
     lst = sub.add_parser("list", help="presets, scenarios and controllers")
     lst.add_argument("--json", action="store_true")
     lst.set_defaults(func=_list)

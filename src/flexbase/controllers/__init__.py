@@ -3,12 +3,14 @@
 from types import ModuleType
 
 from ..errors import FlexbaseError
-from . import extended_jacobian, pinv, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan, pinv_vs, rns, singularity_consistent
-from .base import control_params
+from . import (extended_jacobian, pinv, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan, pinv_bvs_sd_zvd, pinv_vs, rns,
+               rns_composite, shaped_zv, shaped_zvd, singularity_consistent)
+from .base import check_gains, control_params
 
 CONTROLLERS: dict[str, ModuleType] = {
     mod.NAME: mod
-    for mod in (pinv_vs, pinv, extended_jacobian, singularity_consistent, rns, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan)
+    for mod in (pinv_vs, pinv, extended_jacobian, singularity_consistent, rns, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan,
+                rns_composite, shaped_zv, shaped_zvd, pinv_bvs_sd_zvd)
 }
 
 
@@ -20,4 +22,4 @@ def get_controller(name: str) -> ModuleType:
         raise FlexbaseError(f"controller: unknown {name!r}; allowed: {', '.join(CONTROLLERS)}") from None
 
 
-__all__ = ["CONTROLLERS", "get_controller", "control_params"]
+__all__ = ["CONTROLLERS", "get_controller", "control_params", "check_gains"]

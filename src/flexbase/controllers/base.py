@@ -34,7 +34,11 @@ Adding a controller is one module in this package, listed in
         return ControlOutput(L, r, det_jvs, b_b, vs_on)
 
 and optionally ``reference``, a factory of the tip reference it tracks
-(default :func:`flexbase.controllers.trajectory.line`).
+(default :func:`flexbase.controllers.trajectory.line`; it receives the base
+modes at the start, which input shaping reads), and ``RECOMMENDED = True``
+for the one recommended default.  A ``GAINS`` default of None means the gain
+rule's value (:mod:`flexbase.controllers.gain_rule`); so does a scenario
+without ``g_b`` for G_b.
 """
 
 import numpy as np
@@ -43,30 +47,49 @@ from ..errors import FlexbaseError
 from ..structs import ControlParams
 
 
-def control_params(module, G_b: np.ndarray, b_b_threshold: float, gains: dict | None = None) -> ControlParams:
+def check_gains(module, gains: dict | None) -> None:
+    """Raise a one-line error for a gain that ``module`` does not declare in its ``GAINS``."""
+    declared = getattr(module, "GAINS", {})
+    unknown = sorted(set(gains or {}) - set(declared))
+    if unknown:
+        raise FlexbaseError(f"gains.{unknown[0]}: unknown key; allowed: kp, kv, g_b, b_b_threshold"
+                            f"{''.join(', ' + g for g in declared)} (the gains of controller {module.NAME!r})")
+
+
+def control_params(module, G_b: np.ndarray | None, b_b_threshold: float, gains: dict | None = None,
+                   modes=None) -> ControlParams:
     """The parameters passed to ``module.resolve``.
 
     Parameters
     ----------
     module : module
-        The controller module (its ``GAINS`` gives the names, order and defaults of its own gains).
-    G_b : ndarray, shape (k, k)
-        Vibration-suppression gain [kg/s].
+        The controller module (its ``GAINS`` gives the names, order and defaults of its own gains;
+        a default of None means: the value of :func:`flexbase.controllers.gain_rule.rule_gains`).
+    G_b : ndarray, shape (k, k), or None
+        Vibration-suppression gain [kg/s]; None: :func:`flexbase.controllers.gain_rule.g_b`.
     b_b_threshold : float
         Vibration suppression is off while ``|b_b| = 1/|det J_vs|`` exceeds it [1/(kg m^3)].
     gains : dict, optional
         Values of the controller's own gains by name; missing ones take the module's defaults.
+    modes : BaseModes, optional
+        The base modes at the start (:func:`flexbase.controllers.gain_rule.modes_at_start`);
+        needed when a gain comes from the rule.
 
     Raises
     ------
     FlexbaseError
         For a gain the controller does not declare.
     """
+    from . import gain_rule
+
+    check_gains(module, gains)
     declared = getattr(module, "GAINS", {})
     gains = dict(gains or {})
-    unknown = sorted(set(gains) - set(declared))
-    if unknown:
-        raise FlexbaseError(f"gains.{unknown[0]}: unknown key; allowed: kp, kv, g_b, b_b_threshold"
-                            f"{''.join(', ' + g for g in declared)} (the gains of controller {module.NAME!r})")
-    values = np.array([float(gains.get(name, default)) for name, default in declared.items()], dtype=float)
+    needs_rule = G_b is None or any(v is None and name not in gains for name, v in declared.items())
+    if needs_rule and modes is None:
+        raise ValueError("control_params: a gain comes from the gain rule; pass the base modes")
+    rule = gain_rule.rule_gains(modes) if needs_rule else {}
+    values = np.array([float(gains.get(name, rule.get(name) if default is None else default))
+                       for name, default in declared.items()], dtype=float)
+    G_b = gain_rule.g_b(modes) if G_b is None else G_b
     return ControlParams(np.ascontiguousarray(G_b, dtype=float), float(b_b_threshold), values)

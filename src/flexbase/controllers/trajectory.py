@@ -112,8 +112,13 @@ def warped_line_reference(t, z, terms, k, params):
     return p, v, a, z_next
 
 
-def line(p0, displacement, duration, dt) -> tuple:
-    """``(line_reference, params)``: the paper's quintic straight line from ``p0`` [m] over ``duration`` [s]."""
+def line(p0, displacement, duration, dt, modes=None) -> tuple:
+    """``(line_reference, params)``: the paper's quintic straight line from ``p0`` [m] over ``duration`` [s].
+
+    Every reference factory takes ``(p0 (m,), displacement (m,), duration [s], dt [s], modes)``,
+    ``modes`` the base modes at the start (:class:`flexbase.controllers.gain_rule.BaseModes`;
+    read by the shaped references of :mod:`flexbase.controllers.input_shaping`, not by this one).
+    """
     return line_reference, (np.asarray(p0, dtype=float).copy(), np.asarray(displacement, dtype=float).copy(), float(duration))
 
 
@@ -122,7 +127,7 @@ def line(p0, displacement, duration, dt) -> tuple:
 WARP = (0.2, 0.5, 5.0, 0.8)
 
 
-def warped_line(p0, displacement, duration, dt, warp=WARP) -> tuple:
+def warped_line(p0, displacement, duration, dt, modes=None, warp=WARP) -> tuple:
     """``(warped_line_reference, params)``: the line of :func:`line` on the coupling-warped virtual time."""
     _, (p, d, T) = line(p0, displacement, duration, dt)
     return warped_line_reference, (p, d, T, float(dt), *map(float, warp))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers import control_params, get_controller
+from ..controllers import check_gains, control_params, get_controller
 from ..errors import FlexbaseError
 from ..files import named_or_path, read_toml, shipped_files
 from ..plants import PLANTS
@@ -56,13 +56,15 @@ class Scenario:
         Control sampling rate [Hz], zero-order hold on the torque.
     kp, kv : ndarray, shape (m,)
         Tip feedback gains [s^-2], [s^-1].
-    G_b : ndarray, shape (k, k)
-        Vibration-suppression gain [kg/s].
+    G_b : ndarray, shape (k, k), or None
+        Vibration-suppression gain [kg/s]; None (``gains.g_b`` not set): the
+        gain rule's (:mod:`flexbase.controllers.gain_rule`) on the controller's model at the start.
     b_b_threshold : float
         Vibration suppression off while |b_b| exceeds it [1/(kg m^3)].
     controller_gains : dict
         The controller's own gains by name (its module's ``GAINS``; the
-        others take their defaults), from the scenario's ``[gains]`` table.
+        others take their defaults, or the gain rule's where the default is None),
+        from the scenario's ``[gains]`` table.
     substeps : int
         RK4 steps per control step.
     max_joint_speed : float
@@ -98,7 +100,7 @@ class Scenario:
     vb0: np.ndarray | None = None
     kp: np.ndarray | float = 20000.0
     kv: np.ndarray | float = 200.0
-    G_b: np.ndarray | float = 30.0
+    G_b: np.ndarray | float | None = None
     b_b_threshold: float = 1.0e4
     controller_gains: dict = field(default_factory=dict)
     substeps: int = 1
@@ -145,12 +147,13 @@ class Scenario:
             if np.any(gains <= 0):
                 raise FlexbaseError(f"gains.{name}: must be > 0, got {gains.tolist()}")
             set_(name, gains)
-        G_b = square_matrix("gains.g_b", self.G_b, r.k)
-        if np.any(np.linalg.eigvalsh((G_b + G_b.T) / 2) < 0):
-            raise FlexbaseError(f"gains.g_b: must be >= 0 (positive semi-definite), got {G_b.tolist()}")
-        set_("G_b", G_b)
+        if self.G_b is not None:
+            G_b = square_matrix("gains.g_b", self.G_b, r.k)
+            if np.any(np.linalg.eigvalsh((G_b + G_b.T) / 2) < 0):
+                raise FlexbaseError(f"gains.g_b: must be >= 0 (positive semi-definite), got {G_b.tolist()}")
+            set_("G_b", G_b)
         set_("controller_gains", {name: scalar(f"gains.{name}", value) for name, value in self.controller_gains.items()})
-        self.control_params()  # unknown gains of this controller: a one-line error now
+        check_gains(get_controller(self.controller), self.controller_gains)  # unknown gains: a one-line error now
         if self.torque_limit is not None:
             set_("torque_limit", check_finite_positive("simulation.torque_limit", per_axis("simulation.torque_limit", self.torque_limit, r.n)))
         if not _whole(self.substeps) or not 1 <= self.substeps <= MAX_SUBSTEPS:
@@ -186,9 +189,13 @@ class Scenario:
         """Simulated time T + settle [s]."""
         return self.duration + self.settle
 
-    def control_params(self):
-        """The :class:`~flexbase.structs.ControlParams` of this scenario's controller."""
-        return control_params(get_controller(self.controller), self.G_b, self.b_b_threshold, self.controller_gains)
+    def control_params(self, modes=None):
+        """The :class:`~flexbase.structs.ControlParams` of this scenario's controller.
+
+        ``modes`` (:class:`flexbase.controllers.gain_rule.BaseModes`, the
+        controller's model at the start) gives the gains the scenario leaves to the rule.
+        """
+        return control_params(get_controller(self.controller), self.G_b, self.b_b_threshold, self.controller_gains, modes)
 
     @property
     def steps(self) -> int:

@@ -26,6 +26,7 @@ from numba import njit
 
 from .._jit import specialize
 from ..controllers import get_controller
+from ..controllers.gain_rule import modes_at_start
 from ..controllers.trajectory import line
 from ..dynamics import model_for
 from ..dynamics.linalg import exp3, inv_small, log3, mm, mv
@@ -308,8 +309,12 @@ def _noise(scenario: Scenario, N: int, k: int) -> np.ndarray:
     return noise
 
 
-def control_law(scenario: Scenario, model, p0: np.ndarray):
+def control_law(scenario: Scenario, model, p0: np.ndarray, robot=None):
     """The compiled (where the model is) control step of ``scenario`` on ``model``, its reference and its parameters.
+
+    ``robot`` is the robot ``model`` is of (default: the scenario's): the gain
+    rule and a reference that shapes the path read its base modes at the start
+    (:func:`flexbase.controllers.gain_rule.modes_at_start`).
 
     Returns
     -------
@@ -319,10 +324,13 @@ def control_law(scenario: Scenario, model, p0: np.ndarray):
         The reference's parameters (start ``p0`` (m,), the path, ...).
     ctrl_p : ControlParams
     """
+    robot = robot or scenario.robot
+    x0 = np.concatenate([scenario.xi0, scenario.q0, scenario.vb0, np.zeros(robot.n)])
+    modes = modes_at_start(model, x0, robot.K_b, robot.D_b, robot.k)
     controller = get_controller(scenario.controller)
-    ref_fn, ref_p = getattr(controller, "reference", line)(p0, scenario.displacement, scenario.duration, scenario.dt)
+    ref_fn, ref_p = getattr(controller, "reference", line)(p0, scenario.displacement, scenario.duration, scenario.dt, modes)
     step = make_control_step(model.terms, controller.resolve, task_error_of(len(p0)), ref_fn, model.compiled)
-    return step, ref_p, scenario.control_params()
+    return step, ref_p, scenario.control_params(modes)
 
 
 class _Interrupt:
@@ -385,7 +393,7 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
     N = int(round(scenario.t_total / dt)) + 1
     cfg = loop_config(scenario, ctrl_robot, _noise(scenario, N, k))
     log = allocate_log(N, k, n, m)
-    step, ref_p, ctrl_p = control_law(scenario, model, p0)
+    step, ref_p, ctrl_p = control_law(scenario, model, p0, ctrl_robot)
     loop = make_loop(step, plant.step, model.compiled and plant.compiled)
     state = LoopState(x, np.zeros(k), np.array([0.0, 1.0]))  # reference state: virtual time [s] and its rate
     chunk = max(1, int(round(scenario.control_rate)))
@@ -416,7 +424,8 @@ def simulate(scenario: Scenario, *, controller_robot=None, compiled: bool = True
         params={"dt": dt, "k": k, "n": n, "m": m, "duration": scenario.duration, "t_total": scenario.t_total,
                 "prismatic": prismatic_mask(robot).tolist(), "robot": robot.name,
                 "xi_eq": scenario.xi_eq.tolist(), "locked_joints": dict(robot.locked),
-                "path_start": p0[:m].tolist(), "path_displacement": scenario.displacement.tolist()},
+                "path_start": p0[:m].tolist(), "path_displacement": scenario.displacement.tolist(),
+                "g_b": ctrl_p.G_b.tolist(), "controller_gains": ctrl_p.gains.tolist()},
     )
 
 

@@ -1,0 +1,319 @@
+"""``flexbase benchmark``: every method on every shipped scenario, with the same metrics, stored as it goes.
+
+Cases.  For every scenario named (default: every shipped one) the variants
+are the scenario as shipped and, for a robot with gravity, the same without
+it (planar chains move in a horizontal plane: no gravity variant).  Every
+method runs every variant on the ``pinocchio`` plant; the recommended
+controller also on ``mujoco``.  Every method also runs ``draws`` (default :data:`DRAWS`) seeded
+draws of a controller model off by up to +-:data:`MODEL_ERROR_PCT` % (planar
+chains: :func:`flexbase.analysis.robustness.perturb`, masses, inertias, K_b,
+D_b; other robots: K_b and D_b only) on the scenario as shipped: the
+robustness column is the median residual of those draws.  The scenarios'
+``[gains]`` are used as they are; gains they leave out come from the gain
+rule (:mod:`flexbase.controllers.gain_rule`).
+
+Every finished case is stored at once as ``OUT/cases/<case_id>.json`` (with
+the source hash of the code that ran it): an interrupted benchmark resumes,
+and cases stored by other code run again.  ``OUT/benchmark.md`` (the tables,
+:func:`markdown`) and ``OUT/benchmark.png`` are written from the stored cases.
+
+Metrics (per case, :func:`case_metrics`): completion; peak and residual
+vibration (the translational base deflection about the start's equilibrium,
+SPEC section 7; the residual over the last :data:`flexbase.results.metrics.RESIDUAL_WINDOW_S`);
+settling time (the last time the vibration is above 5 % of its peak; None if
+it still is at the end); max tip error and max distance from the path; peak
+|tau|; the actuator energy integral sum |tau . dq| dt.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .._jit import source_hash
+from ..controllers import CONTROLLERS
+from ..errors import FlexbaseError
+from ..loop.scenario import builtin_scenarios, load_scenario
+from ..loop.simulate import simulate
+from ..results.io import prepare_dir
+from ..results.metrics import RESIDUAL_WINDOW_S
+from .execute import Progress, run_tasks
+from .robustness import perturb
+from .sweep import _store, stored_records
+
+#: Seeded model-error draws per method and scenario (default), their half-width [%] and seed.
+DRAWS, MODEL_ERROR_PCT, SEED = 5, 10.0, 0
+#: Settling threshold as a fraction of the peak vibration.
+SETTLE_FRACTION = 0.05
+#: The reference method of the ratios.
+REFERENCE = "pinv"
+#: The recommended controller's targets (issue 11): tip within TIP_BOUND_M of the path, residual at most
+#: RESIDUAL_SHARE of pinv's, and on paper-fast a peak at most PEAK_SHARE of pinv-vs's.
+TIP_BOUND_M, RESIDUAL_SHARE, PEAK_SHARE = 1e-3, 0.5, 0.6
+
+
+def recommended() -> str:
+    """The name of the one controller whose module says ``RECOMMENDED = True``."""
+    names = [n for n, m in CONTROLLERS.items() if getattr(m, "RECOMMENDED", False)]
+    if len(names) != 1:
+        raise RuntimeError(f"exactly one controller must be recommended, found {names}")
+    return names[0]
+
+
+def vibration(result) -> np.ndarray:
+    """Norm of the translational base deflection about the start's equilibrium (N,) [m] (SPEC section 7)."""
+    xi = result.xi - np.asarray(result.params.get("xi_eq", np.zeros(result.xi.shape[1])), dtype=float)
+    mask = result.params.get("prismatic")
+    xi = xi if mask is None else xi[:, np.asarray(mask, dtype=bool)]
+    return np.linalg.norm(xi, axis=1) if xi.shape[1] else np.zeros(len(result.t))
+
+
+def case_metrics(result) -> dict:
+    """The benchmark's metrics of one run (module docstring), SI units."""
+    s = result.summary()
+    t = result.t
+    if len(t) == 0:
+        return {"completed": False, "status": s["status"], "message": s["message"]}
+    vib = vibration(result)
+    peak = float(vib.max())
+    above = np.flatnonzero(vib > SETTLE_FRACTION * peak)
+    settle = 0.0 if not above.size else (None if above[-1] == len(t) - 1 else float(t[above[-1] + 1]))
+    window = t >= t[-1] - RESIDUAL_WINDOW_S
+    power = np.abs(np.sum(result.tau * result.dq, axis=1))
+    return {"completed": s["completed"], "status": s["status"], "message": s["message"], "t_end": s["t_end"],
+            "peak_vibration_m": peak, "residual_vibration_m": float(vib[window].max()), "settling_time_s": settle,
+            "max_tip_error_m": s["max_tip_error_m"], "max_path_error_m": s["max_path_error_m"],
+            "path_end_time_s": s["path_end_time_s"], "peak_torque_Nm": float(np.abs(result.tau).max()),
+            "energy_J": float(np.sum(power) * result.params["dt"]), "wall_time_s": s["wall_time_s"],
+            "g_b": result.params.get("g_b")}
+
+
+def run_case(case: dict) -> dict:
+    """Simulate one case; the stored record (``case_id``, ``metrics`` or None, ``error``, ``source``)."""
+    record = {"case_id": case["case_id"], "metrics": None, "error": None, "source": source_hash()}
+    try:
+        record["metrics"] = case_metrics(simulate(case["scenario"], controller_robot=case.get("controller_robot")))
+    except Exception as exc:  # recorded with the case; the benchmark goes on
+        record["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+    return record
+
+
+def _perturb(robot, fraction: float, rng: np.random.Generator):
+    """The controller's model off by factors in 1 +- fraction (module docstring)."""
+    if robot.planar is not None:
+        return perturb(robot, fraction, rng)[0]
+    f = rng.uniform(1.0 - fraction, 1.0 + fraction, 2)
+    return replace(robot, K_b=robot.K_b * f[0], D_b=robot.D_b * f[1])
+
+
+def variants(scenario) -> dict[str, object]:
+    """The scenario as shipped and, for a robot with gravity, without it: label -> Scenario."""
+    out = {scenario.name: scenario}
+    if np.any(scenario.robot.gravity):
+        out[f"{scenario.name} (no gravity)"] = scenario.replace(robot=replace(scenario.robot, gravity=np.zeros(3)))
+    return out
+
+
+def plan(scenarios: list, methods: list, draws: int) -> dict[str, dict]:
+    """The cases (case_id -> case), all validated before anything runs; ``draws`` robustness draws per method and scenario."""
+    best = recommended()
+    cases = {}
+    for scenario in scenarios:
+        rng = np.random.default_rng(SEED)
+        robots = [_perturb(scenario.robot, MODEL_ERROR_PCT / 100.0, rng) for _ in range(draws)]
+        for label, variant in variants(scenario).items():
+            for method in methods:
+                for plant in ("pinocchio", "mujoco") if method == best else ("pinocchio",):
+                    case_id = f"{label}--{method}--{plant}".replace(" ", "_").replace("(", "").replace(")", "")
+                    cases[case_id] = {"case_id": case_id, "scenario": variant.replace(controller=method, plant=plant),
+                                      "label": label, "name": scenario.name, "method": method, "plant": plant, "draw": None}
+        for method in methods:
+            for i, robot in enumerate(robots):
+                case_id = f"{scenario.name}--{method}--draw{i}"
+                cases[case_id] = {"case_id": case_id, "scenario": scenario.replace(controller=method),
+                                  "controller_robot": robot, "label": scenario.name, "name": scenario.name,
+                                  "method": method, "plant": "pinocchio", "draw": i}
+    return cases
+
+
+def resolve_inputs(names, methods) -> tuple[list, list]:
+    """Scenarios (default: every shipped one) and methods (default: every controller), checked."""
+    scenarios = [load_scenario(n) for n in (names or sorted(builtin_scenarios()))]
+    methods = list(methods or CONTROLLERS)
+    for m in methods:
+        if m not in CONTROLLERS:
+            raise FlexbaseError(f"--methods: unknown {m!r}; allowed: {', '.join(CONTROLLERS)}")
+    if REFERENCE not in methods:
+        methods.insert(0, REFERENCE)
+    if "pinv-vs" not in methods:
+        methods.insert(1, "pinv-vs")
+    return scenarios, methods
+
+
+def benchmark(names=None, methods=None, out="results/benchmark", workers=None, scheduler=None, progress=True,
+              plots=True, draws=None) -> dict:
+    """Run (or resume) the benchmark and write ``benchmark.md``, ``benchmark.json`` and ``benchmark.png`` in ``out``.
+
+    Returns
+    -------
+    dict
+        ``rows`` (one per scenario variant, plant and method: the metrics, the
+        ratios to pinv and the robustness median), ``targets`` (the
+        recommended controller's checks), ``cases``, ``skipped_already_stored``, ``errors``.
+    """
+    scenarios, methods = resolve_inputs(names, methods)
+    draws = DRAWS if draws is None else draws
+    if not isinstance(draws, int) or draws < 0:
+        raise FlexbaseError(f"--draws: must be a whole number >= 0, got {draws!r}")
+    root = prepare_dir(out)
+    folder = prepare_dir(root / "cases")
+    cases = plan(scenarios, methods, draws)
+    records, _ = stored_records(folder, cases)
+    done = set(records)
+    todo = {k: c for k, c in cases.items() if k not in done}
+    bar = Progress("benchmark", len(todo)) if progress and todo else None
+    for key, record, lost in run_tasks(run_case, todo, workers, scheduler):
+        if lost is not None:
+            record = {"case_id": key, "metrics": None, "error": lost, "source": source_hash()}
+        _store(folder, record)
+        records[key] = record
+        if bar:
+            bar.update(record["error"] is not None or not (record["metrics"] or {}).get("completed"))
+    rows = table(cases, records, methods)
+    checks = targets(rows, methods)
+    result = {"rows": rows, "targets": checks, "recommended": recommended(), "cases": len(cases),
+              "skipped_already_stored": len(done), "errors": sum(1 for r in records.values() if r["error"]),
+              "draws": draws, "model_error_pct": MODEL_ERROR_PCT, "seed": SEED}
+    (root / "benchmark.json").write_text(json.dumps(result, indent=1) + "\n")
+    (root / "benchmark.md").write_text(markdown(result))
+    if plots:
+        figure(rows, methods, root / "benchmark.png")
+    return result
+
+
+def table(cases: dict, records: dict, methods: list) -> list[dict]:
+    """One row per (scenario variant, plant, method): the case's metrics, ratios to pinv's, robustness median."""
+    rows = []
+    nominal = {(c["label"], c["plant"], c["method"]): records[k] for k, c in cases.items() if c["draw"] is None}
+    for (label, plant, method), record in nominal.items():
+        m = dict(record["metrics"] or {"completed": False, "status": "error", "message": record["error"]})
+        ref = (nominal.get((label, plant, REFERENCE)) or nominal.get((label, "pinocchio", REFERENCE)))["metrics"] or {}
+        for key in ("peak_vibration_m", "residual_vibration_m"):
+            m[key.replace("_m", "_ratio")] = (m[key] / ref[key]) if m.get(key) is not None and ref.get(key) else None
+        draws = [records[k]["metrics"] for k, c in cases.items()
+                 if c["draw"] is not None and c["label"] == label and c["method"] == method]
+        ok = [d["residual_vibration_m"] for d in draws if d and d["completed"]]
+        m["robust_median_residual_m"] = float(np.median(ok)) if draws and len(ok) == len(draws) else None
+        m["robust_completed"] = f"{len(ok)}/{len(draws)}" if draws else None
+        rows.append({"scenario": label, "plant": plant, "method": method, **m})
+    order = {m: i for i, m in enumerate(methods)}
+    rows.sort(key=lambda r: (r["scenario"], r["plant"] != "pinocchio", order[r["method"]]))
+    return rows
+
+
+def meets(row: dict, rows: list[dict]) -> list[str]:
+    """Why ``row`` misses the recommended controller's targets (empty: it meets them), with the numbers."""
+    why = []
+    if not row["completed"]:
+        return [f"did not complete ({row.get('message') or row['status']})"]
+    if row["max_path_error_m"] > TIP_BOUND_M:
+        why.append(f"path error {1e3 * row['max_path_error_m']:.3g} mm > {1e3 * TIP_BOUND_M:g} mm")
+    ratio = row.get("residual_vibration_ratio")
+    if ratio is None or ratio > RESIDUAL_SHARE:
+        why.append(f"residual {'n/a' if ratio is None else f'{100 * ratio:.0f} %'} of pinv's > {100 * RESIDUAL_SHARE:.0f} %")
+    if row["scenario"] == "paper-fast":
+        vs = next((r for r in rows if r["scenario"] == row["scenario"] and r["method"] == "pinv-vs"
+                   and r["plant"] == "pinocchio"), None)
+        if vs and vs.get("peak_vibration_m"):
+            share = row["peak_vibration_m"] / vs["peak_vibration_m"]
+            if share > PEAK_SHARE:
+                why.append(f"peak {100 * share:.0f} % of pinv-vs's > {100 * PEAK_SHARE:.0f} %")
+    return why
+
+
+def targets(rows: list[dict], methods: list) -> list[dict]:
+    """The recommended controller's checks, one per scenario variant and plant."""
+    best = recommended()
+    return [{"scenario": r["scenario"], "plant": r["plant"], "method": best, "misses": meets(r, rows)}
+            for r in rows if r["method"] == best]
+
+
+def _mm(value, digits=3) -> str:
+    return "–" if value is None else f"{1e3 * value:.{digits}g}"
+
+
+def _ratio(value) -> str:
+    return "" if value is None else f" ({100 * value:.0f} %)"
+
+
+def markdown(result: dict) -> str:
+    """The text of ``benchmark.md``: one table per scenario variant, then the recommended controller's checks."""
+    rows = result["rows"]
+    lines = ["# flexbase benchmark", "",
+             f"Every method on every scenario with the same metrics (`flexbase benchmark`; {result['cases']} cases). "
+             f"Vibration: translational base deflection about the start's equilibrium [mm]; ratios to `{REFERENCE}` in "
+             f"brackets; settling: last time above {100 * SETTLE_FRACTION:g} % of the peak [s]; energy: "
+             f"sum |tau . dq| dt [J]; robust: median residual of {result['draws']} seeded draws of a controller model "
+             f"off by up to ±{result['model_error_pct']:g} % (seed {result['seed']}). Recommended: `{result['recommended']}`. "
+             f"targets: what keeps a method from the recommended controller's targets (complete, tip within "
+             f"{1e3 * TIP_BOUND_M:g} mm of the path, residual ≤ {100 * RESIDUAL_SHARE:g} % of pinv's, on paper-fast "
+             f"peak ≤ {100 * PEAK_SHARE:g} % of pinv-vs's). pinv and pinv-vs run on the pinocchio plant only: the MuJoCo "
+             f"rows' ratios are to pinv on the pinocchio plant.", ""]
+    for (scenario, plant) in dict.fromkeys((r["scenario"], r["plant"]) for r in rows):
+        lines += [f"## {scenario}, {plant} plant", "",
+                  "| method | completed | peak [mm] | residual [mm] | settling [s] | max tip error [mm] | max path error [mm] "
+                  "| peak torque [N m] | energy [J] | robust residual [mm] | targets |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            if (r["scenario"], r["plant"]) != (scenario, plant):
+                continue
+            misses = meets(r, rows)
+            if not r["completed"]:
+                lines.append(f"| {r['method']} | no: {r.get('message') or r['status']} | | | | | | | | "
+                             f"{_mm(r.get('robust_median_residual_m'))} | {'; '.join(misses)} |")
+                continue
+            settle = "not settled" if r["settling_time_s"] is None else f"{r['settling_time_s']:.2f}"
+            robust = _mm(r.get("robust_median_residual_m")) if r.get("robust_completed") is None or \
+                r["robust_median_residual_m"] is not None else f"{r['robust_completed']} completed"
+            lines.append(
+                f"| {r['method']} | yes | {_mm(r['peak_vibration_m'])}{_ratio(r['peak_vibration_ratio'])} | "
+                f"{_mm(r['residual_vibration_m'])}{_ratio(r['residual_vibration_ratio'])} | {settle} | "
+                f"{_mm(r['max_tip_error_m'])} | {_mm(r['max_path_error_m'])} | {r['peak_torque_Nm']:.3g} | "
+                f"{r['energy_J']:.3g} | {robust} | {'ok' if not misses else '; '.join(misses)} |")
+        lines.append("")
+    lines += [f"## The recommended controller, `{result['recommended']}`", "",
+              "| scenario | plant | meets the targets |", "|---|---|---|"]
+    for c in result["targets"]:
+        lines.append(f"| {c['scenario']} | {c['plant']} | {'yes' if not c['misses'] else 'no: ' + '; '.join(c['misses'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: list[dict], methods: list, path: Path) -> None:
+    """Peak and residual vibration of every method relative to pinv, one panel per scenario variant (pinocchio plant)."""
+    import matplotlib.pyplot as plt
+
+    labels = list(dict.fromkeys(r["scenario"] for r in rows))
+    fig, axes = plt.subplots(len(labels), 1, figsize=(max(6.0, 0.8 * len(methods)), 2.6 * len(labels)), squeeze=False,
+                             constrained_layout=True)
+    x = np.arange(len(methods))
+    for ax, label in zip(axes[:, 0], labels):
+        by = {r["method"]: r for r in rows if r["scenario"] == label and r["plant"] == "pinocchio"}
+        for j, (key, name) in enumerate((("peak_vibration_ratio", "peak"), ("residual_vibration_ratio", "residual"))):
+            vals = [by.get(m, {}).get(key) if by.get(m, {}).get("completed") else np.nan for m in methods]
+            ax.bar(x + (j - 0.5) * 0.38, [np.nan if v is None else v for v in vals], 0.38, label=name)
+        for i, m in enumerate(methods):
+            if not by.get(m, {}).get("completed"):
+                ax.text(i, 1.0, "diverged", ha="center", rotation=90, fontsize=7)
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.axhline(RESIDUAL_SHARE, color="r", lw=0.8, ls="--")
+        ax.set_yscale("log")
+        ax.set_xticks(x, methods, rotation=30, ha="right", fontsize=8)
+        ax.set(title=label, ylabel=f"/ {REFERENCE}")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0, 0].legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+

@@ -1,0 +1,15 @@
+"""``pinv-zv``: ``pinv`` tracking the path shaped by the ZV shaper of every base mode (Singer and Seering 1990).
+
+See :mod:`flexbase.controllers.input_shaping` for the equations: the path is
+the paper's, its timing is the quintic convolved with the ZV impulses of
+the base's modes (arm held rigid, model at the start), so the end point is
+reached later by the shaper's duration.  No gains: the modes come from the model.
+"""
+
+from .input_shaping import shaped_line
+from .pinv import resolve  # noqa: F401 (the tip is tracked as pinv tracks it)
+
+NAME = "pinv-zv"
+DESCRIPTION = "pinv on the path input-shaped by ZV impulses on every base mode (Singer & Seering 1990; path timing changes)"
+
+reference = shaped_line("zv")

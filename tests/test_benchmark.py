@@ -1,0 +1,112 @@
+"""flexbase benchmark: the table against the runs' own summaries, ratios to pinv, resume, one-line errors.
+
+A short scenario (paper-3r, T = 1 s, 1 s settle) keeps it fast: 3 methods,
+1 robustness draw, the recommended controller also on MuJoCo.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from flexbase.analysis import benchmark as bm
+from flexbase.cli import main
+from flexbase.loop.scenario import load_scenario
+from flexbase.loop.simulate import simulate
+
+SHORT = """# short paper-3r line
+robot = "paper-3r"
+controller = "pinv"
+settle = 1.0
+[initial]
+q = [0.0, 0.5, 0.5]
+[path]
+type = "line"
+displacement = [-0.3, 0.0]
+duration = 1.0
+[gains]
+g_b = 30.0
+"""
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bench")
+    path = root / "short.toml"
+    path.write_text(SHORT)
+    methods = ["pinv", "pinv-vs", bm.recommended()]
+    result = bm.benchmark([str(path)], methods, root / "out", workers=1, progress=False, draws=1)
+    return root, path, methods, result
+
+
+def test_rows_are_the_runs_summaries_and_ratios_to_pinv(run):
+    root, path, methods, result = run
+    rows = {(r["method"], r["plant"]): r for r in result["rows"]}
+    assert set(rows) == {(m, "pinocchio") for m in methods} | {(bm.recommended(), "mujoco")}
+    for (method, plant), row in rows.items():
+        result_ = simulate(load_scenario(str(path)).replace(controller=method, plant=plant))
+        s = result_.summary()
+        assert row["completed"] == s["completed"]
+        # no gravity: the vibration is the deflection of SPEC section 5
+        assert row["peak_vibration_m"] == pytest.approx(s["peak_base_deflection_m"], rel=1e-12)
+        assert row["residual_vibration_m"] == pytest.approx(s["residual_base_deflection_m"], rel=1e-12)
+        assert row["max_tip_error_m"] == pytest.approx(s["max_tip_error_m"], rel=1e-12)
+        assert row["peak_torque_Nm"] == pytest.approx(np.abs(result_.tau).max(), rel=1e-12)
+        # energy: the trapezoid rule of |tau . dq| agrees with the rectangle sum to the step's order
+        power = np.abs(np.sum(result_.tau * result_.dq, axis=1))
+        assert row["energy_J"] == pytest.approx(np.trapezoid(power, result_.t), rel=1e-2)
+        pinv = rows["pinv", "pinocchio"]
+        assert row["residual_vibration_ratio"] == pytest.approx(row["residual_vibration_m"] / pinv["residual_vibration_m"])
+    assert rows["pinv", "pinocchio"]["peak_vibration_ratio"] == 1.0
+
+
+def test_settling_time_is_the_last_time_above_5_percent_of_the_peak(run):
+    root, path, methods, result = run
+    r = simulate(load_scenario(str(path)).replace(controller="pinv"))
+    defl = np.abs(r.xi[:, 0])
+    row = next(x for x in result["rows"] if x["method"] == "pinv")
+    t = row["settling_time_s"]
+    if t is None:
+        assert defl[-1] > 0.05 * defl.max()
+    else:
+        assert np.all(defl[r.t >= t] <= 0.05 * defl.max())
+        assert defl[r.t < t].size and defl[r.t < t][-1] > 0.05 * defl.max()
+
+
+def test_markdown_table_shows_the_rows_and_the_targets(run):
+    root, path, methods, result = run
+    text = (root / "out" / "benchmark.md").read_text()
+    sections = {part.splitlines()[0]: part for part in text.split("\n## ")[1:]}
+    for row in result["rows"]:
+        line = next(x for x in sections[f"short, {row['plant']} plant"].splitlines() if x.startswith(f"| {row['method']} |"))
+        assert f"{1e3 * row['residual_vibration_m']:.3g}" in line
+        assert f"{1e3 * row['peak_vibration_m']:.3g}" in line
+    assert f"The recommended controller, `{bm.recommended()}`" in sections
+    assert (root / "out" / "benchmark.png").stat().st_size > 0
+    stored = json.loads((root / "out" / "benchmark.json").read_text())
+    assert stored["rows"] == json.loads(json.dumps(result["rows"]))
+
+
+def test_robustness_column_is_the_median_of_the_draws(run):
+    root, path, methods, result = run
+    for row in result["rows"]:
+        if row["plant"] != "pinocchio":
+            continue
+        case = json.loads((root / "out" / "cases" / f"short--{row['method']}--draw0.json").read_text())
+        assert row["robust_median_residual_m"] == case["metrics"]["residual_vibration_m"]
+
+
+def test_resume_runs_nothing_again(run):
+    root, path, methods, result = run
+    again = bm.benchmark([str(path)], methods, root / "out", workers=1, progress=False, plots=False, draws=1)
+    assert again["skipped_already_stored"] == again["cases"] == result["cases"]
+    assert again["rows"] == result["rows"]
+
+
+def test_unknown_method_and_scenario_are_one_line_errors(capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        main(["benchmark", "paper-fast", "--methods", "nope", "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert main(["benchmark", "no-such-scenario", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and all(line.startswith("flexbase") for line in err)
