@@ -47,9 +47,8 @@ def test_rows_are_the_runs_summaries_and_ratios_to_pinv(run):
         result_ = simulate(load_scenario(str(path)).replace(controller=method, plant=plant))
         s = result_.summary()
         assert row["completed"] == s["completed"]
-        # no gravity: the vibration is the deflection of SPEC section 5
-        assert row["peak_vibration_m"] == pytest.approx(s["peak_base_deflection_m"], rel=1e-12)
-        assert row["residual_vibration_m"] == pytest.approx(s["residual_base_deflection_m"], rel=1e-12)
+        assert row["peak_vibration_m"] == pytest.approx(s["peak_base_vibration_m"], rel=1e-12)
+        assert row["residual_vibration_m"] == pytest.approx(s["residual_base_vibration_m"], rel=1e-12)
         assert row["max_tip_error_m"] == pytest.approx(s["max_tip_error_m"], rel=1e-12)
         assert row["peak_torque_Nm"] == pytest.approx(np.abs(result_.tau).max(), rel=1e-12)
         # energy: the trapezoid rule of |tau . dq| agrees with the rectangle sum to the step's order

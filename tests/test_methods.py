@@ -171,14 +171,14 @@ def test_recommended_meets_the_targets(name, plant):
     ref = _run(name, "pinv", plant)
     assert best["completed"]
     assert best["max_path_error_m"] <= 1e-3
-    assert best["residual_base_deflection_m"] <= 0.5 * ref["residual_base_deflection_m"]
+    assert best["residual_base_vibration_m"] <= 0.5 * ref["residual_base_vibration_m"]
     if name == "paper-fast":
-        assert best["peak_base_deflection_m"] <= 0.6 * _run(name, "pinv-vs", plant)["peak_base_deflection_m"]
+        assert best["peak_base_vibration_m"] <= 0.6 * _run(name, "pinv-vs", plant)["peak_base_vibration_m"]
 
 
 def test_recommended_meets_the_targets_with_the_rules_g_b_on_the_papers_scenario():
     """paper-fast sets the paper's g_b = 30; with the rule's G_b instead the targets hold too."""
     best = _run("paper-fast", RECOMMENDED, G_b=None)
     assert best["completed"] and best["max_path_error_m"] <= 1e-3
-    assert best["residual_base_deflection_m"] <= 0.5 * _run("paper-fast", "pinv")["residual_base_deflection_m"]
-    assert best["peak_base_deflection_m"] <= 0.6 * _run("paper-fast", "pinv-vs")["peak_base_deflection_m"]
+    assert best["residual_base_vibration_m"] <= 0.5 * _run("paper-fast", "pinv")["residual_base_vibration_m"]
+    assert best["peak_base_vibration_m"] <= 0.6 * _run("paper-fast", "pinv-vs")["peak_base_vibration_m"]

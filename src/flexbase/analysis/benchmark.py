@@ -39,7 +39,7 @@ from ..errors import FlexbaseError
 from ..loop.scenario import builtin_scenarios, load_scenario
 from ..loop.simulate import simulate
 from ..results.io import prepare_dir
-from ..results.metrics import RESIDUAL_WINDOW_S
+from ..results.metrics import RESIDUAL_WINDOW_S, translational
 from .execute import Progress, run_tasks
 from .robustness import perturb
 from .sweep import _store, stored_records
@@ -63,21 +63,13 @@ def recommended() -> str:
     return names[0]
 
 
-def vibration(result) -> np.ndarray:
-    """Norm of the translational base deflection about the start's equilibrium (N,) [m] (SPEC section 7)."""
-    xi = result.xi - np.asarray(result.params.get("xi_eq", np.zeros(result.xi.shape[1])), dtype=float)
-    mask = result.params.get("prismatic")
-    xi = xi if mask is None else xi[:, np.asarray(mask, dtype=bool)]
-    return np.linalg.norm(xi, axis=1) if xi.shape[1] else np.zeros(len(result.t))
-
-
 def case_metrics(result) -> dict:
     """The benchmark's metrics of one run (module docstring), SI units."""
     s = result.summary()
     t = result.t
     if len(t) == 0:
         return {"completed": False, "status": s["status"], "message": s["message"]}
-    vib = vibration(result)
+    vib = translational(result, about=result.params["xi_eq"])
     peak = float(vib.max())
     above = np.flatnonzero(vib > SETTLE_FRACTION * peak)
     settle = 0.0 if not above.size else (None if above[-1] == len(t) - 1 else float(t[above[-1] + 1]))
