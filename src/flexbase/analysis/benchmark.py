@@ -138,10 +138,7 @@ def resolve_inputs(names, methods) -> tuple[list, list]:
     for m in methods:
         if m not in CONTROLLERS:
             raise FlexbaseError(f"--methods: unknown {m!r}; allowed: {', '.join(CONTROLLERS)}")
-    if REFERENCE not in methods:
-        methods.insert(0, REFERENCE)
-    if "pinv-vs" not in methods:
-        methods.insert(1, "pinv-vs")
+    methods = [REFERENCE, "pinv-vs"] + [m for m in methods if m not in (REFERENCE, "pinv-vs")]
     return scenarios, methods
 
 
@@ -248,8 +245,9 @@ def markdown(result: dict) -> str:
              f"Every method on every scenario with the same metrics (`flexbase benchmark`; {result['cases']} cases). "
              f"Vibration: translational base deflection about the start's equilibrium [mm]; ratios to `{REFERENCE}` in "
              f"brackets; settling: last time above {100 * SETTLE_FRACTION:g} % of the peak [s]; energy: "
-             f"sum |tau . dq| dt [J]; robust: median residual of {result['draws']} seeded draws of a controller model "
-             f"off by up to ±{result['model_error_pct']:g} % (seed {result['seed']}). Recommended: `{result['recommended']}`. "
+             f"sum |tau . dq| dt [J]; robust: " + (f"median residual of {result['draws']} seeded draws of a controller model "
+             f"off by up to ±{result['model_error_pct']:g} % (seed {result['seed']})" if result['draws'] else "not run (--draws 0)")
+             + f". Recommended: `{result['recommended']}`. "
              f"targets: what keeps a method from the recommended controller's targets (complete, tip within "
              f"{1e3 * TIP_BOUND_M:g} mm of the path, residual ≤ {100 * RESIDUAL_SHARE:g} % of pinv's, on paper-fast "
              f"peak ≤ {100 * PEAK_SHARE:g} % of pinv-vs's). pinv and pinv-vs run on the pinocchio plant only: the MuJoCo "
