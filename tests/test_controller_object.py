@@ -28,7 +28,7 @@ def _replay(scenario, result):
     ("paper-fast", {}),
     ("paper-fast", {"controller": "pinv-bvs-sd-replan"}),  # a controller with its own gains and a stateful reference
     ("paper-fast", {"base_acceleration": "measured", "torque_limit": 2.0}),
-    ("flex7-line", {"duration": 1.0, "settle": 0.1, "G_b": 30.0}),  # g_b = 30: with the gain rule's G_b pinv-vs diverges on this 1 s path
+    ("flex7-line", {"duration": 1.0, "settle": 0.1}),
 ])
 def test_replaying_a_runs_states_gives_its_torques(name, changes):
     scenario = flexbase.load_scenario(name).replace(**changes)
