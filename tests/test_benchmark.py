@@ -92,7 +92,7 @@ def test_robustness_column_is_the_median_of_the_draws(run):
         if row["plant"] != "pinocchio":
             continue
         case = json.loads((root / "out" / "cases" / f"short--{row['method']}--draw0.json").read_text())
-        assert row["robust_median_residual_m"] == case["metrics"]["residual_vibration_m"]
+        assert row["robust_median_residual_m"] == case["summary"]["residual_vibration_m"]
 
 
 def test_resume_runs_nothing_again(run):

@@ -84,10 +84,10 @@ def case_metrics(result) -> dict:
 
 
 def run_case(case: dict) -> dict:
-    """Simulate one case; the stored record (``case_id``, ``metrics`` or None, ``error``, ``source``)."""
-    record = {"case_id": case["case_id"], "metrics": None, "error": None, "source": source_hash()}
+    """Simulate one case; the stored record (``case_id``, ``summary`` (its metrics) or None, ``error``, ``source``)."""
+    record = {"case_id": case["case_id"], "summary": None, "error": None, "source": source_hash()}
     try:
-        record["metrics"] = case_metrics(simulate(case["scenario"], controller_robot=case.get("controller_robot")))
+        record["summary"] = case_metrics(simulate(case["scenario"], controller_robot=case.get("controller_robot")))
     except Exception as exc:  # recorded with the case; the benchmark goes on
         record["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
     return record
@@ -166,11 +166,11 @@ def benchmark(names=None, methods=None, out="results/benchmark", workers=None, s
     bar = Progress("benchmark", len(todo)) if progress and todo else None
     for key, record, lost in run_tasks(run_case, todo, workers, scheduler):
         if lost is not None:
-            record = {"case_id": key, "metrics": None, "error": lost, "source": source_hash()}
+            record = {"case_id": key, "summary": None, "error": lost, "source": source_hash()}
         _store(folder, record)
         records[key] = record
         if bar:
-            bar.update(record["error"] is not None or not (record["metrics"] or {}).get("completed"))
+            bar.update(record["error"] is not None or not (record["summary"] or {}).get("completed"))
     rows = table(cases, records, methods)
     checks = targets(rows, methods)
     result = {"rows": rows, "targets": checks, "recommended": recommended(), "cases": len(cases),
@@ -188,11 +188,11 @@ def table(cases: dict, records: dict, methods: list) -> list[dict]:
     rows = []
     nominal = {(c["label"], c["plant"], c["method"]): records[k] for k, c in cases.items() if c["draw"] is None}
     for (label, plant, method), record in nominal.items():
-        m = dict(record["metrics"] or {"completed": False, "status": "error", "message": record["error"]})
-        ref = (nominal.get((label, plant, REFERENCE)) or nominal.get((label, "pinocchio", REFERENCE)))["metrics"] or {}
+        m = dict(record["summary"] or {"completed": False, "status": "error", "message": record["error"]})
+        ref = (nominal.get((label, plant, REFERENCE)) or nominal.get((label, "pinocchio", REFERENCE)))["summary"] or {}
         for key in ("peak_vibration_m", "residual_vibration_m"):
             m[key.replace("_m", "_ratio")] = (m[key] / ref[key]) if m.get(key) is not None and ref.get(key) else None
-        draws = [records[k]["metrics"] for k, c in cases.items()
+        draws = [records[k]["summary"] for k, c in cases.items()
                  if c["draw"] is not None and c["label"] == label and c["method"] == method]
         ok = [d["residual_vibration_m"] for d in draws if d and d["completed"]]
         m["robust_median_residual_m"] = float(np.median(ok)) if draws and len(ok) == len(draws) else None
