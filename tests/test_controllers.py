@@ -5,6 +5,7 @@ import pytest
 from conftest import blocks, random_states, resolve
 
 from flexbase.controllers import CONTROLLERS, control_params
+from flexbase.controllers.gain_rule import base_modes
 from flexbase.dynamics.linalg import adjugate, det_small
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.loop.simulate import make_control_step, position_error
@@ -130,7 +131,10 @@ def test_torque_realises_the_commanded_tip_acceleration(name):
         return ref_p[0], ref_p[1], ref_p[2], z
 
     step = make_control_step(pinocchio_terms, module.resolve, position_error, fixed_reference, False)
-    params = control_params(module, G * np.eye(1), THRESHOLD)
+    modes = base_modes(
+        pinocchio_terms(np.zeros(2 * robot.nv), pm).M[:1, :1], robot.K_b, robot.D_b
+    )  # gains left to the rule
+    params = control_params(module, G * np.eye(1), THRESHOLD, modes=modes)
     kp, kv = np.full(2, 2e4), np.full(2, 200.0)
     cfg = LoopConfig(
         dt=1e-3,
@@ -166,7 +170,8 @@ def test_extended_jacobian_at_an_exact_singularity_gives_a_non_finite_map():
     """No exception from inside the compiled code: the simulator's non-finite-torque check ends such a run."""
     J = np.array([[0.5, 0.25, 0.0], [0.0, 0.5, 0.25]])
     H_sing = np.array([[0.5, 0.75, 0.25]])  # the sum of J's rows: det J_vs is exactly 0 in floating point
-    L, r, det, b_b, on = resolve("extended-jacobian", J, H_sing, np.eye(3), np.array([0.1]), np.zeros(3),
-                                                                  (G * np.eye(1), THRESHOLD))
+    L, r, det, b_b, on = resolve(
+        "extended-jacobian", J, H_sing, np.eye(3), np.array([0.1]), np.zeros(3), (G * np.eye(1), THRESHOLD)
+    )
     assert det == 0.0
     assert not (np.all(np.isfinite(L)) and np.all(np.isfinite(r)))

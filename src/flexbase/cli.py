@@ -39,10 +39,24 @@ def _run(args) -> int:
             scenario, progress=print_progress(f"{scenario.name} {scenario.controller}"), max_memory=max_memory
         )
         summary = write_run(result, out, plots=not args.no_plots, scenario=scenario)
-    _warn(summary["warnings"][len(early):])
-    print(json.dumps({k: summary[k] for k in ("status", "t_end", "peak_base_deflection_m", "residual_base_deflection_m",
-                                               "peak_base_vibration_m", "residual_base_vibration_m",
-                                               "max_tip_error_m", "singularity_crossings_s")}))
+    _warn(summary["warnings"][len(early) :])
+    print(
+        json.dumps(
+            {
+                k: summary[k]
+                for k in (
+                    "status",
+                    "t_end",
+                    "peak_base_deflection_m",
+                    "residual_base_deflection_m",
+                    "peak_base_vibration_m",
+                    "residual_base_vibration_m",
+                    "max_tip_error_m",
+                    "singularity_crossings_s",
+                )
+            }
+        )
+    )
     print(f"wrote {out}")
     if result.status == "interrupted":
         print(
@@ -119,12 +133,19 @@ def _singularity_map(args) -> int:
             b_b_threshold=args.b_b_threshold,
             scenario=load_scenario(args.scenario) if args.scenario else None,
         )
-        print(f"{summary['samples']} joint-space samples: {100 * summary['share_in_switched_off_band']:.1f}% in the "
-              f"switched-off band; median |det J_vs| {summary['abs_det_jvs_quantiles']['p50']:.3g}")
+        print(
+            f"{summary['samples']} joint-space samples: {100 * summary['share_in_switched_off_band']:.1f}% in the "
+            f"switched-off band; median |det J_vs| {summary['abs_det_jvs_quantiles']['p50']:.3g}"
+        )
         print(f"wrote {args.out}")
         return 0
-    summary = singularity_map(robot, load_scenario(args.scenario or "paper-slow"), args.out,
-                              resolution=args.resolution, workspace_resolution=args.workspace_resolution)
+    summary = singularity_map(
+        robot,
+        load_scenario(args.scenario or "paper-slow"),
+        args.out,
+        resolution=args.resolution,
+        workspace_resolution=args.workspace_resolution,
+    )
     crossings = ", ".join(f"{c['t_s']:.3f}" for c in summary["crossings"]) or "none"
     print(f"{summary['scenario']} ({summary['controller']}): det J_vs changes sign at t = {crossings} s")
     print(f"wrote {args.out}")
@@ -137,14 +158,18 @@ def _sweep(args) -> int:
     sweep = load_sweep(args.sweep)
     out = args.out or os.path.join("results", f"sweep-{sweep.name}")
     summary = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
-    print(f"{summary['cases']} cases ({summary['skipped_already_stored']} already stored, "
-          f"{summary['rerun_stored_by_other_source']} stored by other flexbase code and run again, "
-          f"{summary['rerun_unreadable']} stored files unreadable and run again, "
-          f"{summary['run_by_another_process']} run by another process, {summary['errors']} errors)")
+    print(
+        f"{summary['cases']} cases ({summary['skipped_already_stored']} already stored, "
+        f"{summary['rerun_stored_by_other_source']} stored by other flexbase code and run again, "
+        f"{summary['rerun_unreadable']} stored files unreadable and run again, "
+        f"{summary['run_by_another_process']} run by another process, {summary['errors']} errors)"
+    )
     for s in summary["shares"]:
-        print(f"  {s['controller']:<20} T = {s['duration_s']:g} s, d = {s['displacement_m']} m: succeeds on "
-              f"{s['succeeded']}/{s['reachable_start_points']} reachable start points ({100 * s['share']:.1f}%); "
-              f"{s['completed']} completed, of which above a bound: {s['completed_but_above']}")
+        print(
+            f"  {s['controller']:<20} T = {s['duration_s']:g} s, d = {s['displacement_m']} m: succeeds on "
+            f"{s['succeeded']}/{s['reachable_start_points']} reachable start points ({100 * s['share']:.1f}%); "
+            f"{s['completed']} completed, of which above a bound: {s['completed_but_above']}"
+        )
     print(f"wrote {out}")
     return 0
 
@@ -157,11 +182,23 @@ def _robustness(args) -> int:
     scenario = load_scenario(args.scenario)
     identified = load_robot(args.identified) if args.identified else None
     out = args.out or os.path.join("results", f"robustness-{scenario.name}")
-    robustness(scenario, out, controllers=args.controllers, samples=args.samples, seed=args.seed,
-               model_error_pct=args.model_error, control_rates=args.control_rates, accel_noise=args.accel_noise,
-               velocity_noise=args.velocity_noise, base_acceleration=args.base_acceleration,
-               torque_limit=args.torque_limit, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots,
-               identified=identified)
+    robustness(
+        scenario,
+        out,
+        controllers=args.controllers,
+        samples=args.samples,
+        seed=args.seed,
+        model_error_pct=args.model_error,
+        control_rates=args.control_rates,
+        accel_noise=args.accel_noise,
+        velocity_noise=args.velocity_noise,
+        base_acceleration=args.base_acceleration,
+        torque_limit=args.torque_limit,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        plots=not args.no_plots,
+        identified=identified,
+    )
     print(f"wrote {out}")
     return 0
 
@@ -187,6 +224,29 @@ def _identify(args) -> int:
     return 0
 
 
+def _benchmark(args) -> int:
+    from .analysis.benchmark import benchmark
+
+    out = args.out or os.path.join("results", "benchmark")
+    result = benchmark(
+        args.scenarios,
+        args.methods,
+        out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        plots=not args.no_plots,
+        draws=args.draws,
+    )
+    print(f"{result['cases']} cases ({result['skipped_already_stored']} already stored, {result['errors']} errors)")
+    for c in result["targets"]:
+        print(
+            f"  {result['recommended']} on {c['scenario']} ({c['plant']}): "
+            f"{'meets the targets' if not c['misses'] else '; '.join(c['misses'])}"
+        )
+    print(f"wrote {out}")
+    return 0
+
+
 def catalogue() -> dict:
     """Presets, scenarios and controllers, as ``flexbase list --json`` prints them."""
     from .controllers import CONTROLLERS
@@ -200,7 +260,10 @@ def catalogue() -> dict:
         "scenarios": [
             {"name": n, "description": scenario_description(p)} for n, p in sorted(builtin_scenarios().items())
         ],
-        "controllers": [{"name": n, "description": m.DESCRIPTION} for n, m in CONTROLLERS.items()],
+        "controllers": [
+            {"name": n, "description": m.DESCRIPTION, "recommended": bool(getattr(m, "RECOMMENDED", False))}
+            for n, m in CONTROLLERS.items()
+        ],
     }
 
 
@@ -212,14 +275,17 @@ def _list(args) -> int:
     for group, items in cat.items():
         print(f"{group}:")
         for item in items:
-            print(f"  {item['name']:<26} {item['description']}")
+            mark = " (recommended)" if item.get("recommended") else ""
+            print(f"  {item['name']:<26} {item['description']}{mark}")
     return 0
 
 
 def _add_executor_options(subparser: argparse.ArgumentParser) -> None:
     """``--workers`` and ``--scheduler``: where the cases of a sweep or study run."""
     subparser.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    subparser.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786")
+    subparser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786"
+    )
 
 
 class _Parser(argparse.ArgumentParser):
@@ -309,8 +375,13 @@ def parser() -> argparse.ArgumentParser:
     rob.add_argument(
         "--controllers", nargs="+", default=["pinv-vs", "pinv", "extended-jacobian"], choices=list(CONTROLLERS)
     )
-    rob.add_argument("--model-error", type=float, default=10.0, metavar="PCT",
-                     help="controller model masses, inertias, K_b, D_b off by up to +-PCT %% (default 10)")
+    rob.add_argument(
+        "--model-error",
+        type=float,
+        default=10.0,
+        metavar="PCT",
+        help="controller model masses, inertias, K_b, D_b off by up to +-PCT %% (default 10)",
+    )
     rob.add_argument(
         "--control-rates",
         type=float,
@@ -357,6 +428,25 @@ def parser() -> argparse.ArgumentParser:
         help="standard deviation of the Gaussian smoothing kernel [s] (default 0.01)",
     )
     idf.set_defaults(func=_identify)
+    ben = sub.add_parser(
+        "benchmark", help="every method on every shipped scenario (or those named): benchmark.md and a figure"
+    )
+    ben.add_argument(
+        "scenarios", nargs="*", metavar="SCENARIO", help="scenario names or .toml paths (default: every shipped one)"
+    )
+    ben.add_argument(
+        "--methods",
+        nargs="+",
+        choices=list(CONTROLLERS),
+        help="controllers (default: all; pinv and pinv-vs always run)",
+    )
+    ben.add_argument(
+        "--draws", type=int, help="robustness draws (+-10 %% model error) per method and scenario (default 5)"
+    )
+    ben.add_argument("--out", help="output folder (default results/benchmark); finished cases there are skipped")
+    _add_executor_options(ben)
+    ben.add_argument("--no-plots", action="store_true", help="skip benchmark.png")
+    ben.set_defaults(func=_benchmark)
     lst = sub.add_parser("list", help="presets, scenarios and controllers")
     lst.add_argument("--json", action="store_true")
     lst.set_defaults(func=_list)

@@ -3,8 +3,21 @@
 from types import ModuleType
 
 from ..errors import FlexbaseError
-from . import extended_jacobian, pinv, pinv_bvs, pinv_bvs_sd, pinv_bvs_sd_replan, pinv_vs, rns, singularity_consistent
-from .base import control_params
+from . import (
+    extended_jacobian,
+    pinv,
+    pinv_bvs,
+    pinv_bvs_sd,
+    pinv_bvs_sd_replan,
+    pinv_bvs_sd_zvd,
+    pinv_vs,
+    rns,
+    rns_composite,
+    shaped_zv,
+    shaped_zvd,
+    singularity_consistent,
+)
+from .base import check_gains, control_params
 
 CONTROLLERS: dict[str, ModuleType] = {
     mod.NAME: mod
@@ -17,6 +30,10 @@ CONTROLLERS: dict[str, ModuleType] = {
         pinv_bvs,
         pinv_bvs_sd,
         pinv_bvs_sd_replan,
+        rns_composite,
+        shaped_zv,
+        shaped_zvd,
+        pinv_bvs_sd_zvd,
     )
 }
 
@@ -29,4 +46,4 @@ def get_controller(name: str) -> ModuleType:
         raise FlexbaseError(f"controller: unknown {name!r}; allowed: {', '.join(CONTROLLERS)}") from None
 
 
-__all__ = ["CONTROLLERS", "get_controller", "control_params"]
+__all__ = ["CONTROLLERS", "get_controller", "control_params", "check_gains"]
