@@ -36,7 +36,7 @@ def _quintic(t, T, p0, d):
     return p0 + sig * d, ds * d, dds * d
 
 
-def _pinv_vs_torque(M, nle, Jt, Jtdv, tip, x, k, ref, scenario, robot):
+def _pinv_vs_torque(M, nle, Jt, Jtdv, tip, x, k, ref, scenario, robot, G_b):
     """The paper's law in numpy, switched off while |b_b| = 1 / vol(J_vs) exceeds the threshold."""
     nv = M.shape[0]
     v = x[nv:]
@@ -49,7 +49,7 @@ def _pinv_vs_torque(M, nle, Jt, Jtdv, tip, x, k, ref, scenario, robot):
     P = np.eye(J.shape[1]) - Jp @ J
     vol = np.prod(np.linalg.svd(np.vstack([J, H_bm]), compute_uv=False))
     r = (
-        P @ np.linalg.pinv(H_bm @ P) @ (scenario.G_b @ vb)
+        P @ np.linalg.pinv(H_bm @ P) @ (G_b @ vb)
         if vol * scenario.b_b_threshold >= 1.0
         else np.zeros(J.shape[1])
     )
@@ -60,8 +60,11 @@ def _pinv_vs_torque(M, nle, Jt, Jtdv, tip, x, k, ref, scenario, robot):
     return H_m @ ddq + H_bm.T @ ab + robot.D_m * dq + nle[k:]
 
 
-def pinocchio_loop(scenario) -> tuple[float, np.ndarray]:
-    """``scenario`` (pinv-vs) closed by hand around Pinocchio: (loop wall time [s], xi (N, k) [m or rad])."""
+def pinocchio_loop(scenario, G_b) -> tuple[float, np.ndarray]:
+    """``scenario`` (pinv-vs, gain ``G_b`` (k, k) [kg/s]) closed by hand around Pinocchio.
+
+    Returns (loop wall time [s], xi (N, k)).
+    """
     robot = scenario.robot
     pm = build_pinocchio(robot)
     model, data = pm.model, pm.data
@@ -84,7 +87,7 @@ def pinocchio_loop(scenario) -> tuple[float, np.ndarray]:
         Jtdv = pin.getFrameClassicalAcceleration(model, data, pm.tip_id, pin.LOCAL_WORLD_ALIGNED).linear
         tip = data.oMf[pm.tip_id].translation
         ref = _quintic(i * dt, scenario.duration, p0, scenario.displacement)
-        tau = _pinv_vs_torque(M, nle, Jt, Jtdv, tip, x, k, ref, scenario, robot)
+        tau = _pinv_vs_torque(M, nle, Jt, Jtdv, tip, x, k, ref, scenario, robot, G_b)
         log[i] = x[:k]
         k1 = np.concatenate([x[nv:], pinocchio_forward(x, tau, pm)])
         k2x = x + 0.5 * dt * k1
@@ -105,9 +108,11 @@ def _example():
     return module
 
 
-def mujoco_loop(scenario) -> tuple[float, np.ndarray]:
-    """``paper-slow``-like ``scenario`` (pinv-vs, paper-3r) closed by hand on MuJoCo: (loop wall time [s], xi (N,
-    1))."""
+def mujoco_loop(scenario, G_b) -> tuple[float, np.ndarray]:
+    """``paper-slow``-like ``scenario`` (pinv-vs, paper-3r, gain ``G_b`` (1, 1) [kg/s]) closed by hand on MuJoCo.
+
+    Returns (loop wall time [s], xi (N, 1)).
+    """
     model = mujoco.MjModel.from_xml_string(_example().MJCF)
     data = mujoco.MjData(model)
     data.qpos[1:] = scenario.q0
@@ -130,7 +135,7 @@ def mujoco_loop(scenario) -> tuple[float, np.ndarray]:
         x = np.concatenate([data.qpos, data.qvel])
         Jt, Jtdv = jacp[:2], jacp_dot[:2] @ data.qvel
         ref = _quintic(i * dt, scenario.duration, p0, scenario.displacement)
-        tau = _pinv_vs_torque(M, data.qfrc_bias, Jt, Jtdv, data.site_xpos[site][:2], x, k, ref, scenario, robot)
+        tau = _pinv_vs_torque(M, data.qfrc_bias, Jt, Jtdv, data.site_xpos[site][:2], x, k, ref, scenario, robot, G_b)
         log[i] = data.qpos[:k]
         data.qfrc_applied[k:] = tau
         mujoco.mj_step(model, data)

@@ -33,8 +33,8 @@ from flexbase.loop.simulate import simulate
 sys.path.insert(0, str(Path(__file__).parent))
 from anchors import mujoco_loop, pinocchio_loop  # noqa: E402
 
-#: The 7-joint arm on a 3-axis mount (gravity on): a shipped preset scenario, shortened to keep the anchor short.
-ARM = ("panda-mount", {"settle": 1.0})
+#: A 7-joint real arm (xArm 7) on its 4-axis mount, gravity on, with pinv-vs (which completes there): settle shortened.
+ARM = ("xarm7-mount-line", {"settle": 1.0})
 
 
 def _median_loop(scenario, repeats, compiled=True):
@@ -73,17 +73,27 @@ def _process_time(repeats) -> float:
     return statistics.median(times)
 
 
+class _Rows(list):
+    """Table rows, printed as they come (a long benchmark shows its progress)."""
+
+    def append(self, row):
+        super().append(row)
+        print("| " + " | ".join(row) + " |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
           f"python {platform.python_version()}")
-    rows = []
+    print("| case | flexbase (median) | anchor in the same process | ratio | target |")
+    print("|---|---|---|---|---|")
+    rows = _Rows()
 
     slow = flexbase.load_scenario("paper-slow")
     loop_s, run = _median_loop(slow, args.repeats)
-    anchor_s, anchor_xi = mujoco_loop(slow)
+    anchor_s, anchor_xi = mujoco_loop(slow, np.array(run.params["g_b"]))
     same = np.abs(anchor_xi - run.xi).max()
     rows.append(
         (
@@ -98,10 +108,10 @@ def main() -> None:
     rows.append(("Controller.step, paper-3r", f"{per_call * 1e6:.2f} us", "", "", "<= 10 us"))
 
     name, changes = ARM
-    arm = flexbase.load_scenario(name).replace(**changes)
+    arm = flexbase.load_scenario(name).replace(controller="pinv-vs", **changes)
     loop_s, run = _median_loop(arm, args.repeats)
     steps = len(run.t)
-    anchor_s, anchor_xi = pinocchio_loop(arm)
+    anchor_s, anchor_xi = pinocchio_loop(arm, np.array(run.params["g_b"]))
     same = np.abs(anchor_xi - run.xi).max()
     label = f"{name} ({arm.robot.n} joints, k = {arm.robot.k}) per step"
     rows.append((label, f"{loop_s / steps * 1e6:.2f} us",
@@ -117,10 +127,6 @@ def main() -> None:
     rows.append(
         ("`flexbase run paper-slow --no-plots` process", f"{_process_time(args.repeats):.3f} s", "", "", "<= 0.8 s")
     )
-    print("| case | flexbase (median) | anchor in the same process | ratio | target |")
-    print("|---|---|---|---|---|")
-    for row in rows:
-        print("| " + " | ".join(row) + " |")
 
 
 if __name__ == "__main__":
