@@ -148,6 +148,8 @@ def test_torque_realises_the_commanded_tip_acceleration(name):
         qd_max=1e3,
         measured=False,
         noise=np.zeros((1, 2)),
+        samples=1,
+        log_stride=1,
     )
     for x in _nonsingular_states(robot, 5, seed=27):
         terms = pinocchio_terms(x, pm)

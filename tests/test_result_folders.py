@@ -194,3 +194,19 @@ def test_the_memory_estimate_bounds_what_a_run_allocates(fast):
         tracemalloc.stop()
     estimate = scenario.memory_estimate()
     assert estimate / 4 < peak <= estimate
+
+
+def test_log_rate_decimates_while_simulating(fast):
+    """With log_rate the loop logs into the smaller log: the run allocates within the decimated estimate, a fraction
+    of the full one (a log decimated after the run would allocate the full log first)."""
+    import tracemalloc
+
+    scenario = fast[0].replace(log_rate=50.0)
+    assert scenario.memory_estimate() < fast[0].memory_estimate() / 10
+    tracemalloc.start()
+    try:
+        result = simulate(scenario)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert len(result.t) == scenario.log_rows and peak <= scenario.memory_estimate()

@@ -146,8 +146,13 @@ class LoopConfig(NamedTuple):
         Divergence bound on ``|dq|`` [rad/s].
     measured : bool
         Use the measured base acceleration (else the model-predicted one).
-    noise : ndarray, shape (N, 2 k)
-        Per sample: base-acceleration noise, then base-velocity noise (seeded draws).
+    noise : ndarray, shape (N, 2 k) or (1, 2 k)
+        Per sample: base-acceleration noise, then base-velocity noise (seeded draws); one row: the same
+        every sample (zeros: no noise).
+    samples : int
+        Control samples of the run, N.
+    log_stride : int
+        Every ``log_stride``-th sample is logged (``[simulation] log_rate``).
     """
 
     dt: float
@@ -161,6 +166,8 @@ class LoopConfig(NamedTuple):
     qd_max: float
     measured: bool
     noise: np.ndarray
+    samples: int
+    log_stride: int
 
 
 class LoopState(NamedTuple):

@@ -39,7 +39,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import FlexbaseError
 
@@ -83,8 +82,10 @@ def base_modes(H_b: np.ndarray, K_b: np.ndarray, D_b: np.ndarray) -> BaseModes:
     """
     H_b = 0.5 * (np.asarray(H_b, dtype=float) + np.asarray(H_b, dtype=float).T)
     K_b = np.asarray(K_b, dtype=float)
-    try:
-        w2, Phi = scipy.linalg.eigh(0.5 * (K_b + K_b.T), H_b)
+    try:  # K phi = w^2 H_b phi through H_b = L L^T: the symmetric problem L^-1 K L^-T y = w^2 y, phi = L^-T y
+        L_inv = np.linalg.inv(np.linalg.cholesky(H_b))
+        w2, Y = np.linalg.eigh(L_inv @ (0.5 * (K_b + K_b.T)) @ L_inv.T)
+        Phi = L_inv.T @ Y
     except np.linalg.LinAlgError:
         raise FlexbaseError(
             "robot.base: the base inertia at the start is not positive definite; the gain rule needs it"

@@ -25,8 +25,12 @@ class Model:
         What both take.
     compiled : bool
         Whether both are numba-compiled.
-    pinocchio : PinocchioModel
-        The reference model (always built: the path check, the pose task's origin, the tests use it).
+    pinocchio : PinocchioModel or None
+        The reference model the terms come from or are held equal to; None for the compiled planar
+        chains (:func:`flexbase.dynamics.pinocchio.build_pinocchio` builds theirs).
+    with_work : callable or None
+        Compiled: ``with_work(fields) -> params`` from every field of ``params`` but its last, ``work``
+        (the scratch arrays), with fresh scratch arrays; a caller from Python passes fewer arrays.
     """
 
     terms: Callable
@@ -34,6 +38,7 @@ class Model:
     params: Any
     compiled: bool
     pinocchio: Any
+    with_work: Callable | None = None
 
 
 def model_for(robot, compiled: bool = True) -> Model:
@@ -42,13 +47,15 @@ def model_for(robot, compiled: bool = True) -> Model:
     Compiled: planar chains without gravity by :mod:`flexbase.dynamics.planar`, every other
     robot by :mod:`flexbase.dynamics.chain` (both held equal to Pinocchio by the tests).
     """
-    from .chain import chain_forward, chain_params, chain_terms
+    if compiled and robot.planar is not None and not robot.gravity.any():
+        from .planar import planar_forward, planar_params, planar_terms, planar_with_work
+
+        return Model(planar_terms, planar_forward, planar_params(robot), True, None, planar_with_work)
     from .pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
-    from .planar import planar_forward, planar_params, planar_terms
 
     pm = build_pinocchio(robot)
-    if compiled and robot.planar is not None and not robot.gravity.any():
-        return Model(planar_terms, planar_forward, planar_params(robot), True, pm)
     if compiled:
-        return Model(chain_terms, chain_forward, chain_params(pm), True, pm)
+        from .chain import chain_forward, chain_params, chain_terms, chain_with_work
+
+        return Model(chain_terms, chain_forward, chain_params(pm), True, pm, chain_with_work)
     return Model(pinocchio_terms, pinocchio_forward, pm, False, pm)

@@ -32,7 +32,7 @@ from numba import njit
 from ..errors import FlexbaseError
 from ..structs import Terms
 from .linalg import cholesky_solve_inplace, log3, mm
-from .planar import passive_force
+from .planar import net_force
 
 REVOLUTE, PRISMATIC = 0, 1
 #: Pinocchio joint models read here: (kind, unit axis, or None for an unaligned joint's own axis).
@@ -158,6 +158,20 @@ class ChainParams(NamedTuple):
     work: ChainWork
 
 
+@njit(cache=True)
+def chain_work(nv):
+    """Fresh scratch arrays for a tree of ``nv`` joints."""
+    return ChainWork(np.zeros((nv, 3, 3)), np.zeros((nv, 3)), np.zeros((nv, 3)), np.zeros((nv, 3)),
+                     np.zeros((nv, 6)), np.zeros((nv, 6)), np.zeros((nv, 3)), np.zeros((nv, 6)), np.zeros(nv),
+                     np.zeros((nv, 3)), np.zeros((nv, 3, 3)), np.zeros((nv, nv)), np.zeros(nv))
+
+
+@njit(cache=True)
+def chain_with_work(fields):
+    """:class:`ChainParams` from its fields but the last, with fresh scratch arrays (``work``)."""
+    return ChainParams(*fields, chain_work(fields[0].shape[0]))
+
+
 def chain_params(pm) -> ChainParams:
     """The compiled functions' parameters, read from a built :class:`~flexbase.dynamics.pinocchio.PinocchioModel`.
 
@@ -194,10 +208,7 @@ def chain_params(pm) -> ChainParams:
         com_src[j] = arm
     joints = range(1, model.njoints)
     frame = model.frames[pm.tip_id]
-    work = ChainWork(R=np.zeros((nv, 3, 3)), p=np.zeros((nv, 3)), r=np.zeros((nv, 3)), u=np.zeros((nv, 3)),
-                     v=np.zeros((nv, 6)), a=np.zeros((nv, 6)), ac=np.zeros((nv, 3)), f=np.zeros((nv, 6)),
-                     cm=np.zeros(nv), ch=np.zeros((nv, 3)), cI=np.zeros((nv, 3, 3)), M=np.zeros((nv, nv)),
-                     nle=np.zeros(nv))
+    work = chain_work(nv)
     return ChainParams(
         parent=parent, kind=kind, axis=axis,
         place_R=np.array([model.jointPlacements[j].rotation for j in joints]).reshape(nv, 3, 3),
@@ -415,12 +426,8 @@ def chain_forward(x, tau, p):
     """
     w = p.work
     _mass_bias(x, p, w.M, w.nle)
-    f = passive_force(x, p.K_b, p.D_b, p.D_m)
-    k = p.K_b.shape[0]
-    for i in range(f.shape[0]):
-        f[i] -= w.nle[i]
-        if i >= k:
-            f[i] += tau[i - k]
+    f = np.empty(w.nle.shape[0])
+    net_force(x, tau, w.nle, p.K_b, p.D_b, p.D_m, f)
     cholesky_solve_inplace(w.M, f)
     return f
 

@@ -23,10 +23,6 @@ def det_small(A):
     return _det_inverse(A, False)[0]
 
 
-#: Below this |det A| / prod(row norms of A) (Hadamard's bound) the adjugate is taken from cofactors, not det A^-1.
-ADJ_COFACTOR_BELOW = 1e-6
-
-
 @njit(cache=True)
 def _det_inverse(A, with_inverse=True):
     """det A and A^-1 of a square A (n, n) by Gauss-Jordan elimination with partial pivoting.
@@ -68,7 +64,7 @@ def _det_inverse(A, with_inverse=True):
 
 @njit(cache=True)
 def _cofactor_adjugate(A):
-    """Adjugate of A (n >= 2) from its (n-1) x (n-1) minors: exact at any rank, n^2 determinants."""
+    """Adjugate of A (n = 2 or 3) from its closed-form minors: exact at any rank."""
     n = A.shape[0]
     adj = np.empty((n, n))
     minor = np.empty((n - 1, n - 1))
@@ -91,27 +87,97 @@ def _cofactor_adjugate(A):
 
 
 @njit(cache=True)
+def det_adjugate(A):
+    """det A and the adjugate of a square A (n, n), exact also where A is singular: ``A adj(A) = det(A) I``.
+
+    Up to 3 x 3 from closed-form cofactors.  Larger ones from one LU
+    factorisation with full pivoting, ``P A Q = L U`` (|u_nn| the smallest
+    pivot), without dividing by the last pivot: with ``U = [[U1, b], [0, u_nn]]``,
+
+        adj(U) = det(U1) [[u_nn U1^-1, -U1^-1 b], [0, 1]],
+        adj(A) = det(P) det(Q) Q adj(U) L^-1 P,
+
+    which stays exact through a rank loss of one (where the adjugate has
+    rank one) and is zero below that.  O(n^3), against the n^2
+    determinants of the cofactors.
+
+    Returns
+    -------
+    det : float
+    adj : ndarray, shape (n, n)
+    """
+    n = A.shape[0]
+    if n == 1:
+        return A[0, 0], np.ones((1, 1))
+    if n <= 3:
+        return det_small(A), _cofactor_adjugate(A)
+    a = A.copy()
+    rows = np.arange(n)
+    cols = np.arange(n)
+    sign = 1.0
+    adj = np.zeros((n, n))
+    for c in range(n - 1):
+        pr, pc, big = c, c, 0.0
+        for r in range(c, n):
+            for s in range(c, n):
+                if abs(a[r, s]) > big:
+                    pr, pc, big = r, s, abs(a[r, s])
+        if big == 0.0:  # rank below n - 1: the adjugate and the determinant vanish
+            return 0.0, adj
+        if pr != c:
+            sign = -sign
+            rows[c], rows[pr] = rows[pr], rows[c]
+            for j in range(n):
+                a[c, j], a[pr, j] = a[pr, j], a[c, j]
+        if pc != c:
+            sign = -sign
+            cols[c], cols[pc] = cols[pc], cols[c]
+            for i in range(n):
+                a[i, c], a[i, pc] = a[i, pc], a[i, c]
+        piv = a[c, c]
+        for r in range(c + 1, n):
+            f = a[r, c] / piv
+            a[r, c] = f  # L below the diagonal
+            for j in range(c + 1, n):
+                a[r, j] -= f * a[c, j]
+    last = n - 1
+    det1 = 1.0
+    for i in range(last):
+        det1 *= a[i, i]
+    u_nn = a[last, last]
+    # W = det(U1) [[u_nn U1^-1, -U1^-1 b], [0, 1]] by back substitution, column by column
+    W = np.zeros((n, n))
+    for j in range(n):
+        W[j, j] = 1.0
+        for i in range(j - 1, -1, -1):
+            s = 0.0
+            for p in range(i + 1, j + 1):
+                s += a[i, p] * W[p, j]
+            W[i, j] = -s / a[i, i]
+    for j in range(last):
+        for i in range(j + 1):
+            W[i, j] *= u_nn / a[j, j]
+    # adj(U) L^-1: L^-1 is unit lower triangular; apply it from the right, last column first
+    for j in range(n - 2, -1, -1):
+        for r in range(j + 1, n):
+            f = a[r, j]
+            for i in range(n):
+                W[i, j] -= W[i, r] * f
+    scale = sign * det1
+    for i in range(n):
+        for j in range(n):
+            adj[cols[i], rows[j]] = scale * W[i, j]
+    return sign * det1 * u_nn, adj
+
+
+@njit(cache=True)
 def adjugate(A):
     """Adjugate (transposed cofactor matrix) of a square A (n, n), exact also where A is singular.
 
     ``A @ adjugate(A) = det(A) I`` for every A, so ``adjugate(A) / det(A)`` is
-    the inverse where it exists.  Up to 3 x 3 from cofactors in closed form;
-    larger ones as det(A) A^-1 from one elimination, except within
-    :data:`ADJ_COFACTOR_BELOW` of singular (relative to Hadamard's bound),
-    where the cofactors keep it exact.
+    the inverse where it exists (see :func:`det_adjugate`).
     """
-    n = A.shape[0]
-    if n == 1:
-        return np.ones((1, 1))
-    if n <= 3:
-        return _cofactor_adjugate(A)
-    det, inv = _det_inverse(A)
-    bound = 1.0
-    for i in range(n):
-        bound *= np.sqrt(np.sum(A[i] * A[i]))
-    if abs(det) <= ADJ_COFACTOR_BELOW * bound:
-        return _cofactor_adjugate(A)
-    return det * inv
+    return det_adjugate(A)[1]
 
 
 @njit(cache=True)
@@ -177,7 +243,8 @@ def extended_jacobian(J, H_bm):
     m, n = J.shape
     k = H_bm.shape[0]
     if m + k == n:
-        return J_vs, det_small(J_vs), adjugate(J_vs)
+        det, adj = det_adjugate(J_vs)
+        return J_vs, det, adj
     gram = mm(J_vs, J_vs.T) if m + k < n else mm(J_vs.T, J_vs)
     vol = np.sqrt(max(det_small(gram), 0.0))
     J_pinv = right_pinv(J)
@@ -197,7 +264,7 @@ def spd_solve(M, f):
     return a
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cholesky_solve_inplace(M, f):
     """Solve M a = f for a symmetric positive definite M (n, n), in place: f (n,) becomes a.
 
@@ -252,6 +319,24 @@ def mv(A, x):
             s += A[i, j] * x[j]
         y[i] = s
     return y
+
+
+@njit(cache=True)
+def all_finite(a):
+    """Whether every entry of the 1-D array ``a`` is finite (no temporary array, unlike ``np.isfinite``)."""
+    for v in a:
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def max_abs(a):
+    """The largest absolute value of the 1-D array ``a`` (0 for an empty one)."""
+    big = 0.0
+    for v in a:
+        big = max(big, abs(v))
+    return big
 
 
 #: Below this rotation angle [rad] exp3 and log3 use their Taylor series (the closed forms divide by it).

@@ -19,7 +19,7 @@ import pinocchio as pin
 from ..errors import FlexbaseError
 from ..robots.model import Robot
 from ..structs import Terms
-from .planar import passive_force
+from .planar import net_force
 
 #: Rotational inertia of the planar base body [kg m^2] per kg of base mass;
 #: it never enters the planar motion (the base only translates), but both
@@ -198,8 +198,8 @@ def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel) -> np.
         Accelerations ``[ab; ddq]`` [m/s^2, rad/s^2].
     """
     nv = pm.model.nv
-    f = passive_force(x, pm.K_b, pm.D_b, pm.D_m)
-    f[pm.k :] += tau
+    f = np.zeros(nv)
+    net_force(x, tau, f, pm.K_b, pm.D_b, pm.D_m, f)
     return pin.aba(pm.model, pm.data, x[:nv], x[nv:], f).copy()
 
 

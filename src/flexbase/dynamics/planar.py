@@ -14,38 +14,91 @@ State layout (all functions): ``x = [xi (k), q (n), vb (k), dq (n)]``.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 from ..robots.model import Robot
 from ..structs import Terms
-from .linalg import spd_solve
+from .linalg import cholesky_solve_inplace
 
 
-def planar_params(robot: Robot) -> tuple:
-    """The parameter tuple that the compiled functions take.
+class PlanarWork(NamedTuple):
+    """Scratch arrays every call overwrites: link angles' cosines, sines, rates (n,), one point's terms."""
 
-    Returns
-    -------
-    tuple
-        ``(base_axes (k, 2), base_mass (1,), link_lengths (n,), link_masses (n,),
-        link_com (n,), link_inertia (n,), K_b (k, k), D_b (k, k), D_m (n,))``.
+    cos: np.ndarray
+    sin: np.ndarray
+    w: np.ndarray
+    pos: np.ndarray
+    jac: np.ndarray
+    jdv: np.ndarray
+    M: np.ndarray
+
+
+class PlanarParams(NamedTuple):
+    """The planar chain that the compiled functions take, built by :func:`planar_params`.
+
+    Attributes
+    ----------
+    base_axes : ndarray, shape (k, 2)
+        Unit directions of the base's translations.
+    base_mass : float
+        Platform mass [kg].
+    link_lengths, link_masses, link_com, link_inertia : ndarray, shape (n,)
+        [m], [kg], joint to centre of mass [m], about the centre of mass [kg m^2].
+    K_b, D_b : ndarray, shape (k, k)
+        Base stiffness [N/m] and damping [N s/m].
+    D_m : ndarray, shape (n,)
+        Joint damping [N m s/rad].
+    work : PlanarWork
     """
-    c = robot.planar
-    return (
-        np.ascontiguousarray(c.base_axes),
-        np.array([c.base_mass]),
-        c.link_lengths.copy(),
-        c.link_masses.copy(),
-        c.link_com.copy(),
-        c.link_inertia.copy(),
-        np.ascontiguousarray(robot.K_b),
-        np.ascontiguousarray(robot.D_b),
-        robot.D_m.copy(),
-    )
+
+    base_axes: np.ndarray
+    base_mass: float
+    link_lengths: np.ndarray
+    link_masses: np.ndarray
+    link_com: np.ndarray
+    link_inertia: np.ndarray
+    K_b: np.ndarray
+    D_b: np.ndarray
+    D_m: np.ndarray
+    work: PlanarWork
 
 
 @njit(cache=True)
+def planar_work(k, n):
+    """Fresh scratch arrays for a chain of ``n`` links on ``k`` base directions."""
+    nv = k + n
+    return PlanarWork(np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty((2, nv)), np.empty(2),
+                      np.empty((nv, nv)))
+
+
+@njit(cache=True)
+def planar_with_work(fields):
+    """:class:`PlanarParams` from its fields but the last, with fresh scratch arrays (``work``)."""
+    return PlanarParams(*fields, planar_work(fields[0].shape[0], fields[2].shape[0]))
+
+
+def planar_params(robot: Robot) -> PlanarParams:
+    """The compiled functions' parameters for a :class:`PlanarChain` robot."""
+    c = robot.planar
+    work = planar_work(robot.k, robot.n)
+    return PlanarParams(
+        base_axes=np.ascontiguousarray(c.base_axes, dtype=float),
+        base_mass=float(c.base_mass),
+        link_lengths=c.link_lengths.astype(float),
+        link_masses=c.link_masses.astype(float),
+        link_com=c.link_com.astype(float),
+        link_inertia=c.link_inertia.astype(float),
+        K_b=np.ascontiguousarray(robot.K_b, dtype=float),
+        D_b=np.ascontiguousarray(robot.D_b, dtype=float),
+        D_m=robot.D_m.astype(float),
+        work=work,
+    )
+
+
+@njit(cache=True, inline="always")
 def _point(axes, lengths, cos, sin, w, x, link, dist, pos, jac, jdv):
     """Position (2,), Jacobian (2, nv) and velocity-product acceleration J'v (2,) of a point on a link.
 
@@ -77,12 +130,9 @@ def _point(axes, lengths, cos, sin, w, x, link, dist, pos, jac, jdv):
         jdv[1] -= d * w[j] ** 2 * s
 
 
-@njit(cache=True)
-def _absolute(x, k, n):
-    """Cosine and sine of the absolute link angles (n,) and the links' angular velocities (n,) [rad/s]."""
-    cos = np.empty(n)
-    sin = np.empty(n)
-    w = np.empty(n)
+@njit(cache=True, inline="always")
+def _absolute(x, k, n, cos, sin, w):
+    """Cosine and sine of the absolute link angles and the links' angular velocities [rad/s], into (n,) arrays."""
     phi = 0.0
     rate = 0.0
     for i in range(n):
@@ -91,34 +141,38 @@ def _absolute(x, k, n):
         cos[i] = np.cos(phi)
         sin[i] = np.sin(phi)
         w[i] = rate
-    return cos, sin, w
 
 
-@njit(cache=True)
-def _chain(x, p, with_com):
-    """One pass over the links: M (nv, nv), c (nv,) and, if ``with_com``, the arm's CoM terms.
+@njit(cache=True, inline="always")
+def _chain(x, p, M, c, com, Jc, Jcdv):
+    """One pass over the links: M (nv, nv), c (nv,) and, if ``com`` has size 3, the arm's CoM terms, in place.
 
-    Returns ``(M, c, cos, sin, w, com (3,), Jc (3, nv), Jcdv (3,))``; the CoM
-    terms are empty (size 0) when ``with_com`` is false.
+    ``com`` (3,), ``Jc`` (3, nv), ``Jcdv`` (3,) receive the arm's centre of
+    mass, its Jacobian and drift; give them size 0 when they are not wanted.
+    Leaves the link angles in ``p.work``.
     """
-    axes, base_mass, lengths, masses, com_d, inertia = p[0], p[1], p[2], p[3], p[4], p[5]
+    axes, lengths, masses, com_d, inertia = p.base_axes, p.link_lengths, p.link_masses, p.link_com, p.link_inertia
+    wk = p.work
+    cos, sin, w, pos, jac, jdv = wk.cos, wk.sin, wk.w, wk.pos, wk.jac, wk.jdv
     k = axes.shape[0]
     n = lengths.shape[0]
     nv = k + n
-    cos, sin, w = _absolute(x, k, n)
-    M = np.zeros((nv, nv))
+    with_com = com.shape[0] == 3
+    _absolute(x, k, n, cos, sin, w)
     for a in range(k):
         for b in range(k):
-            M[a, b] = base_mass[0] * (axes[a, 0] * axes[b, 0] + axes[a, 1] * axes[b, 1])
-    c = np.zeros(nv)
-    size = 3 if with_com else 0  # the arm's CoM terms, or empty arrays when they are not wanted
-    com = np.zeros(size)
-    Jc = np.zeros((size, nv))
-    Jcdv = np.zeros(size)
+            M[a, b] = p.base_mass * (axes[a, 0] * axes[b, 0] + axes[a, 1] * axes[b, 1])
+        for b in range(k, nv):
+            M[a, b] = 0.0
+    for a in range(k, nv):
+        for b in range(nv):
+            M[a, b] = 0.0
+    c[:] = 0.0
+    if with_com:
+        com[:] = 0.0
+        Jc[:] = 0.0
+        Jcdv[:] = 0.0
     total = masses.sum()
-    pos = np.empty(2)
-    jac = np.empty((2, nv))
-    jdv = np.empty(2)
     for i in range(n):
         _point(axes, lengths, cos, sin, w, x, i, com_d[i], pos, jac, jdv)
         mi = masses[i]
@@ -140,60 +194,71 @@ def _chain(x, p, with_com):
     for a in range(nv):
         for b in range(a):
             M[a, b] = M[b, a]
-    return M, c, cos, sin, w, com, Jc, Jcdv
 
 
 @njit(cache=True)
 def planar_mass_bias(x, p):
-    """Mass matrix M (nv, nv) and bias forces c (nv,) (Coriolis and centrifugal) [SI]."""
-    M, c = _chain(x, p, False)[:2]
+    """Mass matrix M (nv, nv) and bias forces c (nv,) (Coriolis and centrifugal) [SI], freshly allocated."""
+    nv = x.shape[0] // 2
+    M = np.empty((nv, nv))
+    c = np.empty(nv)
+    none = np.empty(0)
+    _chain(x, p, M, c, none, np.empty((0, nv)), none)
     return M, c
 
 
 @njit(cache=True)
 def planar_terms(x, p):
-    """Every term the controllers and the logger need, at state ``x``.
+    """Every term the controllers and the logger need, at state ``x``; every array freshly allocated.
 
     Returns
     -------
     Terms
         :class:`flexbase.structs.Terms` with m = 2 (the tip's x, y; no gravity in the plane).
     """
-    axes, lengths = p[0], p[2]
+    axes, lengths = p.base_axes, p.link_lengths
     n = lengths.shape[0]
     nv = axes.shape[0] + n
-    M, nle, cos, sin, w, com, Jc, Jcdv = _chain(x, p, True)
+    M = np.empty((nv, nv))
+    nle = np.empty(nv)
+    com = np.zeros(3)
+    Jc = np.zeros((3, nv))
+    Jcdv = np.zeros(3)
+    _chain(x, p, M, nle, com, Jc, Jcdv)
     tip = np.empty(2)
     Jt = np.empty((2, nv))
     Jtdv = np.empty(2)
-    _point(axes, lengths, cos, sin, w, x, n - 1, lengths[n - 1], tip, Jt, Jtdv)
+    wk = p.work
+    _point(axes, lengths, wk.cos, wk.sin, wk.w, x, n - 1, lengths[n - 1], tip, Jt, Jtdv)
     return Terms(M, nle, Jt, Jtdv, tip, com, Jc, Jcdv)
 
 
-@njit(cache=True)
-def passive_force(x, K_b, D_b, D_m):
-    """Generalized passive force -[K_b xi + D_b vb; D_m dq] (nv,) [N, N m]."""
+@njit(cache=True, inline="always")
+def net_force(x, tau, bias, K_b, D_b, D_m, out):
+    """The generalized force ``[0; tau] - bias - [K_b xi + D_b vb; D_m dq]`` (nv,) [N, N m] into ``out``.
+
+    ``bias`` (nv,) holds the bias forces (it may be ``out`` itself: each entry is read before it is written).
+    """
     k = K_b.shape[0]
     nv = x.shape[0] // 2
-    f = np.empty(nv)
-    for i in range(k):
-        s = 0.0
-        for j in range(k):
-            s += K_b[i, j] * x[j] + D_b[i, j] * x[nv + j]
-        f[i] = -s
-    for i in range(k, nv):
-        f[i] = -D_m[i - k] * x[nv + i]
-    return f
+    for i in range(nv):
+        s = -bias[i]
+        if i < k:
+            for j in range(k):
+                s -= K_b[i, j] * x[j] + D_b[i, j] * x[nv + j]
+        else:
+            s += tau[i - k] - D_m[i - k] * x[nv + i]
+        out[i] = s
 
 
 @njit(cache=True)
 def planar_forward(x, tau, p):
     """Forward dynamics of eq. (1): accelerations [ab; ddq] (nv,) for arm torques ``tau`` (n,) [N m]."""
-    M, c = planar_mass_bias(x, p)
-    f = passive_force(x, p[6], p[7], p[8])
-    k = p[0].shape[0]
-    for i in range(f.shape[0]):
-        f[i] -= c[i]
-        if i >= k:
-            f[i] += tau[i - k]
-    return spd_solve(M, f)
+    nv = x.shape[0] // 2
+    M = p.work.M
+    f = np.empty(nv)
+    none = np.empty(0)
+    _chain(x, p, M, f, none, p.work.jac[:0], none)
+    net_force(x, tau, f, p.K_b, p.D_b, p.D_m, f)
+    cholesky_solve_inplace(M, f)
+    return f

@@ -15,11 +15,9 @@ Given the states a simulation logged, ``step`` returns exactly the torques it ap
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .._jit import specialize
 from ..dynamics import model_for
-from ..dynamics.pinocchio import set_orientation_origin
 from ..errors import FlexbaseError
 from ..robots.model import as_float_array
 from ..structs import ControlParams, LoopConfig
@@ -27,26 +25,38 @@ from .scenario import Scenario
 from .simulate import check_path, control_law, loop_config
 
 
-def _call(t, x, z, ab, vb_noise, cfg, model_p, ctrl_p, ref_p):
-    """One control step; the reference state ``z`` (2,) advances in place.
+def _call(t, xi, q, vb, dq, x, z, ab, vb_noise, cfg, model_p, ctrl_p, ref_p):
+    """One control step at the measured state; the state buffer ``x`` is filled and the reference state ``z`` (2,)
+    advances in place.
 
     The named structures come in as plain tuples (numba types plain tuples
     of arrays in its fast C path, named tuples in Python: tens of
-    microseconds per call) and are named again here.  Bound:
-    ``control_step``, ``model_params`` (the model parameters' class, or
-    :func:`_as_tuple`).
+    microseconds per call) and are named again here; the model's scratch
+    arrays are made here (cheaper than unboxing them: about 0.14 us per
+    array argument).  Bound: ``control_step``, ``model_params``
+    (:attr:`flexbase.dynamics.Model.with_work`, or :func:`_only`).
     """
-    step = control_step(t, x, z, ab, vb_noise, LoopConfig(*cfg), model_params(*model_p),  # noqa: F821 (bound)
+    k = xi.shape[0]
+    n = q.shape[0]
+    for i in range(k):
+        x[i] = xi[i]
+        x[k + n + i] = vb[i]
+    for i in range(n):
+        x[k + i] = q[i]
+        x[2 * k + n + i] = dq[i]
+    step = control_step(t, x, z, ab, vb_noise, LoopConfig(*cfg), model_params(model_p),  # noqa: F821 (bound)
                         ControlParams(*ctrl_p), ref_p)
     z[0] = step.z_next[0]
     z[1] = step.z_next[1]
     return step.tau
 
 
-@njit(cache=True)
-def _as_tuple(*args):
-    """The arguments as a tuple (model parameters that are a plain tuple already)."""
-    return args
+def _floats(name: str, value, size: int) -> np.ndarray:
+    """``value`` as it is when a contiguous float64 vector of ``size``, else as one (a one-line error if it cannot
+    be)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,) and value.flags.c_contiguous:
+        return value
+    return as_float_array(name, value, size)
 
 
 def _only(params):
@@ -109,19 +119,18 @@ class Controller:
         model = model_for(robot)
         x0 = np.concatenate([scenario.xi0, scenario.q0, np.zeros(robot.k + robot.n)])
         if robot.m == 6:
+            from ..dynamics.pinocchio import set_orientation_origin
+
             set_orientation_origin(model.pinocchio, x0)
         p0 = np.asarray(model.terms(x0, model.params).tip, dtype=float)
         check_path(scenario, p0)
         step, self._ref_p, self._ctrl_p = control_law(scenario, model, p0)
         if not model.compiled:  # Python around Pinocchio: the model parameters pass as they are
             self._call = specialize(_call, False, control_step=step, model_params=_only)
-            self._model_p = (model.params,)
+            self._model_p = model.params
         else:
-            named = hasattr(model.params, "_fields")
-            self._call = specialize(
-                _call, True, control_step=step, model_params=type(model.params) if named else _as_tuple
-            )
-            self._model_p = tuple(model.params)
+            self._call = specialize(_call, True, control_step=step, model_params=model.with_work)
+            self._model_p = tuple(model.params)[:-1]
         self._ctrl_p = tuple(self._ctrl_p)
         self._cfg = loop_config(scenario, robot)
         self._measured = self._cfg.measured
@@ -156,15 +165,14 @@ class Controller:
             Joint torques [N m], saturated at the torque limit.
         """
         k, n = self.k, self.n
-        x = self._x
-        x[:k] = xi
-        x[k : k + n] = q
-        x[k + n : 2 * k + n] = vb
-        x[2 * k + n :] = dq
+        xi, q, vb, dq = _floats("xi", xi, k), _floats("q", q, n), _floats("vb", vb, k), _floats("dq", dq, n)
         if self._measured:
             if ab is None:
                 raise FlexbaseError("ab: this controller uses the measured base acceleration; pass ab (k values)")
             ab = as_float_array("ab", ab, k)
         else:
             ab = self._no_ab
-        return self._call(float(t), x, self._z, ab, self._vb_noise, self._cfg, self._model_p, self._ctrl_p, self._ref_p)
+        return self._call(
+            float(t), xi, q, vb, dq, self._x, self._z, ab, self._vb_noise, self._cfg, self._model_p, self._ctrl_p,
+            self._ref_p,
+        )

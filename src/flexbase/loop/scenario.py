@@ -255,17 +255,19 @@ class Scenario:
     def memory_estimate(self) -> int:
         """Bytes the run's arrays take: rows x columns x 8 bytes x arrays.
 
-        The loop's log of every control sample (:class:`~flexbase.structs.LoopLog`,
-        its widths :data:`~flexbase.structs.LOG_WIDTHS`) and its sensor noise
-        (2 k values per sample), plus, twice, the logged rows times the CSV's
-        columns (the result's arrays and the table ``timeseries.csv`` is written from).
+        The loop's log of every logged sample (:class:`~flexbase.structs.LoopLog`,
+        its widths :data:`~flexbase.structs.LOG_WIDTHS`), its sensor noise
+        (2 k values per control sample, when there is noise), plus, twice, the
+        logged rows times the CSV's columns (the result's arrays and the table
+        ``timeseries.csv`` is written from).
         """
         from ..structs import LOG_WIDTHS
 
         r = self.robot
         sizes = {None: 1, "k": r.k, "n": r.n, "m": r.m}
-        loop = sum(sizes.get(w, w) for w in LOG_WIDTHS.values()) + 2 * r.k
-        return 8 * ((self.steps + 1) * loop + 2 * self.log_rows * self.log_columns)
+        log = sum(sizes.get(w, w) for w in LOG_WIDTHS.values())
+        noise = 2 * r.k * (self.steps + 1 if self.accel_noise > 0 or self.velocity_noise > 0 else 1)
+        return 8 * (self.log_rows * (log + 2 * self.log_columns) + noise)
 
     def check_memory(self, max_memory: float | None = None) -> None:
         """Raise a one-line error, before anything is allocated, if :meth:`memory_estimate` exceeds the budget.

@@ -29,8 +29,7 @@ from ..controllers import get_controller
 from ..controllers.gain_rule import modes_at_start
 from ..controllers.trajectory import line
 from ..dynamics import model_for
-from ..dynamics.linalg import exp3, inv_small, log3, mm, mv
-from ..dynamics.pinocchio import set_orientation_origin
+from ..dynamics.linalg import all_finite, exp3, inv_small, log3, max_abs, mm, mv
 from ..errors import FlexbaseError
 from ..plants import make_plant
 from ..robots.urdf import prismatic_mask
@@ -79,33 +78,68 @@ def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
     k = cfg.k
     terms = terms_fn(x, model_p)  # noqa: F821 (bound by specialize)
     pd, vd, ad, z_next = ref_fn(t, z, terms, k, ref_p)  # noqa: F821
-    M = terms.M
+    M, Jt, nle = terms.M, terms.Jt, terms.nle
     nv = M.shape[0]
+    n = nv - k
+    m = Jt.shape[0]
     v = x[nv:]
     vb = v[:k] + vb_noise
     dq = v[k:]
-    H_b = M[:k, :k]
     H_bm = np.ascontiguousarray(M[:k, k:])
     H_m = np.ascontiguousarray(M[k:, k:])
-    J_b = terms.Jt[:, :k]
-    J = np.ascontiguousarray(terms.Jt[:, k:])
-    a_ref = ad + cfg.kv * (vd - mv(terms.Jt, v)) + cfg.kp * task_error(pd, terms.tip)  # noqa: F821
+    J = np.ascontiguousarray(Jt[:, k:])
+    # w = a_ref - J'v, with eq. (17)'s a_ref = a_d + K_v (v_d - Jt v) + K_p e
+    w = task_error(pd, terms.tip)  # noqa: F821
+    for r in range(m):
+        s = vd[r]
+        for j in range(nv):
+            s -= Jt[r, j] * v[j]
+        w[r] = ad[r] + cfg.kv[r] * s + cfg.kp[r] * w[r] - terms.Jtdv[r]
     out = resolve(ControlInput(J, H_bm, H_m, x[:k], x[k:nv], vb, dq), ctrl_p)  # noqa: F821
-    A = mv(out.L, a_ref - terms.Jtdv) + out.r
-    B = mm(out.L, J_b)
+    # ddq = A - B ab with A = L w + r and B = L J_b (J_b = Jt's base columns)
+    L = out.L
+    A = out.r.copy()
+    B = np.zeros((n, k))
+    for i in range(n):
+        for j in range(m):
+            A[i] += L[i, j] * w[j]
+            for c in range(k):
+                B[i, c] += L[i, j] * Jt[j, c]
     if cfg.measured:
         ab = ab_meas
-    else:
-        rhs = -terms.nle[:k] - mv(cfg.D_b, vb) - mv(cfg.K_b, x[:k]) - mv(H_bm, A)
-        ab = mv(inv_small(H_b - mm(H_bm, B)), rhs)
-    ddq = A - mv(B, ab)
-    tau = mv(H_m, ddq) + mv(H_bm.T, ab) + cfg.D_m * dq + terms.nle[k:]
-    tau = np.minimum(np.maximum(tau, -cfg.tau_max), cfg.tau_max)
+    else:  # the base row of eq. (1): (H_b - H_bm B) ab = -c_b - D_b vb - K_b xi - H_bm A
+        S = np.empty((k, k))
+        rhs = np.empty(k)
+        for a in range(k):
+            s = -nle[a]
+            for j in range(k):
+                s -= cfg.D_b[a, j] * vb[j] + cfg.K_b[a, j] * x[j]
+            for j in range(n):
+                s -= H_bm[a, j] * A[j]
+            rhs[a] = s
+            for c in range(k):
+                s = M[a, c]
+                for j in range(n):
+                    s -= H_bm[a, j] * B[j, c]
+                S[a, c] = s
+        ab = mv(inv_small(S), rhs)
+    for i in range(n):  # A becomes ddq
+        for c in range(k):
+            A[i] -= B[i, c] * ab[c]
+    # eq. (19): tau = H_m ddq + H_bm^T ab + D_m dq + c_m, saturated
+    tau = np.empty(n)
+    for i in range(n):
+        s = nle[k + i] + cfg.D_m[i] * dq[i]
+        for j in range(n):
+            s += H_m[i, j] * A[j]
+        for c in range(k):
+            s += H_bm[c, i] * ab[c]
+        tau[i] = np.copysign(cfg.tau_max[i], s) if abs(s) > cfg.tau_max[i] else s  # NaN stays NaN
     return ControlStep(tau, pd, out, terms, z_next)
 
 
 def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
-    """Control samples i0 <= i < i1 from ``state``, logging row i of ``log`` for each.
+    """Control samples i0 <= i < i1 from ``state``, logging every ``cfg.log_stride``-th one (row i // log_stride).
 
     Bound by :func:`make_loop`: ``control_step``, ``plant_fn``.  Returns
     (rows done, status, state), status 0 ok, 1 non-finite state, 2 joint
@@ -114,32 +148,40 @@ def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
     k = cfg.k
     x, ab_meas, z = state
     nv = x.shape[0] // 2
-    last = log.t.shape[0] - 1
+    last = cfg.samples - 1
     for i in range(i0, i1):
-        step = control_step(i * cfg.dt, x, z, ab_meas, cfg.noise[i, k:], cfg, model_p, ctrl_p, ref_p)  # noqa: F821
-        if not np.all(np.isfinite(step.tau)):
+        noise = cfg.noise[i if cfg.noise.shape[0] > 1 else 0]  # one row: no noise
+        step = control_step(i * cfg.dt, x, z, ab_meas, noise[k:], cfg, model_p, ctrl_p, ref_p)  # noqa: F821
+        if not all_finite(step.tau):
             return i, 3, LoopState(x, ab_meas, z)
         x_next, acc = plant_fn(x, step.tau, cfg.dt, plant_p)  # noqa: F821
-        log.t[i] = i * cfg.dt
-        log.xi[i] = x[:k]
-        log.q[i] = x[k:nv]
-        log.vb[i] = x[nv : nv + k]
-        log.dq[i] = x[nv + k :]
-        log.ab[i] = acc[:k]
-        log.tau[i] = step.tau
-        log.tip[i] = step.terms.tip
-        log.tip_des[i] = step.tip_des
-        log.det_jvs[i] = step.out.det_jvs
-        log.b_b[i] = step.out.b_b
-        log.vs_active[i] = 1.0 if step.out.vs_on else 0.0
-        log.arm_com[i] = step.terms.com
-        log.arm_com_acc[i] = mv(step.terms.Jc, acc) + step.terms.Jcdv
-        ab_meas = acc[:k] + cfg.noise[i, :k]
+        if i % cfg.log_stride == 0:  # every log_stride-th sample
+            row = i // cfg.log_stride
+            log.t[row] = i * cfg.dt
+            log.xi[row] = x[:k]
+            log.q[row] = x[k:nv]
+            log.vb[row] = x[nv : nv + k]
+            log.dq[row] = x[nv + k :]
+            log.ab[row] = acc[:k]
+            log.tau[row] = step.tau
+            log.tip[row] = step.terms.tip
+            log.tip_des[row] = step.tip_des
+            log.det_jvs[row] = step.out.det_jvs
+            log.b_b[row] = step.out.b_b
+            log.vs_active[row] = 1.0 if step.out.vs_on else 0.0
+            log.arm_com[row] = step.terms.com
+            Jc, Jcdv = step.terms.Jc, step.terms.Jcdv
+            for r in range(Jcdv.shape[0]):
+                s = Jcdv[r]
+                for j in range(nv):
+                    s += Jc[r, j] * acc[j]
+                log.arm_com_acc[row, r] = s
+        ab_meas = acc[:k] + noise[:k]
         if i == last:
             return i + 1, 0, LoopState(x, ab_meas, z)
-        if not np.all(np.isfinite(x_next)):
+        if not all_finite(x_next):
             return i + 1, 1, LoopState(x, ab_meas, z)
-        if np.max(np.abs(x_next[nv + k :])) > cfg.qd_max:
+        if max_abs(x_next[nv + k :]) > cfg.qd_max:
             return i + 1, 2, LoopState(x, ab_meas, z)
         x = x_next
         z = step.z_next
@@ -316,12 +358,16 @@ def loop_config(scenario: Scenario, robot, noise: np.ndarray | None = None) -> L
         qd_max=float(scenario.max_joint_speed),
         measured=scenario.base_acceleration == "measured",
         noise=np.zeros((1, 2 * robot.k)) if noise is None else noise,
+        samples=int(round(scenario.t_total / scenario.dt)) + 1,
+        log_stride=scenario.log_stride,
     )
 
 
 def _noise(scenario: Scenario, N: int, k: int) -> np.ndarray:
-    """Seeded sensor noise (N, 2 k): base acceleration, then base velocity."""
+    """Seeded sensor noise (N, 2 k): base acceleration, then base velocity; one zero row (1, 2 k) without noise."""
     rng = np.random.default_rng(scenario.seed)
+    if scenario.accel_noise == 0 and scenario.velocity_noise == 0:
+        return np.zeros((1, 2 * k))
     noise = np.zeros((N, 2 * k))
     if scenario.accel_noise > 0:
         noise[:, :k] = rng.normal(0.0, scenario.accel_noise, (N, k))
@@ -424,12 +470,14 @@ def simulate(
     k, n, m = robot.k, robot.n, robot.m
     x = np.concatenate([scenario.xi0, scenario.q0, scenario.vb0, np.zeros(n)])
     if m == 6:  # the pose task's rotation vector is measured from the start orientation
+        from ..dynamics.pinocchio import set_orientation_origin
+
         set_orientation_origin(model.pinocchio, x)
     p0 = np.asarray(model.terms(x, model.params).tip, dtype=float)
     check_path(scenario, p0)
     N = int(round(scenario.t_total / dt)) + 1
     cfg = loop_config(scenario, ctrl_robot, _noise(scenario, N, k))
-    log = allocate_log(N, k, n, m)
+    log = allocate_log(scenario.log_rows, k, n, m)
     step, ref_p, ctrl_p = control_law(scenario, model, p0, ctrl_robot)
     loop = make_loop(step, plant.step, model.compiled and plant.compiled)
     state = LoopState(x, np.zeros(k), np.array([0.0, 1.0]))  # reference state: virtual time [s] and its rate
@@ -445,9 +493,8 @@ def simulate(
             wall += time.perf_counter() - start
             if progress is not None:
                 progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done
-    signals = {
-        name: arr[: done : scenario.log_stride] for name, arr in log._asdict().items()
-    }  # every log_stride-th sample
+    rows = -(-done // scenario.log_stride)  # the logged samples among the first ``done``
+    signals = {name: arr[:rows] for name, arr in log._asdict().items()}
     signals["tip_err"] = np.linalg.norm(signals["tip_des"][:, : min(m, 3)] - signals["tip"][:, : min(m, 3)], axis=1)
     t_last = max(done - 1, 0) * dt
     if interrupt.raised and status == 0 and done < N:

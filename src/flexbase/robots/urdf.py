@@ -54,6 +54,7 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+import weakref
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
 from pathlib import Path
@@ -555,7 +556,7 @@ def load_robot_toml(path: Path) -> Robot:
         mount=mount,
         locked=_lock_values(root, on_path, lock, urdf.name),
     )
-    model, tip, _ = _build(robot)
+    model, tip, _ = urdf_model(robot)
     _check_task_rank(model, tip, robot.k, robot.task)
     return robot
 
@@ -599,9 +600,21 @@ def _preset_with_base(path: Path, data: dict) -> Robot:
     )
 
 
+#: Each robot's parsed model (robots are immutable; the key is the object, so a new robot parses again).
+_MODELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def urdf_model(robot: Robot):
-    """Pinocchio model of a URDF robot: ``(pin.Model, tip frame index, arm root joint index)``."""
-    return _build(robot)
+    """Pinocchio model of a URDF robot: ``(pin.Model, tip frame index, arm root joint index)``.
+
+    The URDF is parsed once per robot object; every call returns its own copy of the model.
+    """
+    import pinocchio as pin
+
+    if robot not in _MODELS:
+        _MODELS[robot] = _build(robot)
+    model, tip, root = _MODELS[robot]
+    return pin.Model(model), tip, root
 
 
 def prismatic_mask(robot: Robot) -> np.ndarray:
