@@ -64,25 +64,15 @@ def _det_inverse(A, with_inverse=True):
 
 @njit(cache=True)
 def _cofactor_adjugate(A):
-    """Adjugate of A (n = 2 or 3) from its closed-form minors: exact at any rank."""
-    n = A.shape[0]
-    adj = np.empty((n, n))
-    minor = np.empty((n - 1, n - 1))
-    for i in range(n):
-        for j in range(n):
-            r = 0
-            for a in range(n):
-                if a == i:
-                    continue
-                c = 0
-                for b in range(n):
-                    if b == j:
-                        continue
-                    minor[r, c] = A[a, b]
-                    c += 1
-                r += 1
-            sign = 1.0 if (i + j) % 2 == 0 else -1.0
-            adj[j, i] = sign * det_small(minor)
+    """Adjugate of A (n = 2 or 3) in closed form (its cofactors): exact at any rank."""
+    if A.shape[0] == 2:
+        return np.array([[A[1, 1], -A[0, 1]], [-A[1, 0], A[0, 0]]])
+    adj = np.empty((3, 3))
+    for i in range(3):  # adj[j, i] is the cofactor of A[i, j]: cyclic indices keep the signs
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            adj[j, i] = A[i1, j1] * A[i2, j2] - A[i1, j2] * A[i2, j1]
     return adj
 
 
@@ -184,7 +174,14 @@ def adjugate(A):
 def inv_small(A):
     """Inverse of a square A (n, n); by the adjugate for n <= 3, else by elimination (inf where singular)."""
     if A.shape[0] <= 3:
-        return adjugate(A) / det_small(A)
+        det, adj = det_adjugate(A)
+        if det == 0.0:
+            adj[:] = np.inf
+            return adj
+        for i in range(adj.shape[0]):
+            for j in range(adj.shape[1]):
+                adj[i, j] /= det
+        return adj
     det, inv = _det_inverse(A)
     if det == 0.0:
         inv[:] = np.inf
