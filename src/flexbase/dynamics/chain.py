@@ -412,7 +412,7 @@ def _mass_bias(x, p, M, nle):
             cm[par] += mc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def chain_forward(x, tau, p):
     """Forward dynamics of eq. (1): accelerations ``[ab; ddq]`` (nv,) [m/s^2, rad/s^2].
 

@@ -251,7 +251,7 @@ def net_force(x, tau, bias, K_b, D_b, D_m, out):
         out[i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def planar_forward(x, tau, p):
     """Forward dynamics of eq. (1): accelerations [ab; ddq] (nv,) for arm torques ``tau`` (n,) [N m]."""
     nv = x.shape[0] // 2
