@@ -25,9 +25,8 @@ from .scenario import Scenario
 from .simulate import check_path, control_law, loop_config
 
 
-def _call(t, xi, q, vb, dq, x, z, ab, vb_noise, cfg, model_p, ctrl_p, ref_p):
-    """One control step at the measured state; the state buffer ``x`` is filled and the reference state ``z`` (2,)
-    advances in place.
+def _call(t, xi, q, vb, dq, ab, z, cfg, model_p, ctrl_p, ref_p):
+    """One control step at the measured state; the reference state ``z`` (2,) advances in place.
 
     The named structures come in as plain tuples (numba types plain tuples
     of arrays in its fast C path, named tuples in Python: tens of
@@ -38,25 +37,22 @@ def _call(t, xi, q, vb, dq, x, z, ab, vb_noise, cfg, model_p, ctrl_p, ref_p):
     """
     k = xi.shape[0]
     n = q.shape[0]
+    x = np.empty(2 * (k + n))
     for i in range(k):
         x[i] = xi[i]
         x[k + n + i] = vb[i]
     for i in range(n):
         x[k + i] = q[i]
         x[2 * k + n + i] = dq[i]
-    step = control_step(t, x, z, ab, vb_noise, LoopConfig(*cfg), model_params(model_p),  # noqa: F821 (bound)
+    step = control_step(t, x, z, ab, np.zeros(k), LoopConfig(*cfg), model_params(model_p),  # noqa: F821 (bound)
                         ControlParams(*ctrl_p), ref_p)
     z[0] = step.z_next[0]
     z[1] = step.z_next[1]
     return step.tau
 
 
-def _floats(name: str, value, size: int) -> np.ndarray:
-    """``value`` as it is when a contiguous float64 vector of ``size``, else as one (a one-line error if it cannot
-    be)."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,) and value.flags.c_contiguous:
-        return value
-    return as_float_array(name, value, size)
+_FLOAT64 = np.dtype(np.float64)
+_CONTIGUOUS = ((8,),) * 4  # the strides of four contiguous float64 vectors
 
 
 def _only(params):
@@ -135,9 +131,8 @@ class Controller:
         self._cfg = loop_config(scenario, robot)
         self._measured = self._cfg.measured
         self._cfg = tuple(self._cfg)
-        self._x = np.zeros(2 * (robot.k + robot.n))
-        self._vb_noise = np.zeros(robot.k)
         self._no_ab = np.zeros(robot.k)
+        self._shapes = ((robot.k,), (robot.n,), (robot.k,), (robot.n,))
         self.reset()
 
     def reset(self) -> None:
@@ -164,15 +159,19 @@ class Controller:
         ndarray, shape (n,)
             Joint torques [N m], saturated at the torque limit.
         """
-        k, n = self.k, self.n
-        xi, q, vb, dq = _floats("xi", xi, k), _floats("q", q, n), _floats("vb", vb, k), _floats("dq", dq, n)
+        if not (  # four contiguous float64 vectors of the right sizes pass as they are (one test, ~0.4 us)
+            xi.__class__ is q.__class__ is vb.__class__ is dq.__class__ is np.ndarray
+            and xi.dtype is q.dtype is vb.dtype is dq.dtype is _FLOAT64
+            and (xi.shape, q.shape, vb.shape, dq.shape) == self._shapes
+            and (xi.strides, q.strides, vb.strides, dq.strides) == _CONTIGUOUS
+        ):
+            k, n = self.k, self.n
+            xi, q, vb, dq = (as_float_array("xi", xi, k), as_float_array("q", q, n), as_float_array("vb", vb, k),
+                             as_float_array("dq", dq, n))
         if self._measured:
             if ab is None:
                 raise FlexbaseError("ab: this controller uses the measured base acceleration; pass ab (k values)")
-            ab = as_float_array("ab", ab, k)
+            ab = as_float_array("ab", ab, self.k)
         else:
             ab = self._no_ab
-        return self._call(
-            float(t), xi, q, vb, dq, self._x, self._z, ab, self._vb_noise, self._cfg, self._model_p, self._ctrl_p,
-            self._ref_p,
-        )
+        return self._call(float(t), xi, q, vb, dq, ab, self._z, self._cfg, self._model_p, self._ctrl_p, self._ref_p)
