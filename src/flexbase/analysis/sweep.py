@@ -5,17 +5,18 @@ positions with the rule that picks each start configuration, the paths
 (directions, lengths, durations) and the success criteria::
 
     # first line: a description
-    robot = "paper-3r"                       # preset or robot TOML path (relative to this file)
+    robot = "paper-3r"                       # preset, shipped robot or robot TOML path (relative to this file)
     controllers = ["pinv-vs", "extended-jacobian"]
     settle = 3.0                             # optional scenario keys: settle, control_rate, plant
     [start]
     x = [-0.9, 0.9, 40]                      # min, max, count [m]: a grid (points outside the
     y = [-0.9, 0.9, 40]                      #   workspace are recorded as outside) ...
+    # z = [0.2, 0.6, 5]                      #   (a robot in space: x, y and z, x fastest, then y, then z)
     # points = [[0.77, 0.31], [0.6, 0.2]]    # ... or explicit points [m], each must be reachable
-    rule = "nearest"                         # configuration on the point's self-motion manifold nearest q_ref
-    q_ref = [0.0, 0.5, 0.5]                  # rad
+    rule = "nearest"                         # the start configuration nearest q_ref (below)
+    q_ref = [0.0, 0.5, 0.5]                  # rad (default: the paper's; needed for any other robot)
     [path]
-    directions = [[-1.0, 0.0]]               # normalised
+    directions = [[-1.0, 0.0]]               # normalised; 2 values (planar robots) or 3 (x, y, z)
     lengths = [1.0]                          # m
     durations = [9.0, 3.0]                   # s
     [success]                                # a case succeeds when it completed and stays within these
@@ -24,9 +25,22 @@ positions with the rule that picks each start configuration, the paths
     residual_base_deflection_m = 1.0e-3
     # [gains] and [simulation]: as in a scenario file, applied to every case
 
-A *case* is one start point, path and controller.  A start point whose whole
-path is not inside the reachable workspace (:func:`flexbase.loop.simulate.check_path`)
-is *outside* for that path: it is not run and not counted in the shares.
+Start points and directions have the tip position's dimension: 2 for a
+planar chain (task ``position-2d``), 3 for any other robot (``position-3d``;
+for ``pose`` the start orientation is left free and held along the path).
+The rule ``nearest``: for a planar 3R arm on a one-direction base the exact
+configuration on the point's self-motion manifold nearest ``q_ref``
+(:func:`flexbase.analysis.self_motion.nearest_configuration`); for any
+other robot the inverse-kinematics solution within the arm's joint limits
+nearest ``q_ref``, base at its static equilibrium
+(:class:`flexbase.analysis.ik.TipIK`).  A point with no such configuration
+is *outside the workspace*.
+
+A *case* is one start point, path and controller.  A start point outside the
+workspace, or whose whole path is not inside the reachable workspace
+(:func:`flexbase.loop.simulate.check_path`: the annulus of a planar chain,
+the reach ball of any other robot), is *outside* for that path: it is not
+run and not counted in the shares (grey in the maps).
 Every finished case is stored at once as ``OUT/cases/<case_id>.json``
 (``case_id``: a hash of the case's parameters, so re-running the same sweep
 into the same folder skips what is done, and a case is never stored twice);
@@ -45,7 +59,11 @@ end ``OUT/table.parquet`` and ``OUT/table.csv`` (one row per case: its
 parameters, ``success`` and every summary metric of SPEC section 5; lists as
 JSON text) are assembled from the stored cases, with ``OUT/summary.json``
 (the share of the reachable start points where each controller succeeds),
-``OUT/success.png`` and ``OUT/peak_deflection.png``.
+``OUT/success.png`` and ``OUT/peak_deflection.png``: one panel per
+controller (columns) and per path and duration (rows); for a 3-D grid one
+row per z slice too (every slice up to :data:`MAX_Z_SLICES`, else that many
+evenly spaced ones from the lowest to the highest; the shares in the titles
+are over the whole grid), and explicit 3-D points drawn projected along z.
 """
 
 from __future__ import annotations
@@ -69,20 +87,26 @@ from ..loop.scenario import scenario_from_dict
 from ..loop.simulate import check_path, simulate
 from ..results.io import atomic, prepare_dir, write_summary
 from ..robots.model import as_float_array, load_robot, scalar
+from ..robots.urdf import reach_of
 from .execute import Progress, check_workers, run_tasks
-from .self_motion import nearest_configuration, require_planar
+from .ik import TipIK
+from .self_motion import nearest_configuration
 
 PAPER_Q = (0.0, 0.5, 0.5)
 RULES = ("nearest",)
 SCENARIO_KEYS = ("settle", "control_rate", "plant", "gains", "simulation")
 KEYS = {
     None: ("robot", "controllers", "start", "path", "success", *SCENARIO_KEYS),
-    "start": ("x", "y", "points", "rule", "q_ref"),
+    "start": ("x", "y", "z", "points", "rule", "q_ref"),
     "path": ("directions", "lengths", "durations"),
     "success": ("max_tip_error_m", "peak_base_deflection_m", "residual_base_deflection_m"),
 }
 #: Most start points of one sweep (the shipped 40 x 40 grid has 1,600).
 MAX_START_POINTS = 100_000
+#: Table columns of the start point and displacement (z0, dz for a robot in space only).
+COORDINATE_COLUMNS = ("x0", "y0", "z0", "dx", "dy", "dz")
+#: Most z slices a map of a 3-D grid draws.
+MAX_Z_SLICES = 5
 #: Summary keys written as JSON text in the table (lists and objects; Parquet cannot store an empty object).
 LIST_METRICS = ("singularity_crossings_s", "vs_off_intervals_s", "base_equilibrium", "locked_joints")
 
@@ -97,11 +121,14 @@ class Sweep:
     robot : str
         Preset name or robot TOML path as written; ``relative_to`` its folder.
     controllers : tuple of str
-    points : ndarray, shape (P, 2)
-        Start tip positions [m]; ``grid`` is (nx, ny) for a grid (x fastest), else None.
+    points : ndarray, shape (P, dim)
+        Start tip positions [m], dim = 2 (planar chains) or 3; ``grid`` is (nx, ny) or (nx, ny, nz) for a grid
+        (x fastest), else None.
     q_ref : ndarray, shape (n,)
         Reference of the start-configuration rule [rad].
-    displacements : ndarray, shape (D, 2)
+    starts : ndarray, shape (P, n)
+        Each point's start configuration by the rule [rad or m]; NaN rows outside the workspace.
+    displacements : ndarray, shape (D, dim)
         Path displacements [m] (direction times length).
     durations : tuple of float
         Path durations [s].
@@ -118,6 +145,7 @@ class Sweep:
     points: np.ndarray
     grid: tuple | None
     q_ref: np.ndarray
+    starts: np.ndarray
     displacements: np.ndarray
     durations: tuple
     scenario: dict
@@ -156,6 +184,44 @@ def _bounded(name: str, points) -> None:
                             "(each needs its start configuration and a closed-loop run per case)")
 
 
+def _exact(robot) -> bool:
+    """A planar 3R arm on a one-direction base: its start rule is the exact self-motion one."""
+    return robot.planar is not None and robot.n == 3 and robot.k == 1
+
+
+def _coordinates(robot) -> tuple:
+    """Names of a start point's coordinates: x, y for a planar chain, else x, y, z."""
+    return ("x", "y") if robot.planar is not None else ("x", "y", "z")
+
+
+def _vector(name: str, value, robot) -> np.ndarray:
+    """A point or direction with the tip position's dimension (see :func:`_coordinates`) [m]."""
+    names = _coordinates(robot)
+    v = as_float_array(name, value)
+    if v.shape != (len(names),):
+        raise FlexbaseError(f"{name}: must have {len(names)} values ({', '.join(names)} [m]; {robot.name} has the "
+                            f"{robot.task} task), got {v.size}")
+    return v
+
+
+def start_configurations(robot, points, q_ref) -> np.ndarray:
+    """The rule ``nearest`` at every point (P, dim) [m]: configurations (P, n) [rad or m], NaN rows outside the
+    workspace (module docstring)."""
+    out = np.full((len(points), robot.n), np.nan)
+    ik = None if _exact(robot) else TipIK(robot)
+    for j, p in enumerate(points):
+        if ik is not None:
+            q = ik.solve(p, q_ref)
+        else:
+            try:
+                q = nearest_configuration(robot, p, q_ref)
+            except FlexbaseError:  # outside the workspace
+                q = None
+        if q is not None:
+            out[j] = q
+    return out
+
+
 def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None) -> Sweep:
     """A validated :class:`Sweep` from a parsed sweep file (module docstring), before anything runs.
 
@@ -179,36 +245,39 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
     if not isinstance(data["robot"], str):
         raise FlexbaseError("robot: must be a preset name or a path to a robot TOML")
     robot = load_robot(data["robot"], Path(relative_to) if relative_to else None)
-    require_planar(robot, "a sweep with the start-configuration rule", n=3)
+    axes = _coordinates(robot)
     controllers = tuple(dict.fromkeys(_nonempty("controllers", data["controllers"])))  # a repeated name runs once
     for c in controllers:
         if not isinstance(c, str) or c not in CONTROLLERS:
             raise FlexbaseError(f"controllers: unknown {c!r}; allowed: {', '.join(CONTROLLERS)}")
+    if "z" in start and len(axes) == 2:
+        raise FlexbaseError(f"start.z: {robot.name} is planar, its start points have 2 coordinates; allowed: x, y")
     if "points" in start:
-        if "x" in start or "y" in start:
-            raise FlexbaseError("start: give either points or the grid x and y, not both")
+        if any(key in start for key in axes):
+            raise FlexbaseError(f"start: give either points or the grid {', '.join(axes)}, not both")
         _bounded("start.points", len(_nonempty("start.points", start["points"])))
-        points = np.array([as_float_array(f"start.points[{i}]", p, 2) for i, p in enumerate(start["points"])])
+        points = np.array([_vector(f"start.points[{i}]", p, robot) for i, p in enumerate(start["points"])])
         grid = None
     else:
-        for key in ("x", "y"):
+        for key in axes:
             if key not in start:
                 raise FlexbaseError(f"start.{key}: required key is missing (or give start.points)")
-        xs, ys = _axis("start.x", start["x"]), _axis("start.y", start["y"])
-        _bounded("start.x, start.y", len(xs) * len(ys))
-        points = np.array([(x, y) for y in ys for x in xs])
-        grid = (len(xs), len(ys))
+        values = [_axis(f"start.{key}", start[key]) for key in axes]
+        _bounded(", ".join(f"start.{key}" for key in axes), np.prod([len(v) for v in values]))
+        points = np.stack(np.meshgrid(*values[::-1], indexing="ij")[::-1], axis=-1).reshape(-1, len(axes))
+        grid = tuple(len(v) for v in values)
     rule = start.get("rule", "nearest")
     if rule not in RULES:
         raise FlexbaseError(f"start.rule: unknown {rule!r}; allowed: {', '.join(RULES)}")
+    if "q_ref" not in start and not _exact(robot):
+        raise FlexbaseError(f"start.q_ref: required key is missing; allowed: {robot.n} joint values [rad or m] of "
+                            f"{robot.name} (the default is the paper's, for a planar 3R arm)")
     q_ref = as_float_array("start.q_ref", start.get("q_ref", list(PAPER_Q)), robot.n)
     for key in ("directions", "lengths", "durations"):
         if key not in path:
             raise FlexbaseError(f"path.{key}: required key is missing")
-    directions = [
-        as_float_array(f"path.directions[{i}]", d, robot.m)
-        for i, d in enumerate(_nonempty("path.directions", path["directions"]))
-    ]
+    given = _nonempty("path.directions", path["directions"])
+    directions = [_vector(f"path.directions[{i}]", d, robot) for i, d in enumerate(given)]
     if any(np.linalg.norm(d) == 0 for d in directions):
         raise FlexbaseError("path.directions: a direction has zero length")
     lengths = as_float_array("path.lengths", _nonempty("path.lengths", path["lengths"]))
@@ -231,6 +300,7 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
         points=points,
         grid=grid,
         q_ref=q_ref,
+        starts=np.full((len(points), robot.n), np.nan),
         displacements=displacements,
         durations=tuple(float(d) for d in durations),
         scenario={k: data[k] for k in SCENARIO_KEYS if k in data},
@@ -239,11 +309,18 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
     for c in controllers:  # every scenario setting, controller and duration checked once, before any case runs
         for T in sweep.durations:
             _scenario(sweep, c, q_ref, displacements[0], T)
-    inside = reachable(sweep)
-    if grid is None and not inside.all():
-        i, j = np.argwhere(~inside)[0]
+    on_path = _paths_inside(sweep)
+    if grid is None and not on_path.all():
+        i, j = np.argwhere(~on_path)[0]
         raise FlexbaseError(f"start.points[{j}]: the path {displacements[i].tolist()} m from {points[j].tolist()} m "
                             f"leaves the reachable workspace of {robot.name}")
+    used = on_path.any(axis=0)  # the start rule runs where some path stays inside
+    sweep.starts[used] = start_configurations(robot, points[used], q_ref)
+    if grid is None and np.isnan(sweep.starts).any():
+        j = int(np.flatnonzero(np.isnan(sweep.starts[:, 0]))[0])
+        raise FlexbaseError(f"start.points[{j}]: no configuration within the joint limits puts the tip at "
+                            f"{points[j].tolist()} m: it is outside the workspace of {robot.name}")
+    inside = reachable(sweep)
     if not inside.any():
         raise FlexbaseError(f"start: no grid point has its whole path inside the reachable workspace of {robot.name}")
     return sweep
@@ -262,7 +339,14 @@ def _scenario(sweep: Sweep, controller, q0, displacement, duration):
 
 
 def reachable(sweep: Sweep) -> np.ndarray:
-    """(D, P) bool: the path of displacement d from start point p stays inside the workspace."""
+    """(D, P) bool: start point p has its start configuration and the path of displacement d from it stays inside
+    the workspace."""
+    return _paths_inside(sweep) & ~np.isnan(sweep.starts[:, 0])[None, :]
+
+
+def _paths_inside(sweep: Sweep) -> np.ndarray:
+    """(D, P) bool: the path of displacement d from start point p stays inside the reach
+    (:func:`flexbase.loop.simulate.check_path`)."""
     base = _scenario(sweep, sweep.controllers[0], sweep.q_ref, sweep.displacements[0], sweep.durations[0])
     out = np.zeros((len(sweep.displacements), len(sweep.points)), dtype=bool)
     for i, d in enumerate(sweep.displacements):
@@ -290,32 +374,38 @@ def builtin_sweeps() -> dict[str, Path]:
 def plan(sweep: Sweep, inside: np.ndarray) -> dict[str, dict]:
     """Every case of the sweep, case_id -> case, in a fixed order (start point, path, duration, controller).
 
-    A case holds its parameters (``controller``, ``x0``, ``y0`` [m],
-    ``dx``, ``dy`` [m], ``duration`` [s], ``q0`` [rad]) and the scenario
+    A case holds its parameters (``controller``, ``x0``, ``y0`` and for a
+    robot in space ``z0`` [m], ``dx``, ``dy`` (``dz``) [m], ``duration`` [s],
+    ``q0`` [rad]) and the scenario
     layout it runs.  ``case_id`` hashes the layout (robot, controller,
     start configuration, path and every scenario setting) and the start
     point, so it does not depend on the order or on the rest of the sweep.
     ``inside`` is :func:`reachable`'s answer.
     """
-    robot = load_robot(sweep.robot, Path(sweep.relative_to) if sweep.relative_to else None)
+    axes = _axes(sweep)
     cases = {}
     for j, p in enumerate(sweep.points):
         if not inside[:, j].any():
             continue
-        q0 = nearest_configuration(robot, p, sweep.q_ref)
+        start = {f"{a}0": float(v) for a, v in zip(axes, p)}
         for i, d in enumerate(sweep.displacements):
             if not inside[i, j]:
                 continue
             for T in sweep.durations:
                 for c in sweep.controllers:
-                    layout = _layout(sweep, c, q0, d, T)
-                    key = json.dumps({"start": [float(p[0]), float(p[1])], "layout": layout}, sort_keys=True)
+                    layout = _layout(sweep, c, sweep.starts[j], d, T)
+                    key = json.dumps({"start": list(start.values()), "layout": layout}, sort_keys=True)
                     case_id = hashlib.sha1(key.encode()).hexdigest()[:16]
-                    cases[case_id] = {"case_id": case_id, "controller": c, "x0": float(p[0]), "y0": float(p[1]),
-                                      "dx": float(d[0]), "dy": float(d[1]), "duration": float(T),
+                    cases[case_id] = {"case_id": case_id, "controller": c, **start,
+                                      **{f"d{a}": float(v) for a, v in zip(axes, d)}, "duration": float(T),
                                       "q0": layout["initial"]["q"], "layout": layout, "relative_to": sweep.relative_to,
                                       "name": sweep.name}
     return cases
+
+
+def _axes(sweep: Sweep) -> tuple:
+    """The coordinate names of the sweep's points: x, y (planar) or x, y, z."""
+    return ("x", "y", "z")[: sweep.points.shape[1]]
 
 
 def _simulated(case: dict) -> dict:
@@ -451,7 +541,7 @@ def table(cases: dict, records: dict, criteria: dict) -> pd.DataFrame:
         for key in LIST_METRICS:
             if key in summary:
                 summary[key] = json.dumps(summary[key])
-        row = {k: case[k] for k in ("case_id", "controller", "x0", "y0", "dx", "dy", "duration")}
+        row = {k: case[k] for k in ("case_id", "controller", *COORDINATE_COLUMNS, "duration") if k in case}
         row.update({f"q0_{j + 1}": v for j, v in enumerate(case["q0"])})
         row["success"] = succeeded(record["summary"], criteria)
         row["error"] = record["error"] or ""
@@ -470,8 +560,10 @@ def table(cases: dict, records: dict, criteria: dict) -> pd.DataFrame:
 
 def _group(frame: pd.DataFrame, controller: str, displacement, duration) -> pd.DataFrame:
     """The rows of one controller, displacement and duration."""
-    return frame[(frame.controller == controller) & (frame.duration == duration)
-                 & np.isclose(frame.dx, displacement[0]) & np.isclose(frame.dy, displacement[1])]
+    rows = (frame.controller == controller) & (frame.duration == duration)
+    for a, v in zip("xyz", displacement):
+        rows &= np.isclose(frame[f"d{a}"], v)
+    return frame[rows]
 
 
 def shares(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray) -> list[dict]:
@@ -504,11 +596,12 @@ def shares(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray) -> list[dict]:
 def _categories(sweep, frame, inside, i, T, c):
     """Per start point: 0 outside, 1 succeeded, 2 completed but missed a criterion, 3 diverged, 4 error or not run."""
     group = _group(frame, c, sweep.displacements[i], T)
-    by_point = {(x, y): row for x, y, row in zip(group.x0, group.y0, group.itertuples())}
+    starts = zip(*(group[f"{a}0"] for a in _axes(sweep)))
+    by_point = {start: row for start, row in zip(starts, group.itertuples())}
     cat = np.where(inside[i], 4, 0)
     peak = np.full(len(sweep.points), np.nan)
     for j, p in enumerate(sweep.points):
-        row = by_point.get((float(p[0]), float(p[1])))
+        row = by_point.get(tuple(float(v) for v in p))
         if row is None or row.error:
             continue
         cat[j] = 1 if row.success else (2 if row.completed else 3)
@@ -516,15 +609,25 @@ def _categories(sweep, frame, inside, i, T, c):
     return cat, peak
 
 
+def _slices(sweep: Sweep) -> list:
+    """The z values [m] a map draws a row of panels for: None (every point, projected along z) unless a 3-D grid."""
+    if sweep.grid is None or len(sweep.grid) == 2:
+        return [None]
+    zs = np.unique(sweep.points[:, 2])
+    picked = np.unique(np.linspace(0, len(zs) - 1, min(len(zs), MAX_Z_SLICES)).round().astype(int))
+    return [float(zs[j]) for j in picked]
+
+
 def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_list: list[dict], out: Path) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap, LogNorm
 
     robot = load_robot(sweep.robot, Path(sweep.relative_to) if sweep.relative_to else None)
-    inner, outer = robot.reach()
-    combos = [(i, T) for i in range(len(sweep.displacements)) for T in sweep.durations]
+    centre, inner, outer = reach_of(robot)
+    slices = _slices(sweep)
+    combos = [(i, T, z) for i in range(len(sweep.displacements)) for T in sweep.durations for z in slices]
     ncol, nrow = len(sweep.controllers), len(combos)
-    side = int(np.ceil(np.sqrt(len(sweep.points)))) if sweep.grid is None else max(sweep.grid)
+    side = int(np.ceil(np.sqrt(len(sweep.points)))) if sweep.grid is None else max(sweep.grid[:2])
     share_of = {(s["controller"], tuple(s["displacement_m"]), s["duration_s"]): s for s in share_list}
     colors = ListedColormap(["0.88", "tab:green", "tab:orange", "tab:red", "k"])
     labels = ["outside the workspace", "succeeded", "missed a criterion", "diverged", "error"]
@@ -536,11 +639,12 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     for kind in ("success", "peak_deflection"):
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.4 * nrow), constrained_layout=True, squeeze=False)
         size = (4.6 * 72 * 0.7 / side) ** 2
-        for r, (i, T) in enumerate(combos):
+        for r, (i, T, z) in enumerate(combos):
+            at = np.ones(len(sweep.points), bool) if z is None else np.isclose(sweep.points[:, 2], z)
             for col, c in enumerate(sweep.controllers):
                 ax = axes[r, col]
-                cat, peak = _categories(sweep, frame, inside, i, T, c)
-                x, y = sweep.points[:, 0], sweep.points[:, 1]
+                cat, peak = (a[at] for a in _categories(sweep, frame, inside, i, T, c))
+                x, y = sweep.points[at, 0], sweep.points[at, 1]
                 if kind == "success":
                     ax.scatter(x, y, c=cat, cmap=colors, vmin=-0.5, vmax=4.5, marker="s", s=size, lw=0)
                 else:
@@ -550,17 +654,20 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
                         x[ok], y[ok], c=peak[ok] * 1e3, norm=norm, cmap="viridis", marker="s", s=size, lw=0
                     )
                     ax.scatter(x[cat == 3], y[cat == 3], c="r", marker="x", s=size / 3, lw=1)
+                height = 0.0 if z is None else z - centre[2]  # the reach's circle in this slice
                 for rad in (inner, outer):
-                    if rad > 0:
-                        ax.add_patch(plt.Circle((0, 0), rad, fill=False, color="k", lw=1))
+                    if rad > abs(height) and np.isfinite(rad):
+                        circle = plt.Circle(centre[:2], np.sqrt(rad**2 - height**2), fill=False, color="k", lw=1)
+                        ax.add_patch(circle)
                 d = sweep.displacements[i]
                 s = share_of[(c, tuple(d.tolist()), T)]
+                where = "" if sweep.points.shape[1] == 2 else (", all z" if z is None else f", z = {z:g} m")
                 ax.set(
                     xlabel="start x [m]",
                     ylabel="start y [m]",
                     aspect="equal",
-                    title=f"{c}, T = {T:g} s, d = ({d[0]:g}, {d[1]:g}) m\nsucceeds on {100 * s['share']:.1f}% of "
-                          f"{s['reachable_start_points']} reachable starts",
+                    title=f"{c}, T = {T:g} s, d = ({', '.join(f'{v:g}' for v in d)}) m{where}\nsucceeds on "
+                          f"{100 * s['share']:.1f}% of {s['reachable_start_points']} reachable starts",
                 )
         if kind == "success":
             handles = [plt.Line2D([], [], marker="s", ls="", color=colors(k), ms=10) for k in range(5)]

@@ -724,3 +724,27 @@ def reach_of(robot: Robot) -> tuple[np.ndarray, float, float]:
     offsets = [np.linalg.norm(model.jointPlacements[j].translation) for j in range(arm_root + 1, model.njoints)]
     outer = float(sum(offsets) + np.linalg.norm(model.frames[tip].placement.translation))
     return centre, 0.0, outer
+
+
+def joint_limits(robot: Robot) -> np.ndarray:
+    """The arm joints' own position limits (n, 2) [rad or m], as the URDF gives them (before :func:`urdf_text`
+    widens them).
+
+    ``-inf, inf`` for a joint without finite limits: a ``continuous`` joint,
+    a ``<limit>`` without ``lower < upper`` (URDF's default 0, 0), every joint
+    of a planar chain.
+    """
+    limits = np.full((robot.n, 2), [-np.inf, np.inf])
+    if robot.planar is not None:
+        return limits
+    root = _read_urdf(robot.urdf)
+    moving = _moving(root)
+    arm = [name for name in _path_joints(root, robot.tip_frame, str(robot.urdf)) if name not in robot.base_joints]
+    for j, name in enumerate(arm):
+        limit = moving[name].find("limit")
+        if moving[name].get("type") == "continuous" or limit is None:
+            continue
+        lo, hi = float(limit.get("lower", 0.0)), float(limit.get("upper", 0.0))
+        if lo < hi:
+            limits[j] = lo, hi
+    return limits
