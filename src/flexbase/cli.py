@@ -132,11 +132,23 @@ def _singularity_map(args) -> int:
             seed=args.seed,
             b_b_threshold=args.b_b_threshold,
             scenario=load_scenario(args.scenario) if args.scenario else None,
+            workspace=args.workspace_samples,
         )
         print(
-            f"{summary['samples']} joint-space samples: {100 * summary['share_in_switched_off_band']:.1f}% in the "
-            f"switched-off band; median |det J_vs| {summary['abs_det_jvs_quantiles']['p50']:.3g}"
+            f"{summary['samples']} joint-space samples (uniform within the joint limits): "
+            f"{100 * summary['share_in_switched_off_band']:.1f}% in the switched-off band; median |det J_vs| "
+            f"{summary['abs_det_jvs_quantiles']['p50']:.3g}"
         )
+        ws = summary["workspace"]
+        print(
+            f"{ws['samples']} workspace samples (tip points in the reach ball, IK nearest q_ref): {ws['reached']} "
+            f"reached, {ws['outside']} outside"
+            + (f"; {100 * ws['share_in_switched_off_band']:.1f}% of those reached in the switched-off band; median "
+               f"|det J_vs| {ws['abs_det_jvs_quantiles']['p50']:.3g}" if ws["reached"] else "")
+        )
+        if "path" in summary:
+            print(f"along {summary['path']['scenario']}: {100 * summary['path']['share_in_switched_off_band']:.1f}% "
+                  "of the samples in the switched-off band")
         print(f"wrote {args.out}")
         return 0
     summary = singularity_map(
@@ -345,7 +357,11 @@ def parser() -> argparse.ArgumentParser:
     smap.add_argument(
         "--samples", type=int, default=2000, help="joint-space samples for robots other than planar 3R (default 2000)"
     )
-    smap.add_argument("--seed", type=int, default=0, help="seed of the joint-space samples (default 0)")
+    smap.add_argument(
+        "--workspace-samples", type=int, default=300,
+        help="tip points drawn in the workspace and solved by IK, robots other than planar 3R (default 300)",
+    )
+    smap.add_argument("--seed", type=int, default=0, help="seed of the joint-space and workspace samples (default 0)")
     smap.add_argument(
         "--b-b-threshold",
         type=float,

@@ -59,6 +59,14 @@ MAX_STEP = 0.3
 FREE_RANGE = (-np.pi, np.pi)
 
 
+def sampling_ranges(limits: np.ndarray) -> np.ndarray:
+    """(n, 2) ranges random configurations are drawn from [rad or m]: the joint limits (n, 2), or
+    :data:`FREE_RANGE` for a joint without finite limits or with a range beyond a turn (every angle is in it)."""
+    lo, hi = limits[:, 0], limits[:, 1]
+    limited = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 2 * np.pi + 1e-9)
+    return np.column_stack([np.where(limited, lo, FREE_RANGE[0]), np.where(limited, hi, FREE_RANGE[1])])
+
+
 class TipIK:
     """The start-configuration rule ``nearest`` for one robot (module docstring).
 
@@ -84,13 +92,6 @@ class TipIK:
         self.revolute = np.array([_joint_kind(model, j) == "revolute" for j in range(k + 1, model.njoints)])
         self.gravity = bool(np.any(robot.gravity))
         self.centre, self.inner, self.outer = reach_of(robot)
-
-    def sampling_ranges(self) -> np.ndarray:
-        """(n, 2) ranges the restarts draw from: the limits, or :data:`FREE_RANGE` for an unlimited joint or one
-        whose range exceeds a turn [rad or m]."""
-        lo, hi = self.limits[:, 0], self.limits[:, 1]
-        limited = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 2 * np.pi + 1e-9)
-        return np.column_stack([np.where(limited, lo, FREE_RANGE[0]), np.where(limited, hi, FREE_RANGE[1])])
 
     def tip(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Tip position (dim,) [m] and base deflection xi_eq(q) (k,) at arm configuration ``q`` (n,)."""
@@ -155,7 +156,7 @@ class TipIK:
         q = self._attempt(point, q_ref, q_ref)
         if q is not None:
             return self._nearest_turn(q, q_ref)
-        ranges = self.sampling_ranges()
+        ranges = sampling_ranges(self.limits)
         rng = np.random.default_rng(SEED)
         found = []
         for _ in range(RESTARTS):

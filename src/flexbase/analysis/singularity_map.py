@@ -28,14 +28,29 @@
     the crossings (times, configurations and tip positions where the map's
     det J_vs changes sign along q(t)).
 
-Any other robot (:func:`conditioning_statistics`): the joint space is sampled
-(seeded, uniform within the joint limits) and, base undeflected, the
-vibration-suppression conditioning is computed at every sample: det J_vs as
-the controller computes it (det J_vs when square, else the volume of J_vs,
-see :func:`flexbase.dynamics.linalg.extended_jacobian`) and sigma_min(H_bm P),
-P = I - J^+ J.  ``samples.csv``, ``distribution.png`` and ``summary.json``
-give its distribution, the share of configurations in the switched-off band
-``|det J_vs|`` < 1/b_b_threshold, and, for a given run, the same along its path.
+Any other robot (:func:`conditioning_statistics`): the joint space and the
+workspace are sampled, and, base undeflected, the vibration-suppression
+conditioning is computed at every sample: det J_vs as the controller
+computes it (det J_vs when square, else the volume of J_vs, see
+:func:`flexbase.dynamics.linalg.extended_jacobian`) and sigma_min(H_bm P),
+P = I - J^+ J.
+
+``samples.csv``
+    Joint-space samples: configurations drawn uniformly within the arm's
+    joint limits (seeded).
+``workspace_samples.csv``, ``workspace.png``
+    Workspace samples: tip points drawn uniformly in the reach ball of
+    :func:`flexbase.robots.urdf.reach_of` (seeded), each taken to the
+    configuration nearest q_ref by :class:`flexbase.analysis.ik.TipIK`
+    (within the joint limits, base at its static equilibrium); points it
+    cannot reach are *outside* (grey, left out of the statistics).  A
+    configuration a user starts from is one such IK solution, so this is the
+    distribution a sweep's start points see; the joint-space one weighs every
+    configuration alike.
+``distribution.png``, ``summary.json``
+    Both distributions (the workspace one under ``workspace``), the share of
+    each in the switched-off band ``|det J_vs|`` < 1/b_b_threshold, and,
+    for a given run, the same along its path.
 """
 
 from __future__ import annotations
@@ -52,6 +67,8 @@ from ..loop.simulate import simulate
 from ..results.io import atomic, prepare_dir, write_summary
 from ..results.metrics import sign_changes
 from ..robots.model import Robot
+from ..robots.urdf import joint_limits, reach_of
+from .ik import TipIK, sampling_ranges
 from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
 
 #: Most joint-space grid points per axis (0.25 degree steps; each panel then has 2.1 million points).
@@ -377,21 +394,6 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
     return summary
 
 
-#: Joint range [rad] sampled for a joint without finite limits (URDF continuous joints, planar chains).
-FREE_RANGE = (-np.pi, np.pi)
-
-
-def joint_ranges(robot: Robot) -> np.ndarray:
-    """Sampling range (n, 2) of each arm joint [rad or m]: its URDF limits, or :data:`FREE_RANGE` when unlimited."""
-    from ..dynamics.pinocchio import build_pinocchio
-
-    model = build_pinocchio(robot).model
-    lo, hi = model.lowerPositionLimit[robot.k :], model.upperPositionLimit[robot.k :]
-    with np.errstate(over="ignore", invalid="ignore"):  # unlimited joints carry +-1.8e308
-        limited = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 2 * np.pi + 1e-9) & (hi > lo)
-    return np.column_stack([np.where(limited, lo, FREE_RANGE[0]), np.where(limited, hi, FREE_RANGE[1])])
-
-
 def conditioning(robot: Robot, Q) -> tuple[np.ndarray, np.ndarray]:
     """det J_vs as ``pinv-vs`` computes it and sigma_min(H_bm P) at joint configurations Q (N, n), base undeflected.
 
@@ -414,9 +416,51 @@ def conditioning(robot: Robot, Q) -> tuple[np.ndarray, np.ndarray]:
     return det, smin
 
 
+#: Tip points drawn in the workspace by default (each needs an IK solve: a few ms, up to ~0.1 s outside).
+WORKSPACE_SAMPLES = 300
+
+
+def _quantiles(values: np.ndarray) -> dict:
+    return {f"p{round(100 * q)}": float(np.quantile(values, q)) for q in (0.01, 0.05, 0.5, 0.95)}
+
+
+def _count(name: str, value, least: int) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or value < least:
+        raise FlexbaseError(f"{name}: must be a whole number >= {least}, got {value!r}")
+    return value
+
+
+def workspace_samples(robot: Robot, q_ref, samples: int, rng: np.random.Generator) -> pd.DataFrame:
+    """Tip points drawn uniformly in the reach ball (disc for a planar chain) of
+    :func:`flexbase.robots.urdf.reach_of`, each solved by :class:`flexbase.analysis.ik.TipIK` (nearest ``q_ref``,
+    within the joint limits, base at its static equilibrium).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``x``, ``y`` (``z``) [m], ``reached`` (False: outside the workspace), ``q_1..q_n`` [rad or m,
+        NaN outside]; one row per sample.
+    """
+    ik = TipIK(robot)
+    d = ik.dim
+    direction = rng.normal(size=(samples, d))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    radius = ik.outer * rng.random(samples) ** (1.0 / d)  # uniform in the ball
+    points = ik.centre[:d] + radius[:, None] * direction
+    Q = np.full((samples, robot.n), np.nan)
+    for i, p in enumerate(points):
+        q = ik.solve(p, q_ref)
+        if q is not None:
+            Q[i] = q
+    frame = pd.DataFrame(points, columns=list("xyz"[:d]))
+    frame["reached"] = ~np.isnan(Q[:, 0])
+    return frame.join(pd.DataFrame(Q, columns=[f"q_{j + 1}" for j in range(robot.n)]))
+
+
 def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 0, b_b_threshold: float = 1.0e4,
-                            scenario: Scenario | None = None) -> dict:
-    """Sample the joint space of any robot and write the conditioning's distribution (module docstring).
+                            scenario: Scenario | None = None, workspace: int = WORKSPACE_SAMPLES) -> dict:
+    """Sample the joint space and the workspace of any robot and write the conditioning's distribution (module
+    docstring).
 
     Parameters
     ----------
@@ -424,38 +468,59 @@ def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 
     out : str or Path
         Output folder.
     samples : int
-        Joint configurations drawn (uniform within :func:`joint_ranges`).
+        Joint configurations drawn (uniform within the arm's joint limits:
+        :func:`flexbase.analysis.ik.sampling_ranges`).
     seed : int
-        Seed of the draw.
+        Seed of both draws.
     b_b_threshold : float
         pinv-vs switches its vibration suppression off while |1/det J_vs| exceeds it [1/(kg m^3) for paper-3r];
         ``scenario``'s when one is given.
     scenario : Scenario, optional
-        A run of ``robot`` whose path is evaluated too.
+        A run of ``robot`` whose path is evaluated too; its start configuration is the workspace samples' q_ref.
+    workspace : int
+        Tip points drawn in the workspace (:func:`workspace_samples`; q_ref the middle of the joint ranges without
+        ``scenario``).
 
     Returns
     -------
     dict
-        What ``summary.json`` holds.
+        What ``summary.json`` holds: the joint-space statistics at the top level, the workspace ones under
+        ``workspace``, the run's under ``path``.
     """
-    if not isinstance(samples, int) or isinstance(samples, bool) or samples < 10:
-        raise FlexbaseError(f"--samples: must be a whole number >= 10, got {samples!r}")
+    _count("--samples", samples, 10)
+    _count("--workspace-samples", workspace, 10)
     root = prepare_dir(out)
-    ranges = joint_ranges(robot)
+    ranges = sampling_ranges(joint_limits(robot))
     rng = np.random.default_rng(seed)
     Q = ranges[:, 0] + rng.random((samples, robot.n)) * (ranges[:, 1] - ranges[:, 0])
     det, smin = conditioning(robot, Q)
     threshold = scenario.b_b_threshold if scenario is not None else b_b_threshold
     frame = pd.DataFrame(Q, columns=[f"q_{j + 1}" for j in range(robot.n)]).assign(det_jvs=det, sigma_min=smin)
-    frame.to_csv(root / "samples.csv", index=False)
-    quantiles = (0.01, 0.05, 0.5, 0.95)
+    _write_csv(frame, root / "samples.csv")
     summary = {
         "robot": robot.name, "samples": samples, "seed": seed, "b_b_threshold": threshold,
         "square_jvs": robot.k == robot.n - robot.m,
         "joint_ranges": ranges.tolist(),
-        "abs_det_jvs_quantiles": {f"p{round(100 * q)}": float(np.quantile(np.abs(det), q)) for q in quantiles},
-        "sigma_min_quantiles": {f"p{round(100 * q)}": float(np.quantile(smin, q)) for q in quantiles},
+        "abs_det_jvs_quantiles": _quantiles(np.abs(det)),
+        "sigma_min_quantiles": _quantiles(smin),
         "share_in_switched_off_band": float(np.mean(np.abs(det) < 1.0 / threshold)),
+    }
+    q_ref = scenario.q0 if scenario is not None else ranges.mean(axis=1)
+    ws = workspace_samples(robot, q_ref, workspace, rng)
+    ws["det_jvs"], ws["sigma_min"] = np.nan, np.nan
+    reached = ws["reached"].to_numpy()
+    if reached.any():
+        ws.loc[reached, "det_jvs"], ws.loc[reached, "sigma_min"] = conditioning(
+            robot, ws.loc[reached, [f"q_{j + 1}" for j in range(robot.n)]].to_numpy())
+    _write_csv(ws, root / "workspace_samples.csv")
+    ws_det = np.abs(ws.loc[reached, "det_jvs"].to_numpy())
+    centre, _, radius = reach_of(robot)
+    summary["workspace"] = {
+        "samples": workspace, "reached": int(reached.sum()), "outside": int((~reached).sum()),
+        "drawn_in": {"centre_m": centre[: ws.columns.get_loc("reached")].tolist(), "radius_m": radius},
+        "q_ref_rad": np.asarray(q_ref).tolist(),
+        **({"abs_det_jvs_quantiles": _quantiles(ws_det), "sigma_min_quantiles": _quantiles(ws.sigma_min[reached]),
+            "share_in_switched_off_band": float(np.mean(ws_det < 1.0 / threshold))} if reached.any() else {}),
     }
     path = None
     if scenario is not None:
@@ -466,28 +531,63 @@ def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 
                            "min_abs_det_jvs": float(path.min()),
                            "sign_changes_s": sign_changes(result.t, result.det_jvs)}
     write_summary(summary, root / "summary.json")
-    _distribution_figure(robot, det, smin, threshold, path, root / "distribution.png")
+    _distribution_figure(robot, det, smin, ws, threshold, path, root / "distribution.png")
+    _workspace_samples_figure(robot, ws, threshold, root / "workspace.png")
     return summary
 
 
-def _distribution_figure(robot, det, smin, threshold, path, out: Path) -> None:
+def _distribution_figure(robot, det, smin, ws, threshold, path, out: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
     tiny = 1e-300
+    reached = ws["reached"].to_numpy()
+    ws_det, ws_smin = np.abs(ws.det_jvs[reached].to_numpy()), ws.sigma_min[reached].to_numpy()
     logs = np.log10(np.abs(det) + tiny)
     bins = np.linspace(np.quantile(logs, 0.001), logs.max(), 60)
-    axes[0].hist(logs, bins=bins, density=True, alpha=0.7, label="joint-space samples")
+    axes[0].hist(logs, bins=bins, density=True, alpha=0.6, label="joint-space samples")
+    if reached.any():
+        axes[0].hist(np.log10(ws_det + tiny), bins=bins, density=True, alpha=0.5,
+                     label=f"workspace samples (IK, {reached.sum()} of {len(ws)} reached)")
     if path is not None:
         axes[0].hist(np.log10(path + tiny), bins=bins, density=True, alpha=0.5, label="along the run's path")
     axes[0].axvline(np.log10(1.0 / threshold), color="k", ls="--", label=f"switched-off band |det| < 1/{threshold:g}")
+    in_band = f"{100 * np.mean(np.abs(det) < 1 / threshold):.1f} % of joint-space samples"
+    if reached.any():
+        in_band += f", {100 * np.mean(ws_det < 1 / threshold):.1f} % of workspace samples"
     axes[0].set(
         xlabel="log10 |det J_vs|" + ("" if robot.k == robot.n - robot.m else " (volume of J_vs)"),
         ylabel="density",
-        title=f"{Path(robot.name).name}: {100 * np.mean(np.abs(det) < 1 / threshold):.1f} % of samples in the band",
+        title=f"{Path(robot.name).name}, in the band:\n{in_band}",
     )
+    axes[0].title.set_fontsize(9)
     axes[0].legend(fontsize=8)
-    axes[1].hist(np.log10(smin + tiny), bins=60, density=True, alpha=0.7)
+    sbins = np.histogram_bin_edges(np.log10(smin + tiny), 60)
+    axes[1].hist(np.log10(smin + tiny), bins=sbins, density=True, alpha=0.6, label="joint-space samples")
+    if reached.any():
+        axes[1].hist(np.log10(ws_smin + tiny), bins=sbins, density=True, alpha=0.5, label="workspace samples (IK)")
     axes[1].set(xlabel="log10 sigma_min(H_bm P)", ylabel="density", title="vibration-suppression conditioning")
-    fig.savefig(out, dpi=110)
+    axes[1].legend(fontsize=8)
+    with atomic(out) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+
+
+def _workspace_samples_figure(robot, ws, threshold, out: Path) -> None:
+    """log10 |det J_vs| at the workspace samples, projected on x-y (and x-z in space); grey: outside."""
+    import matplotlib.pyplot as plt
+
+    planes = [("x", "y")] if "z" not in ws else [("x", "y"), ("x", "z")]
+    fig, axes = plt.subplots(1, len(planes), figsize=(5.6 * len(planes), 4.8), constrained_layout=True, squeeze=False)
+    reached = ws["reached"].to_numpy()
+    value = np.log10(np.abs(ws.det_jvs.to_numpy()) + 1e-300)
+    for ax, (a, b) in zip(axes[0], planes):
+        ax.scatter(ws[a][~reached], ws[b][~reached], c="0.8", s=8, lw=0, label="outside the workspace (no IK solution)")
+        mesh = ax.scatter(ws[a][reached], ws[b][reached], c=value[reached], cmap="viridis", s=12, lw=0)
+        ax.set(xlabel=f"{a} [m]", ylabel=f"{b} [m]", aspect="equal", title=f"tip points, projected on {a}-{b}")
+        ax.legend(fontsize=8, loc="lower left")
+    fig.colorbar(mesh, ax=axes[0, -1], label=f"log10 |det J_vs| (band below {np.log10(1.0 / threshold):g})")
+    fig.suptitle(f"{Path(robot.name).name}: conditioning over the workspace (IK nearest q_ref, base at equilibrium)")
+    with atomic(out) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
