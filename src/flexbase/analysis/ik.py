@@ -8,16 +8,19 @@ with the base deflection at its static equilibrium under gravity,
 scenario starts it; zero without gravity).  Its exact Jacobian is
 ``J_q + J_xi dxi_eq/dq`` with ``dxi_eq/dq = -(K_b + dg_b/dxi)^-1 dg_b/dq``
 (Pinocchio's ``computeFrameJacobian`` and ``computeGeneralizedGravityDerivatives``).
-Each step (closed-loop inverse kinematics) is
-
-    dq = J# e + (I - J# J) (q_ref - q),   J# = J^T (J J^T + lambda^2 I)^-1,
-
-a damped-least-squares move towards the point plus, in the (damped) null
-space, the move towards ``q_ref``; converged, the second term vanishes: the
-solution is a configuration on the point's self-motion manifold nearest
-``q_ref`` (locally).  The step is limited to :data:`MAX_STEP` and the joints
-are clipped to their URDF limits (:func:`flexbase.robots.urdf.joint_limits`;
-joints without finite limits are free and end within pi of ``q_ref``).
+An attempt has two stages.  *Reach*: damped least squares (closed-loop
+inverse kinematics), ``dq = J^T (J J^T + lambda^2 I)^-1 e`` with
+``lambda = min(|e|, DAMPING)`` (exact near the solution), each step limited
+to :data:`MAX_STEP` and the joints clipped to their URDF limits
+(:func:`flexbase.robots.urdf.joint_limits`), until ``|e|`` <
+:data:`TOLERANCE`.  *Slide*: steps along the self-motion manifold towards
+``q_ref``, ``(I - J^+ J)(q_ref - q)``, each taken back onto the manifold by
+the reach stage and halved until the distance to ``q_ref`` falls, until the
+step vanishes: the projection of ``q - q_ref`` on the manifold's tangent is
+then zero, the solution a configuration of the point's self-motion manifold
+nearest ``q_ref`` (locally; revolute joints count by their nearest turn
+within their limits, and joints without finite limits end within pi of
+``q_ref``).
 The first attempt starts at ``q_ref``; if it does not converge,
 :data:`RESTARTS` more start at seeded random configurations within the
 limits and the converged one nearest ``q_ref`` is taken.  A point with no
@@ -51,6 +54,8 @@ RESTARTS = 4
 SEED = 0
 #: Largest damping lambda of the least squares [m]; below it lambda = |e| (Levenberg-Marquardt: exact at convergence).
 DAMPING = 0.05
+#: The slide towards q_ref ends when its null-space step falls below this [rad or m].
+NULL_STEP_END = 1e-9
 #: An attempt gives up after this many steps without reducing |e| by 1 %.
 STALL = 30
 #: Largest joint step of one iteration (max norm) [rad or m].
@@ -93,58 +98,80 @@ class TipIK:
         self.gravity = bool(np.any(robot.gravity))
         self.centre, self.inner, self.outer = reach_of(robot)
 
-    def tip(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """Tip position (dim,) [m] and base deflection xi_eq(q) (k,) at arm configuration ``q`` (n,)."""
-        xi = base_equilibrium(self.pm, np.asarray(q, dtype=float)) if self.gravity else np.zeros(self.robot.k)
-        pin.framesForwardKinematics(self.pm.model, self.pm.data, np.concatenate([xi, q]))
-        return self.pm.data.oMf[self.pm.tip_id].translation[: self.dim].copy(), xi
-
     def _nearest_turn(self, q, q_ref) -> np.ndarray:
         """``q`` with each revolute joint moved by whole turns to be nearest ``q_ref`` while within its limits."""
         shifted = q_ref + (q - q_ref + np.pi) % (2 * np.pi) - np.pi
         ok = self.revolute & (shifted >= self.limits[:, 0]) & (shifted <= self.limits[:, 1])
         return np.where(ok, shifted, q)
 
-    def _attempt(self, point, q, q_ref) -> np.ndarray | None:
-        """One CLIK run from ``q``: the converged configuration, or None."""
+    def _residual(self, point, q, xi) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Tip error e (dim,) [m], its exact Jacobian (dim, n) and xi_eq(q) (k,) (Newton from ``xi``); None where
+        the base has no stable equilibrium."""
         model, data, k, d = self.pm.model, self.pm.data, self.robot.k, self.dim
-        xi = np.zeros(k)
+        if self.gravity:
+            try:
+                xi = base_equilibrium(self.pm, q, xi)
+            except FlexbaseError:  # the mount cannot hold the arm here
+                return None
+        x = np.concatenate([xi, q])
+        J6 = pin.computeFrameJacobian(model, data, x, self.pm.tip_id, pin.LOCAL_WORLD_ALIGNED)
+        e = point - data.oMf[self.pm.tip_id].translation[:d]
+        J = J6[:d, k:]
+        if self.gravity:
+            dg = pin.computeGeneralizedGravityDerivatives(model, data, x)
+            J = J - J6[:d, :k] @ np.linalg.solve(self.pm.K_b + dg[:k, :k], dg[:k, k:])
+        return e, J, xi
+
+    def _reach(self, point, q) -> np.ndarray | None:
+        """Damped least squares from ``q`` (clipped to the limits) until the tip is within :data:`TOLERANCE` of
+        ``point``: that configuration, or None (stalled, diverged or out of steps)."""
         lo, hi = self.limits[:, 0], self.limits[:, 1]
-        q = np.clip(q, lo, hi)
+        q, xi = np.clip(q, lo, hi), np.zeros(self.robot.k)
         best, since = np.inf, 0
         for _ in range(ITERATIONS):
-            if self.gravity:
-                try:
-                    xi = base_equilibrium(self.pm, q, xi)
-                except FlexbaseError:  # no stable equilibrium here: the mount cannot hold the arm
-                    return None
-            x = np.concatenate([xi, q])
-            J6 = pin.computeFrameJacobian(model, data, x, self.pm.tip_id, pin.LOCAL_WORLD_ALIGNED)
-            e = point - data.oMf[self.pm.tip_id].translation[:d]
-            error = float(np.linalg.norm(e))
-            best, since = (error, 0) if error < 0.99 * best else (best, since + 1)
-            if since > STALL:
+            res = self._residual(point, q, xi)
+            if res is None:
                 return None
-            J = J6[:d, k:]
-            if self.gravity:
-                dg = pin.computeGeneralizedGravityDerivatives(model, data, x)
-                J = J - J6[:d, :k] @ np.linalg.solve(self.pm.K_b + dg[:k, :k], dg[:k, k:])
-            Jp = J.T @ np.linalg.inv(J @ J.T + min(error, DAMPING) ** 2 * np.eye(d))
-            step = Jp @ e + (q_ref - q) - Jp @ (J @ (q_ref - q))
-            if error < TOLERANCE and np.abs(step).max() < 1e-9:
-                break
-            step *= min(1.0, MAX_STEP / max(np.abs(step).max(), 1e-300))
-            q_new = np.clip(q + step, lo, hi)
-            if error < TOLERANCE and np.abs(q_new - q).max() < 1e-9:  # held at a limit
-                break
-            q = q_new
-        if not np.all(np.isfinite(q)):
+            e, J, xi = res
+            error = float(np.linalg.norm(e))
+            if error < TOLERANCE:
+                return q
+            best, since = (error, 0) if error < 0.99 * best else (best, since + 1)
+            if since > STALL or not np.isfinite(error):
+                return None
+            step = J.T @ np.linalg.solve(J @ J.T + min(error, DAMPING) ** 2 * np.eye(self.dim), e)
+            q = np.clip(q + step * min(1.0, MAX_STEP / max(np.abs(step).max(), 1e-300)), lo, hi)
+        return None
+
+    def _offset(self, q, q_ref) -> np.ndarray:
+        """q - q_ref (n,), revolute joints by the nearest turn within the limits (:meth:`_nearest_turn`)."""
+        return self._nearest_turn(q, q_ref) - q_ref
+
+    def _attempt(self, point, q, q_ref) -> np.ndarray | None:
+        """One attempt from ``q``: reach the point (:meth:`_reach`), then slide along the self-motion manifold
+        towards ``q_ref`` (null-space steps, each taken back onto the manifold by :meth:`_reach`, halved until
+        the distance to ``q_ref`` falls); the configuration reached, or None."""
+        q = self._reach(point, q)
+        if q is None:
             return None
-        try:
-            tip, _ = self.tip(q)
-        except FlexbaseError:
-            return None
-        return q if np.linalg.norm(tip - point) < TOLERANCE else None
+        distance = np.linalg.norm(self._offset(q, q_ref))
+        for _ in range(ITERATIONS):
+            _, J, _ = self._residual(point, q, np.zeros(self.robot.k))
+            move = -self._offset(q, q_ref)
+            move -= np.linalg.pinv(J) @ (J @ move)
+            size = np.abs(move).max()
+            if size < NULL_STEP_END:
+                break
+            scale = min(1.0, MAX_STEP / size)
+            while scale * size >= NULL_STEP_END:
+                trial = self._reach(point, q + scale * move)
+                if trial is not None and np.linalg.norm(self._offset(trial, q_ref)) < distance:
+                    q, distance = trial, np.linalg.norm(self._offset(trial, q_ref))
+                    break
+                scale /= 2
+            else:
+                break
+        return q
 
     def solve(self, point, q_ref) -> np.ndarray | None:
         """The configuration (n,) [rad or m] with the tip at ``point`` (dim,) [m] nearest ``q_ref`` (n,), or None
