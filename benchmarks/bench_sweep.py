@@ -1,16 +1,20 @@
-"""Sweep throughput: 1,000 cases of paper-slow's length (12 s simulated at 1 kHz) with the default local executor.
+"""Sweep throughput: 1,000 cases with the default local executor (paper-3r, or a shipped sweep such as a 7-joint arm's).
 
-The cases: paper-slow's path (1 m in -x, T = 9 s, settle 3 s) from a 25 x 20 grid of start points
+Default: paper-slow's path (1 m in -x, T = 9 s, settle 3 s) from a 25 x 20 grid of start points
 around the paper's start tip position (0.771, 0.312) m, with pinv-vs and pinv (both run the whole
-12 s there; the total simulated time is printed to show it).  The sweep runs into a fresh folder
-(nothing skipped), on all cores, without map figures: the wall time covers planning (the start
-configurations), starting the worker processes (which load the compiled loops from numba's disk
-cache), every case, storing every case and assembling the table.  Before the clock starts, one
-short run per controller in this process compiles the loops into that cache if it is cold.
+12 s there; the total simulated time is printed to show it).  ``--sweep xarm7-mount-workspace``:
+the shipped 3-D sweep of the xArm 7 on its 4-axis mount under gravity (10 x 10 x 5 start points,
+xarm7-mount-line's 0.3 m path, T = 2 s, settle 2 s, pinv-vs and pinv: 1,000 cases); its start
+configurations come from inverse kinematics when the file is loaded, so that load is timed too
+(``load_s``; ``wall_s`` is the run).  The sweep runs into a fresh folder (nothing skipped), on all
+cores, without map figures: the run's wall time covers planning, starting the worker processes
+(which load the compiled loops from numba's disk cache), every case, storing every case and
+assembling the table.  Before the clock starts, one short run per controller in this process
+compiles the loops into that cache if it is cold.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--workers N]
+    .venv/bin/python benchmarks/bench_sweep.py [--workers N] [--sweep NAME]
 
-Target (issue 3): at most 120 s on this 2-core machine.  Record results in benchmarks/RESULTS.md.
+Target (issues 3 and 10): at most 120 s on this 2-core machine.  Record results in benchmarks/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import time
 
 import pandas as pd
 
-from flexbase.analysis.sweep import run_sweep, sweep_from_dict
+from flexbase.analysis.sweep import load_sweep, run_sweep, sweep_from_dict
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 
@@ -36,19 +40,26 @@ SPEC = {
     "success": {"max_tip_error_m": 1e-3},
 }
 
+#: The scenario whose robot a shipped sweep runs, for the untimed warm-up.
+WARM_UP = {"xarm7-mount-workspace": "xarm7-mount-line"}
+
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    p.add_argument("--sweep", help="a shipped sweep or sweep file (default: the paper-3r grid above)")
     args = p.parse_args()
-    sweep = sweep_from_dict(SPEC, "bench-sweep")
+    load_before = os.getloadavg()
+    start = time.perf_counter()
+    sweep = load_sweep(args.sweep) if args.sweep else sweep_from_dict(SPEC, "bench-sweep")
+    load = time.perf_counter() - start
     # Not timed: compile the loops into numba's disk cache if this source tree has not yet (~20 s per
     # controller); the workers then load them from the cache, as after any first run.
     start = time.perf_counter()
-    for controller in SPEC["controllers"]:
-        simulate(load_scenario("paper-slow").replace(controller=controller, duration=0.1, settle=0.0))
+    warm = load_scenario(WARM_UP.get(sweep.name, "paper-slow"))
+    for controller in sweep.controllers:
+        simulate(warm.replace(controller=controller, duration=0.1, settle=0.0))
     warm_up = time.perf_counter() - start
-    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         summary = run_sweep(sweep, tmp, workers=args.workers, plots=False)
@@ -56,6 +67,8 @@ def main() -> None:
         table = pd.read_parquet(os.path.join(tmp, "table.parquet"))
     print(json.dumps({
         "warm_up_s (not timed)": round(warm_up, 1),
+        "sweep": sweep.name,
+        "load_s": round(load, 1),
         "cases": summary["cases"],
         "workers": args.workers or os.cpu_count(),
         "wall_s": round(wall, 1),

@@ -23,6 +23,7 @@ positions with the rule that picks each start configuration, the paths
     max_tip_error_m = 1.0e-3
     peak_base_deflection_m = 0.02
     residual_base_deflection_m = 1.0e-3
+    # also peak_base_vibration_m, residual_base_vibration_m: about the static equilibrium (robots under gravity)
     # [gains] and [simulation]: as in a scenario file, applied to every case
 
 Start points and directions have the tip position's dimension: 2 for a
@@ -99,7 +100,8 @@ KEYS = {
     None: ("robot", "controllers", "start", "path", "success", *SCENARIO_KEYS),
     "start": ("x", "y", "z", "points", "rule", "q_ref"),
     "path": ("directions", "lengths", "durations"),
-    "success": ("max_tip_error_m", "peak_base_deflection_m", "residual_base_deflection_m"),
+    "success": ("max_tip_error_m", "peak_base_deflection_m", "residual_base_deflection_m", "peak_base_vibration_m",
+                "residual_base_vibration_m"),
 }
 #: Most start points of one sweep (the shipped 40 x 40 grid has 1,600).
 MAX_START_POINTS = 100_000
