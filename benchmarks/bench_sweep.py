@@ -40,8 +40,8 @@ SPEC = {
     "success": {"max_tip_error_m": 1e-3},
 }
 
-#: The scenario whose robot a shipped sweep runs, for the untimed warm-up.
-WARM_UP = {"xarm7-mount-workspace": "xarm7-mount-line"}
+#: A shipped scenario of each robot a benchmarked sweep may run, for the untimed warm-up.
+WARM_UP = {"paper-3r": "paper-slow", "xarm7-mount": "xarm7-mount-line"}
 
 
 def main() -> None:
@@ -56,7 +56,7 @@ def main() -> None:
     # Not timed: compile the loops into numba's disk cache if this source tree has not yet (~20 s per
     # controller); the workers then load them from the cache, as after any first run.
     start = time.perf_counter()
-    warm = load_scenario(WARM_UP.get(sweep.name, "paper-slow"))
+    warm = load_scenario(WARM_UP[sweep.robot])
     for controller in sweep.controllers:
         simulate(warm.replace(controller=controller, duration=0.1, settle=0.0))
     warm_up = time.perf_counter() - start
