@@ -197,3 +197,13 @@ def test_cli_singularity_map_of_a_real_arm_says_which_samples_are_which(tmp_path
     assert np.all(Q >= limits[:, 0]) and np.all(Q <= limits[:, 1])
     assert main(["singularity-map", "xarm7-mount", "--workspace-samples", "3", "--out", str(tmp_path / "n")]) == 2
     assert "--workspace-samples:" in capsys.readouterr().err and not (tmp_path / "n").exists()
+
+
+def test_the_shipped_3d_sweep_is_1000_cases_of_a_7_joint_arm():
+    """xarm7-mount-workspace (the benchmark's sweep): a 10 x 10 x 5 grid, every point solved, 2 s path + 2 s settle."""
+    from flexbase.analysis.sweep import builtin_sweeps, plan, reachable
+
+    sweep = load_sweep("xarm7-mount-workspace")
+    assert "xarm7-mount-workspace" in builtin_sweeps() and sweep.grid == (10, 10, 5)
+    assert sweep.durations == (2.0,) and sweep.scenario["settle"] == 2.0
+    assert len(plan(sweep, reachable(sweep))) == 1000

@@ -375,7 +375,9 @@ def parser() -> argparse.ArgumentParser:
     )
     smap.set_defaults(func=_singularity_map)
     swp = sub.add_parser("sweep", help="closed-loop runs over start positions, paths and controllers (local or Dask)")
-    swp.add_argument("sweep", metavar="SPEC.toml", help="a sweep file, or a shipped one: paper-3r-workspace")
+    swp.add_argument(
+        "sweep", metavar="SPEC.toml", help="a sweep file, or a shipped one: paper-3r-workspace, xarm7-mount-workspace"
+    )
     swp.add_argument("--out", help="output folder (default results/sweep-NAME); finished cases there are skipped")
     _add_executor_options(swp)
     swp.add_argument("--no-plots", action="store_true", help="skip the map figures")
