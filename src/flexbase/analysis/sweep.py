@@ -230,10 +230,13 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
     Raises
     ------
     FlexbaseError
-        For unknown or missing keys, empty grids or lists, non-positive
+        For unknown or missing keys, empty grids or lists, points or
+        directions of the wrong dimension for the robot, non-positive
         durations or lengths, bad controller names, scenario settings out of
-        range, explicit start points out of reach, or a grid with no start
-        point whose path stays in the workspace.
+        range, explicit start points out of reach or without a start
+        configuration, or a grid with no start point whose path stays in the
+        workspace.  The start configurations (:func:`start_configurations`)
+        are found here, so a loaded sweep is checked whole.
     """
     _check_keys(data, None)
     for key in ("robot", "controllers", "start", "path"):
