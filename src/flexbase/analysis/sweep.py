@@ -632,7 +632,14 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     slices = _slices(sweep)
     combos = [(i, T, z) for i in range(len(sweep.displacements)) for T in sweep.durations for z in slices]
     ncol, nrow = len(sweep.controllers), len(combos)
-    side = int(np.ceil(np.sqrt(len(sweep.points)))) if sweep.grid is None else max(sweep.grid[:2])
+    box = None  # explicit points: the axes fit them
+    cells = np.ceil(np.sqrt(len(sweep.points)))
+    if sweep.grid is not None:  # the grid's x-y box and half a step beyond: marker squares one step wide
+        lo, hi = sweep.points[:, :2].min(axis=0), sweep.points[:, :2].max(axis=0)
+        steps = [(b - a) / (count - 1) for a, b, count in zip(lo, hi, sweep.grid) if count > 1]
+        step = min(steps) if steps else 0.05
+        box = (lo - step / 2, hi + step / 2)
+        cells = float(np.max(box[1] - box[0])) / step
     share_of = {(s["controller"], tuple(s["displacement_m"]), s["duration_s"]): s for s in share_list}
     colors = ListedColormap(["0.88", "tab:green", "tab:orange", "tab:red", "k"])
     labels = ["outside the workspace", "succeeded", "missed a criterion", "diverged", "error"]
@@ -643,7 +650,7 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     )  # no run: any scale
     for kind in ("success", "peak_deflection"):
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.4 * nrow), constrained_layout=True, squeeze=False)
-        size = (4.6 * 72 * 0.7 / side) ** 2
+        size = (4.6 * 72 * 0.7 / cells) ** 2
         for r, (i, T, z) in enumerate(combos):
             at = np.ones(len(sweep.points), bool) if z is None else np.isclose(sweep.points[:, 2], z)
             for col, c in enumerate(sweep.controllers):
@@ -667,6 +674,8 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
                 d = sweep.displacements[i]
                 s = share_of[(c, tuple(d.tolist()), T)]
                 where = "" if sweep.points.shape[1] == 2 else (", all z" if z is None else f", z = {z:g} m")
+                if box is not None:
+                    ax.set(xlim=(box[0][0], box[1][0]), ylim=(box[0][1], box[1][1]))
                 ax.set(
                     xlabel="start x [m]",
                     ylabel="start y [m]",
@@ -676,13 +685,13 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
                 )
         if kind == "success":
             handles = [plt.Line2D([], [], marker="s", ls="", color=colors(k), ms=10) for k in range(5)]
-            fig.legend(handles, labels, loc="outside lower center", ncol=5)
+            fig.legend(handles, labels, loc="outside lower center", ncol=5 if ncol > 1 else 2)
         else:
             fig.colorbar(mesh, ax=axes, shrink=0.6, label="peak base deflection [mm] (same scale in every panel)")
             axes[0, 0].scatter([], [], c="r", marker="x", label="diverged")
             axes[0, 0].legend(loc="lower left", fontsize=8)
         fig.suptitle(
-            f"sweep {sweep.name} ({robot.name}): "
+            f"sweep {sweep.name} ({sweep.robot}):\n"
             + ("success over the start positions" if kind == "success" else "peak base deflection")
         )
         with atomic(out / f"{kind}.png") as tmp:
