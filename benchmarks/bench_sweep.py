@@ -76,6 +76,8 @@ def main() -> None:
         "simulated_s_total": round(float(table.t_end.sum()), 1),
         "completed": int(table.completed.sum()),
         "loop_s_total": round(float(table.wall_time_s.sum()), 1),
+        "loop_s_per_case_median_min": [round(float(table.wall_time_s.median()), 3),
+                                       round(float(table.wall_time_s.min()), 3)],
         "load_average_before": [round(v, 2) for v in load_before],
         "load_average_after": [round(v, 2) for v in os.getloadavg()],
     }, indent=2))
