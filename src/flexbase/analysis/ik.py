@@ -24,7 +24,7 @@ within their limits, and joints without finite limits end within pi of
 The first attempt starts at ``q_ref``; if it does not converge,
 :data:`RESTARTS` more start at seeded random configurations within the
 limits and the converged one nearest ``q_ref`` is taken.  A point with no
-converged attempt (or beyond :func:`flexbase.robots.urdf.reach_of`) is
+converged attempt (or outside the reach of :func:`flexbase.robots.urdf.reach_of`) is
 *outside the workspace*.
 
 No maintained IK library fits better: ``pin-pink`` (Pinocchio) and ``mink``
@@ -156,7 +156,10 @@ class TipIK:
             return None
         distance = np.linalg.norm(self._offset(q, q_ref))
         for _ in range(ITERATIONS):
-            _, J, _ = self._residual(point, q, np.zeros(self.robot.k))
+            res = self._residual(point, q, np.zeros(self.robot.k))
+            if res is None:
+                break
+            J = res[1]
             move = -self._offset(q, q_ref)
             move -= np.linalg.pinv(J) @ (J @ move)
             size = np.abs(move).max()
@@ -178,8 +181,9 @@ class TipIK:
         outside the workspace."""
         point = np.asarray(point, dtype=float)
         q_ref = np.asarray(q_ref, dtype=float)
-        if np.linalg.norm(point - self.centre[: self.dim]) >= self.outer:
-            return None
+        distance = np.linalg.norm(point - self.centre[: self.dim])
+        if distance >= self.outer or (self.inner > 0 and distance <= self.inner):  # beyond the reach, or within
+            return None  # a planar chain's inner reach
         q = self._attempt(point, q_ref, q_ref)
         if q is not None:
             return self._nearest_turn(q, q_ref)
