@@ -27,13 +27,16 @@ def blocks(robot, x):
 
 
 
-def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None):
-    """A :class:`flexbase.structs.ControlInput` (base undeflected and arm at zero unless ``xi``, ``q`` are given)."""
+def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None, w=None, tau_0=None, tau_max=None):
+    """A :class:`flexbase.structs.ControlInput` (base undeflected and arm at zero unless ``xi``, ``q`` are given;
+    no task acceleration, torque bias or torque limit unless ``w``, ``tau_0``, ``tau_max`` are given)."""
     from flexbase.structs import ControlInput
 
-    k, n = H_bm.shape
+    m, (k, n) = J.shape[0], H_bm.shape
     return ControlInput(np.ascontiguousarray(J), np.ascontiguousarray(H_bm), np.ascontiguousarray(H_m),
-                        np.zeros(k) if xi is None else xi, np.zeros(n) if q is None else q, vb, dq)
+                        np.zeros(k) if xi is None else xi, np.zeros(n) if q is None else q, vb, dq,
+                        np.zeros(m) if w is None else w, np.zeros(n) if tau_0 is None else tau_0,
+                        np.full(n, np.inf) if tau_max is None else tau_max)
 
 
 def resolve(name, J, H_bm, H_m, vb, dq, params):

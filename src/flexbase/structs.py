@@ -70,6 +70,15 @@ class ControlInput(NamedTuple):
         Base velocity (as measured) [m/s or rad/s].
     dq : ndarray, shape (n,)
         Joint velocities [rad/s].
+    w : ndarray, shape (m,)
+        The task acceleration estimated with the last sample's measured base
+        acceleration ab', w = a_ref - J' v - J_b ab' [m/s^2 (, rad/s^2)]
+        (the loop solves for the exact one after ``resolve``).
+    tau_0 : ndarray, shape (n,)
+        The torque of eq. (19) at ddq = 0 with that estimate, H_bm^T ab' + D_m dq + c_m [N m],
+        so that tau = H_m ddq + tau_0.
+    tau_max : ndarray, shape (n,)
+        Joint torque limit [N m] (inf: none).
     """
 
     J: np.ndarray
@@ -79,6 +88,9 @@ class ControlInput(NamedTuple):
     q: np.ndarray
     vb: np.ndarray
     dq: np.ndarray
+    w: np.ndarray
+    tau_0: np.ndarray
+    tau_max: np.ndarray
 
 
 class ControlOutput(NamedTuple):

@@ -11,6 +11,7 @@ from . import (
     pinv_bvs_sd_replan,
     pinv_bvs_sd_zvd,
     pinv_vs,
+    qp_vs,
     rns,
     rns_composite,
     shaped_zv,
@@ -34,6 +35,7 @@ CONTROLLERS: dict[str, ModuleType] = {
         shaped_zv,
         shaped_zvd,
         pinv_bvs_sd_zvd,
+        qp_vs,
     )
 }
 

@@ -12,7 +12,8 @@ with a compiled function
     resolve(inp: ControlInput, p: ControlParams) -> ControlOutput
 
 (:mod:`flexbase.structs`: ``inp`` holds J, H_bm, H_m, xi, q, vb, dq at the
-sample; ``p`` holds G_b, the switching threshold and the controller's own
+sample, and for laws with inequality constraints the estimates w', tau_0 and the torque
+limit tau_max; ``p`` holds G_b, the switching threshold and the controller's own
 gains; the output holds L (n, m), r (n,), det J_vs, b_b and vs_on).
 
 Because ``w`` contains the base acceleration (``w = a_ref - J'v - J_b ab``),

@@ -39,18 +39,15 @@ GAINS = {"rho": 0.2}
 
 
 @njit(cache=True)
-def bounded_vs(inp, p, rho, k_s):
-    """Damped least-squares vibration suppression in the null space of J, with self-motion damping prior.
-
-    The ``resolve`` of ``pinv-bvs`` (k_s = 0) and ``pinv-bvs-sd``, with the
-    damping ``rho`` and the rate ``k_s`` as arguments.
+def vs_problem(inp, p, rho, k_s):
+    """The damped least-squares problem of :func:`bounded_vs` at one sample.
 
     Parameters
     ----------
     inp : ControlInput
         J, H_bm, vb and dq are read.
     p : ControlParams
-        G_b [kg/s] is read (the threshold is unused: this term is never switched off).
+        G_b [kg/s] is read.
     rho : float
         Damping of the least squares relative to |H_bm|_F (dimensionless, > 0).
     k_s : float
@@ -58,24 +55,44 @@ def bounded_vs(inp, p, rho, k_s):
 
     Returns
     -------
-    ControlOutput
-        L = J^+ (n, m); r = U beta (n,) [rad/s^2]; det J_vs; b_b the paper's
-        scalar that gives the same fraction of the constraint (s / det J_vs,
-        s = tr(H_n (H_n^T H_n + lambda^2)^-1 H_n^T) / k in [0, 1]; 0 at
-        det = 0); vs_on always True.
+    U : ndarray, shape (n, n - m)
+        Orthonormal basis of the null space of J.
+    A : ndarray, shape (n - m, n - m)
+        The normal matrix H_n^T H_n + lambda^2 I (H_n = H_bm U).
+    g : ndarray, shape (n - m,)
+        Its right-hand side H_n^T G_b vb + lambda^2 beta_0: beta = A^-1 g.
+    b_b : float
+        The paper's scalar that gives the same fraction of the constraint (s / det J_vs,
+        s = tr(H_n A^-1 H_n^T) / k in [0, 1]; 0 at det = 0).
+    det : float
+        det J_vs.
     """
-    J, H_bm, G_b = inp.J, inp.H_bm, p.G_b
+    J, H_bm = inp.J, inp.H_bm
     m, n = J.shape
     k = H_bm.shape[0]
     det = det_jvs(J, H_bm)
     U, Hn, _ = self_motion_coupling(J, H_bm)
     lam2 = rho * rho * np.sum(H_bm * H_bm)
     A = Hn.T @ Hn + lam2 * np.eye(n - m)
-    beta0 = -k_s * (U.T @ inp.dq)
-    beta = np.linalg.solve(A, Hn.T @ mv(G_b, inp.vb) + lam2 * beta0)
+    g = Hn.T @ mv(p.G_b, inp.vb) - lam2 * k_s * (U.T @ inp.dq)
     share = np.trace(Hn @ np.linalg.solve(A, Hn.T)) / k
-    b_b = share / det if det != 0.0 else 0.0
-    return ControlOutput(right_pinv(J), U @ beta, det, b_b, True)
+    return U, A, g, (share / det if det != 0.0 else 0.0), det
+
+
+@njit(cache=True)
+def bounded_vs(inp, p, rho, k_s):
+    """Damped least-squares vibration suppression in the null space of J, with self-motion damping prior.
+
+    The ``resolve`` of ``pinv-bvs`` (k_s = 0) and ``pinv-bvs-sd``, with the
+    damping ``rho`` and the rate ``k_s`` as arguments (see :func:`vs_problem`).
+
+    Returns
+    -------
+    ControlOutput
+        L = J^+ (n, m); r = U beta (n,) [rad/s^2]; det J_vs; b_b (:func:`vs_problem`); vs_on always True.
+    """
+    U, A, g, b_b, det = vs_problem(inp, p, rho, k_s)
+    return ControlOutput(right_pinv(inp.J), U @ np.linalg.solve(A, g), det, b_b, True)
 
 
 @njit(cache=True)

@@ -95,7 +95,19 @@ def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
         for j in range(nv):
             s -= Jt[r, j] * v[j]
         w[r] = ad[r] + cfg.kv[r] * s + cfg.kp[r] * w[r] - terms.Jtdv[r]
-    out = resolve(ControlInput(J, H_bm, H_m, x[:k], x[k:nv], vb, dq), ctrl_p)  # noqa: F821
+    # what a QP's inequality constraints read, with ab' the last measured base acceleration:
+    # w' = w - J_b ab' and tau_0 = H_bm^T ab' + D_m dq + c_m (eq. (19) at ddq = 0)
+    w0 = w.copy()
+    tau_0 = np.empty(n)
+    for r in range(m):
+        for c in range(k):
+            w0[r] -= Jt[r, c] * ab_meas[c]
+    for i in range(n):
+        s = nle[k + i] + cfg.D_m[i] * dq[i]
+        for c in range(k):
+            s += H_bm[c, i] * ab_meas[c]
+        tau_0[i] = s
+    out = resolve(ControlInput(J, H_bm, H_m, x[:k], x[k:nv], vb, dq, w0, tau_0, cfg.tau_max), ctrl_p)  # noqa: F821
     # ddq = A - B ab with A = L w + r and B = L J_b (J_b = Jt's base columns)
     L = out.L
     A = out.r.copy()

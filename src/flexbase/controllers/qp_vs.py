@@ -1,0 +1,124 @@
+"""``qp-vs``: vibration suppression as a small QP per control step, with the joint torque limits as constraints.
+
+Which literature.  The per-step QP over the joint accelerations with the
+torque bounds of the inverse dynamics as linear inequalities is the one of
+QP-based inverse-dynamics / whole-body control: L. Saab, O. E. Ramos,
+F. Keith, N. Mansard, P. Soueres, J.-Y. Fourquet, "Dynamic whole-body motion
+generation under rigid contacts and other unilateral constraints", IEEE
+Trans. Robotics 29(2):346-362, 2013, with the task hierarchy of A. Escande,
+N. Mansard, P.-B. Wieber, "Hierarchical quadratic programming: Fast online
+humanoid-robot motion generation", Int. J. Robotics Research
+33(7):1006-1028, 2014 (here two levels: the tip task exactly, then the
+objective).  The objective is the vibration-suppression constraint of the
+paper (eq. 5, H_bm ddq_n = G_b vb; the base-velocity damping of Nenchev et
+al.'s reaction null-space control, IEEE T-RA 15(6), 1999) in the damped
+least-squares form of ``pinv-bvs-sd`` (this project's,
+:func:`flexbase.controllers.pinv_bvs.vs_problem`).  It follows none of these
+papers exactly: it is ``pinv-bvs-sd`` with torque limits.  Solver: ProxQP
+(A. Bambade, S. El-Kazdadi, A. Taylor, J. Carpentier, "PROX-QP: Yet another
+quadratic programming solver for robotics and beyond", RSS 2022; the
+``proxsuite`` package, dense backend).
+
+The law.  With U (n, n-m) an orthonormal basis of the null space of J,
+H_n = H_bm U, lambda = rho |H_bm|_F and beta_0 = -k_s U^T dq:
+
+    ddq = J^+ w + U beta,
+    beta = argmin  |H_n beta - G_b vb|^2 + lambda^2 |beta - beta_0|^2 + mu |s|^2
+           s.t.    |tau_0 + H_m (J^+ w' + U beta)|_j <= tau_max,j + s_j,  s >= 0
+                   for every joint j with a finite limit,
+
+with tau = H_m ddq + tau_0 the inverse dynamics of eq. (19) (tau_0 =
+H_bm^T ab' + D_m dq + c_m) and mu = 1e6 tr(A) / (n - m) (A the objective's
+Hessian): the slack s makes the limits soft but heavily weighted, so the QP is
+always feasible, and where the tip task alone needs more than the limit the
+violation is the least the null space can make it.  J ddq = w exactly (J U =
+0): the tip has priority over the limits too (what the arm cannot deliver
+the loop's saturation clips, as for every controller).
+
+Why the null space only, and what is estimated.  The loop needs ddq = L w +
+r affine in the task acceleration w (which holds the base acceleration:
+w = a_ref - J'v - J_b ab, solved with the base row of eq. (1) after
+``resolve``; :mod:`flexbase.controllers.base`).  The QP therefore returns
+only r = U beta, with L = J^+ fixed, and evaluates its inequality
+constraints at the estimates w' and ab' made with the last sample's
+measured base acceleration (``inp.w``, ``inp.tau_0``).  beta depends on w
+only through the constraints, so: without a torque limit, or wherever the
+unconstrained optimum meets the limits (then the QP is not solved: the
+unconstrained optimum is the QP's), the law is exactly affine in w and
+equal to ``pinv-bvs-sd``; where a limit is active, the torques meet it up to
+the one-sample change of the base acceleration, H_m J^+ J_b (ab' - ab) +
+H_bm^T (ab - ab'), which the loop's saturation then clips.
+
+Gains: G_b, rho and k_s from the gain rule (:mod:`flexbase.controllers.gain_rule`)
+unless the scenario sets them; the limits are the scenario's
+``[simulation] torque_limit``.
+"""
+
+import numpy as np
+import proxsuite
+from numba import njit, objmode
+
+from ..dynamics.linalg import mv, right_pinv
+from ..structs import ControlOutput
+from .pinv_bvs import vs_problem
+
+NAME = "qp-vs"
+DESCRIPTION = (
+    "pinv-bvs-sd as a QP per step (ProxQP) with the joint torque limits as constraints, "
+    "G_b, rho, k_s from the gain rule (beyond the paper)"
+)
+#: rho [-] and k_s [1/s] of pinv-bvs-sd, in its order; None: the gain rule's value.
+GAINS = {"rho": None, "k_s": None}
+#: Weight of the squared torque-limit violation relative to the objective's mean curvature.
+SLACK_WEIGHT = 1e6
+
+
+def solve_limited(A, g, C, tau_p, tau_max):
+    """The QP of the module docstring with ProxQP: beta (d,), or NaNs if the solver did not converge.
+
+    Parameters
+    ----------
+    A : ndarray, shape (d, d)
+        Hessian of the objective (d = n - m); ``g`` (d,) its linear part: the objective is
+        beta^T A beta - 2 g^T beta (+ const).
+    C : ndarray, shape (l, d)
+        H_m U for the l joints with a finite limit [kg m^2].
+    tau_p : ndarray, shape (l,)
+        Their torque at beta = 0 [N m].
+    tau_max : ndarray, shape (l,)
+        Their limits [N m].
+    """
+    d, n_lim = A.shape[0], C.shape[0]
+    mu = SLACK_WEIGHT * np.trace(A) / d
+    H = np.zeros((d + n_lim, d + n_lim))
+    H[:d, :d] = A
+    H[d:, d:] = mu * np.eye(n_lim)
+    I = np.eye(n_lim)  # noqa: E741
+    Cq = np.block([[C, -I], [C, I], [np.zeros((n_lim, d)), I]])
+    inf = np.full(n_lim, np.inf)
+    lower = np.concatenate([-inf, -tau_max - tau_p, np.zeros(n_lim)])
+    upper = np.concatenate([tau_max - tau_p, inf, inf])
+    qp = proxsuite.proxqp.dense.QP(d + n_lim, 0, 3 * n_lim)
+    qp.settings.eps_abs = 1e-9
+    qp.settings.eps_rel = 0.0
+    qp.init(H, np.concatenate([-g, np.zeros(n_lim)]), None, None, Cq, lower, upper)
+    qp.solve()
+    if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+        return np.full(d, np.nan)
+    return np.ascontiguousarray(qp.results.x[:d])
+
+
+@njit(cache=True)
+def resolve(inp, p):
+    U, A, g, b_b, det = vs_problem(inp, p, p.gains[0], p.gains[1])
+    Jp = right_pinv(inp.J)
+    beta = np.linalg.solve(A, g)
+    lim = np.flatnonzero(np.isfinite(inp.tau_max))
+    if lim.size:
+        C = np.ascontiguousarray((inp.H_m @ U)[lim])
+        tau_p = (inp.tau_0 + mv(inp.H_m, mv(Jp, inp.w)))[lim]
+        tau_max = inp.tau_max[lim]
+        if np.any(np.abs(tau_p + mv(C, beta)) > tau_max):  # else the unconstrained optimum is the QP's
+            with objmode(beta="float64[::1]"):
+                beta = solve_limited(A, g, C, tau_p, tau_max)
+    return ControlOutput(Jp, U @ beta, det, b_b, True)
