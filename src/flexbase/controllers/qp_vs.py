@@ -28,8 +28,12 @@ H_n = H_bm U, lambda = rho |H_bm|_F and beta_0 = -k_s U^T dq:
                    for every joint j with a finite limit,
 
 with tau = H_m ddq + tau_0 the inverse dynamics of eq. (19) (tau_0 =
-H_bm^T ab' + D_m dq + c_m) and mu = 1e6 tr(A) / (n - m) (A the objective's
-Hessian): the slack s makes the limits soft but heavily weighted, so the QP is
+H_bm^T ab' + D_m dq + c_m).  Each limit row is divided by |C_j|, C = H_m U
+(the torque per unit beta), so that s_j is in units of beta, and mu = 1e6
+tr(A) / (n - m) (A the objective's Hessian): a violation weighs 1e6 times a
+step of beta of the same size, and the limits hold to about 1e-6 of the
+torque change they cause; joints whose torque the self-motion cannot change
+(|C_j| ~ 0) are left to the loop's saturation.  The slack s makes the limits soft but heavily weighted, so the QP is
 always feasible, and where the tip task alone needs more than the limit the
 violation is the least the null space can make it.  J ddq = w exactly (J U =
 0): the tip has priority over the limits too (what the arm cannot deliver
@@ -69,7 +73,7 @@ DESCRIPTION = (
 )
 #: rho [-] and k_s [1/s] of pinv-bvs-sd, in its order; None: the gain rule's value.
 GAINS = {"rho": None, "k_s": None}
-#: Weight of the squared torque-limit violation relative to the objective's mean curvature.
+#: Weight of the squared torque-limit violation relative to the objective's mean curvature (module docstring).
 SLACK_WEIGHT = 1e6
 
 
@@ -88,16 +92,21 @@ def solve_limited(A, g, C, tau_p, tau_max):
     tau_max : ndarray, shape (l,)
         Their limits [N m].
     """
-    d, n_lim = A.shape[0], C.shape[0]
-    mu = SLACK_WEIGHT * np.trace(A) / d
+    d = A.shape[0]
+    norm = np.sqrt(np.sum(C * C, axis=1))
+    keep = norm > 1e-9 * norm.max(initial=0.0)  # joints whose torque the self-motion can change
+    if not keep.any():
+        return np.linalg.solve(A, g)
+    C, norm, tau_p, tau_max = C[keep] / norm[keep, None], norm[keep], tau_p[keep], tau_max[keep]
+    n_lim = C.shape[0]
     H = np.zeros((d + n_lim, d + n_lim))
     H[:d, :d] = A
-    H[d:, d:] = mu * np.eye(n_lim)
+    H[d:, d:] = SLACK_WEIGHT * np.trace(A) / d * np.eye(n_lim)
     I = np.eye(n_lim)  # noqa: E741
     Cq = np.block([[C, -I], [C, I], [np.zeros((n_lim, d)), I]])
     inf = np.full(n_lim, np.inf)
-    lower = np.concatenate([-inf, -tau_max - tau_p, np.zeros(n_lim)])
-    upper = np.concatenate([tau_max - tau_p, inf, inf])
+    lower = np.concatenate([-inf, (-tau_max - tau_p) / norm, np.zeros(n_lim)])
+    upper = np.concatenate([(tau_max - tau_p) / norm, inf, inf])
     qp = proxsuite.proxqp.dense.QP(d + n_lim, 0, 3 * n_lim)
     qp.settings.eps_abs = 1e-9
     qp.settings.eps_rel = 0.0
