@@ -105,9 +105,11 @@ def test_with_limits_it_is_the_constrained_optimum(case):
         assert np.all(np.abs(H_m @ ddq + tau_0) <= tau_max + 1e-6 * scale)
         np.testing.assert_allclose(J @ ddq, d["w"], atol=1e-9 * np.abs(d["w"]).max())
         f = _objective(d, G_b)
-        cons = [{"type": "eq", "fun": lambda a, d=d: d["J"] @ a - d["w"]},
-                {"type": "ineq", "fun": lambda a: tau_max - (H_m @ a + tau_0)},
-                {"type": "ineq", "fun": lambda a: tau_max + (H_m @ a + tau_0)}]
+        def margins(a, J=J, H_m=H_m, tau_0=tau_0, tau_max=tau_max, w=d["w"]):
+            tau = H_m @ a + tau_0
+            return J @ a - w, np.concatenate([tau_max - tau, tau_max + tau])
+
+        cons = [{"type": "eq", "fun": lambda a: margins(a)[0]}, {"type": "ineq", "fun": lambda a: margins(a)[1]}]
         ref = minimize(f, np.linalg.pinv(J) @ d["w"], constraints=cons, method="SLSQP",
                        options={"ftol": 1e-15, "maxiter": 1000})
         assert ref.success, ref.message
@@ -137,3 +139,17 @@ def test_paper_fast_under_a_torque_limit_the_tip_tracks_where_pinv_vs_loses_it()
     assert vs["max_path_error_m"] > 1e-2 and _saturated(runs["pinv-vs"], limit) > 0.2
     assert _saturated(runs["qp-vs"], limit) < 0.1 * _saturated(runs["pinv-vs"], limit)
     assert qp["residual_base_vibration_m"] < 0.05 * pinv.summary()["residual_base_vibration_m"]
+
+
+def test_xarm7_mount_with_gravity_under_a_torque_limit_keeps_tip_and_suppression():
+    """xarm7-mount-line (gravity on, the gain rule's G_b): joint 1 limited to 0.355 N m, which qp-vs without a
+    limit exceeds (0.359 N m); with it the run completes, the tip stays on the path and the residual vibration
+    stays below half of pinv's (the torque bound itself: the resolve tests above, with gravity in tau_0)."""
+    base = load_scenario("xarm7-mount-line").replace(controller="qp-vs")
+    limit = np.array([0.355] + [1e3] * 6)
+    free = simulate(base)
+    assert np.abs(free.tau[:, 0]).max() > limit[0]
+    limited = simulate(base.replace(torque_limit=limit)).summary()
+    pinv = simulate(base.replace(controller="pinv")).summary()
+    assert limited["completed"] and limited["max_path_error_m"] < 1e-3
+    assert limited["residual_base_vibration_m"] < 0.5 * pinv["residual_base_vibration_m"]
