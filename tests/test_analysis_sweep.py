@@ -104,6 +104,35 @@ def test_points_outside_the_workspace_are_excluded_from_the_shares():
     assert {(c["x0"], c["y0"]) for c in cases.values()} == {tuple(q) for q in p[expected]}
 
 
+@pytest.mark.parametrize("points", [[[0.7, 0.3], [0.5, 0.3]], [[0.7, 0.3], [0.6, 0.25], [0.55, 0.35], [0.75, 0.45]]])
+def test_explicit_start_points_are_drawn_as_markers_of_one_size(tmp_path, monkeypatch, points):
+    """Explicit points (not a grid) are markers of one size, whatever their spacing and count, and do not overlap."""
+    import matplotlib.pyplot as plt
+
+    from flexbase.analysis import sweep as sweeps
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep the figures _map_figures draws
+    edit = ("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", f"points = {points}")
+    sweep = load_sweep(_write(tmp_path, TINY.replace(*edit)))
+    inside = reachable(sweep)
+    cases = plan(sweep, inside)  # drawn from made-up records: the figures need no simulation
+    records = {k: {"case_id": k, "error": None, "source": "", "summary": {
+        "completed": True, "peak_base_deflection_m": 0.01 * (j + 1), "max_tip_error_m": 1e-4,
+        "residual_base_deflection_m": 1e-4}} for j, k in enumerate(cases)}
+    frame = sweeps.table(cases, records, sweep.criteria)
+    sweeps._map_figures(sweep, frame, inside, sweeps.shares(sweep, frame, inside), tmp_path)
+    assert len(figures) == 2 and (tmp_path / "success.png").exists() and (tmp_path / "peak_deflection.png").exists()
+    for fig in figures:
+        fig.canvas.draw()
+        for ax in [a for a in fig.axes if a.get_xlabel() == "start x [m]"]:  # the panels, not the colour bar
+            drawn = [c for c in ax.collections if len(c.get_offsets())]
+            assert drawn and all(np.all(c.get_sizes() == sweeps.POINT_MARKER_SIZE) for c in drawn)
+            pixels = ax.transData.transform(np.asarray(points))
+            gaps = np.linalg.norm(pixels[:, None] - pixels[None], axis=-1)[np.triu_indices(len(points), 1)]
+            assert np.sqrt(sweeps.POINT_MARKER_SIZE) * fig.dpi / 72 < gaps.min()  # marker diameter [px] < spacing
+
+
 def test_case_ids_are_stable_and_unique(reference):
     spec, summary, frame = reference
     sweep = load_sweep(spec)

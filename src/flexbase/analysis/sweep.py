@@ -109,6 +109,8 @@ MAX_START_POINTS = 100_000
 COORDINATE_COLUMNS = ("x0", "y0", "z0", "dx", "dy", "dz")
 #: Most z slices a map of a 3-D grid draws.
 MAX_Z_SLICES = 5
+#: Marker area of an explicit start point in the maps [pt^2] (grid points are drawn as cells instead).
+POINT_MARKER_SIZE = 36.0
 #: Summary keys written as JSON text in the table (lists and objects; Parquet cannot store an empty object).
 LIST_METRICS = ("singularity_crossings_s", "vs_off_intervals_s", "base_equilibrium", "locked_joints")
 
@@ -633,7 +635,6 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     combos = [(i, T, z) for i in range(len(sweep.displacements)) for T in sweep.durations for z in slices]
     ncol, nrow = len(sweep.controllers), len(combos)
     box = None  # explicit points: the axes fit them
-    cells = np.ceil(np.sqrt(len(sweep.points)))
     if sweep.grid is not None:  # the grid's x-y box and half a step beyond: marker squares one step wide
         lo, hi = sweep.points[:, :2].min(axis=0), sweep.points[:, :2].max(axis=0)
         steps = [(b - a) / (count - 1) for a, b, count in zip(lo, hi, sweep.grid) if count > 1]
@@ -650,7 +651,10 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
     )  # no run: any scale
     for kind in ("success", "peak_deflection"):
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 4.4 * nrow), constrained_layout=True, squeeze=False)
-        size = (4.6 * 72 * 0.7 / cells) ** 2
+        if sweep.grid is None:  # explicit points: markers of one size, whatever their spacing
+            marker, size = "o", POINT_MARKER_SIZE
+        else:  # a grid: a square cell per point [pt^2]
+            marker, size = "s", (4.6 * 72 * 0.7 / cells) ** 2
         for r, (i, T, z) in enumerate(combos):
             at = np.ones(len(sweep.points), bool) if z is None else np.isclose(sweep.points[:, 2], z)
             for col, c in enumerate(sweep.controllers):
@@ -658,12 +662,12 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
                 cat, peak = (a[at] for a in _categories(sweep, frame, inside, i, T, c))
                 x, y = sweep.points[at, 0], sweep.points[at, 1]
                 if kind == "success":
-                    ax.scatter(x, y, c=cat, cmap=colors, vmin=-0.5, vmax=4.5, marker="s", s=size, lw=0)
+                    ax.scatter(x, y, c=cat, cmap=colors, vmin=-0.5, vmax=4.5, marker=marker, s=size, lw=0)
                 else:
-                    ax.scatter(x[cat == 0], y[cat == 0], c="0.88", marker="s", s=size, lw=0)
+                    ax.scatter(x[cat == 0], y[cat == 0], c="0.88", marker=marker, s=size, lw=0)
                     ok = np.isfinite(peak)
                     mesh = ax.scatter(
-                        x[ok], y[ok], c=peak[ok] * 1e3, norm=norm, cmap="viridis", marker="s", s=size, lw=0
+                        x[ok], y[ok], c=peak[ok] * 1e3, norm=norm, cmap="viridis", marker=marker, s=size, lw=0
                     )
                     ax.scatter(x[cat == 3], y[cat == 3], c="r", marker="x", s=size / 3, lw=1)
                 height = 0.0 if z is None else z - centre[2]  # the reach's circle in this slice
@@ -684,7 +688,7 @@ def _map_figures(sweep: Sweep, frame: pd.DataFrame, inside: np.ndarray, share_li
                           f"{100 * s['share']:.1f}% of {s['reachable_start_points']} reachable starts",
                 )
         if kind == "success":
-            handles = [plt.Line2D([], [], marker="s", ls="", color=colors(k), ms=10) for k in range(5)]
+            handles = [plt.Line2D([], [], marker=marker, ls="", color=colors(k), ms=10) for k in range(5)]
             fig.legend(handles, labels, loc="outside lower center", ncol=5 if ncol > 1 else 2)
         else:
             fig.colorbar(mesh, ax=axes, shrink=0.6, label="peak base deflection [mm] (same scale in every panel)")
