@@ -259,6 +259,11 @@ def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path, 
 
 def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
     """Two sweeps started together into one folder (threads of this process: flock locks conflict between them too)."""
+    _two_sweeps_into_one_folder(tmp_path, workers=1)
+
+
+def _two_sweeps_into_one_folder(tmp_path, **where):
+    """Run two sweeps into one folder at once (``where``: workers or scheduler); every case is simulated once."""
     spec = _write(
         tmp_path, TINY.replace("durations = [1.0]", "durations = [60.0]")
     )  # ~1 s per case: the sweeps overlap
@@ -266,7 +271,7 @@ def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
     sweep = load_sweep(spec)
     results = [{}, {}]
     threads = [
-        threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, workers=1, progress=False, plots=False)))
+        threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, **where, progress=False, plots=False)))
         for r in results
     ]
     for t in threads:
@@ -278,8 +283,10 @@ def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
     assert a["run_now"] + b["run_now"] == cases  # every case simulated once, by one of them
     for r in results:
         assert r["run_now"] + r["run_by_another_process"] + r["skipped_already_stored"] == cases and r["errors"] == 0
+    assert a["skipped_already_stored"] == b["skipped_already_stored"] == 0  # they overlapped
     assert a["shares"] == b["shares"]
     assert len(list((out / "cases").glob("*.json"))) == cases
+    return cases
 
 
 def test_zero_workers_is_refused_before_any_folder_exists(tmp_path, capsys):
@@ -324,6 +331,20 @@ def test_dask_local_cluster_gives_the_local_table(reference, cluster, tmp_path):
     )
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(tmp_path / "out" / "table.parquet")), _comparable(frame))
     assert got["shares"] == summary["shares"]
+
+
+def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(tmp_path, monkeypatch):
+    """The Dask path shares too: each submitting process holds the locks of the cases its futures run.  The
+    cluster's worker is a thread of this process, so the simulations themselves are counted."""
+    from distributed import LocalCluster
+
+    from flexbase.analysis import sweep as sweeps
+
+    simulated, simulate_case = [], sweeps._simulated
+    monkeypatch.setattr(sweeps, "_simulated", lambda case: simulated.append(case["case_id"]) or simulate_case(case))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        cases = _two_sweeps_into_one_folder(tmp_path, scheduler=cluster.scheduler_address)
+    assert len(simulated) == len(set(simulated)) == cases
 
 
 def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, cluster, tmp_path):
