@@ -262,11 +262,12 @@ def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
     _two_sweeps_into_one_folder(tmp_path, workers=1)
 
 
-def _two_sweeps_into_one_folder(tmp_path, **where):
-    """Run two sweeps into one folder at once (``where``: workers or scheduler); every case is simulated once."""
-    spec = _write(
-        tmp_path, TINY.replace("durations = [1.0]", "durations = [60.0]")
-    )  # ~1 s per case: the sweeps overlap
+def _two_sweeps_into_one_folder(tmp_path, duration=60.0, **where):
+    """Run two sweeps into one folder at once (``where``: workers or scheduler); every case is stored once.
+
+    ``duration`` [s]: long enough for the sweeps to overlap (60 s: ~1 s per case, longer than starting a local
+    worker process)."""
+    spec = _write(tmp_path, TINY.replace("durations = [1.0]", f"durations = [{duration}]"))
     out = tmp_path / "out"
     sweep = load_sweep(spec)
     results = [{}, {}]
@@ -343,7 +344,7 @@ def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(tmp_path, monkeyp
     simulated, simulate_case = [], sweeps._simulated
     monkeypatch.setattr(sweeps, "_simulated", lambda case: simulated.append(case["case_id"]) or simulate_case(case))
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        cases = _two_sweeps_into_one_folder(tmp_path, scheduler=cluster.scheduler_address)
+        cases = _two_sweeps_into_one_folder(tmp_path, 10.0, scheduler=cluster.scheduler_address)  # no process start
     assert len(simulated) == len(set(simulated)) == cases
 
 

@@ -177,6 +177,20 @@ def test_warnings_go_to_the_summary_and_stderr(tmp_path, capsys):
     assert all(f"flexbase: warning: {w}" in err for w in summary["warnings"])
 
 
+def test_a_large_csv_is_warned_before_the_run(fast, tmp_path):
+    """The CSV size estimate is within a factor 2 of the file a run writes; a run whose CSV would pass
+    CSV_WARN_BYTES (paper-fast for 2000 s: about 1 GB) is warned of before it starts."""
+    scenario, result = fast
+    io.write_run(result, tmp_path, plots=False)
+    written = (tmp_path / "timeseries.csv").stat().st_size
+    assert written / 2 < io.csv_size(scenario) < 2 * written
+    assert not any(w.startswith("timeseries.csv") for w in io.start_warnings(scenario))  # 12 s: a few MiB
+    long = scenario.replace(duration=2000.0)
+    assert io.csv_size(long) > io.CSV_WARN_BYTES
+    (warning,) = [w for w in io.start_warnings(long) if w.startswith("timeseries.csv")]
+    assert "log_rate" in warning
+
+
 def test_the_memory_estimate_bounds_what_a_run_allocates(fast):
     """Python's allocation tracer (numpy reports its buffers to it) sees at most the estimate while simulating and
     writing."""
