@@ -10,6 +10,7 @@ import argparse
 import re
 from pathlib import Path
 
+import pytest
 from sphinx.cmd.build import build_main
 
 from flexbase.cli import parser
@@ -17,12 +18,18 @@ from flexbase.cli import parser
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def _build(builder: str, out: Path) -> int:
-    return build_main(["-W", "--keep-going", "-q", "-b", builder, "-d", str(out / "doctrees"), str(DOCS), str(out)])
+@pytest.fixture(scope="module")
+def doctrees(tmp_path_factory) -> Path:
+    """One parsed environment for both builds (as ``make docs``): the second build reads no page again."""
+    return tmp_path_factory.mktemp("doctrees")
 
 
-def test_docs_build_without_warnings(tmp_path):
-    assert _build("html", tmp_path) == 0
+def _build(builder: str, out: Path, doctrees: Path) -> int:
+    return build_main(["-W", "--keep-going", "-q", "-b", builder, "-d", str(doctrees), str(DOCS), str(out)])
+
+
+def test_docs_build_without_warnings(tmp_path, doctrees):
+    assert _build("html", tmp_path, doctrees) == 0
     pages = {p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.html")}
     assert {"index.html", "getting-started.html", "formats.html", "cli.html", "api.html",
             "howto/own-robot.html", "howto/identify-mount.html", "howto/controller-in-your-loop.html",
@@ -33,8 +40,8 @@ def test_docs_build_without_warnings(tmp_path):
         assert f'id="flexbase-{command}"' in cli, f"the CLI page lacks a section for flexbase {command}"
 
 
-def test_docs_examples_run(tmp_path):
-    status = _build("doctest", tmp_path)
+def test_docs_examples_run(tmp_path, doctrees):
+    status = _build("doctest", tmp_path, doctrees)
     report = (tmp_path / "output.txt").read_text()
     assert status == 0, report
     in_pages = sum(line.lstrip().startswith(">>>") for p in DOCS.rglob("*.rst") for line in p.read_text().splitlines())
