@@ -58,16 +58,14 @@ def test_keyword_constructor_equals_the_scenarios():
 
 
 def test_own_gains_are_set_by_name_and_checked():
+    """A law's own gain (rho of pinv-bvs-sd-replan, the controller test_reset_restarts_the_reference compiles)."""
     scenario = flexbase.load_scenario("paper-fast")
     kw = dict(q0=scenario.q0, displacement=scenario.displacement, duration=scenario.duration)
     state = (0.5, np.array([1e-3]), scenario.q0, np.array([0.05]), np.array([0.1, -0.1, 0.2]))
-    default = flexbase.Controller(scenario.robot, "pinv-bvs", **kw).step(*state)
-    assert np.array_equal(
-        default, flexbase.Controller(scenario.robot, "pinv-bvs", gains={"rho": 0.2}, **kw).step(*state)
-    )
-    assert not np.allclose(
-        default, flexbase.Controller(scenario.robot, "pinv-bvs", gains={"rho": 2.0}, **kw).step(*state)
-    )
+    law = "pinv-bvs-sd-replan"
+    default = flexbase.Controller(scenario.robot, law, **kw).step(*state)
+    assert np.array_equal(default, flexbase.Controller(scenario.robot, law, gains={"rho": 0.2}, **kw).step(*state))
+    assert not np.allclose(default, flexbase.Controller(scenario.robot, law, gains={"rho": 2.0}, **kw).step(*state))
     with pytest.raises(
         FlexbaseError,
         match=r"gains\.rho: unknown key; allowed: kp, kv, g_b, b_b_threshold \(the gains of controller 'pinv'\)",

@@ -79,10 +79,11 @@ def test_pose_displacement_takes_3_or_6_values(tmp_path):
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """The turn with pinv-vs on both plants, and the line holding the start orientation with plain pinv."""
+    """The turn with pinv-vs on both plants, and the line holding the start orientation (pinv-vs: the controller the
+    other runs compiled)."""
     folder = tmp_path_factory.mktemp("pose")
     cases = {"pinv-vs-pinocchio": ("pinv-vs", TURN, "pinocchio"), "pinv-vs-mujoco": ("pinv-vs", TURN, "mujoco"),
-             "pinv-held-pinocchio": ("pinv", TURN[:3], "pinocchio")}
+             "held-pinocchio": ("pinv-vs", TURN[:3], "pinocchio")}
     out = {}
     for label, (controller, displacement, plant) in cases.items():
         scenario = _scenario(folder, controller, displacement, label)
@@ -107,7 +108,7 @@ def _mujoco_poses(robot, df):
     return pos, rot
 
 
-@pytest.mark.parametrize("label", ["pinv-vs-pinocchio", "pinv-vs-mujoco", "pinv-held-pinocchio"])
+@pytest.mark.parametrize("label", ["pinv-vs-pinocchio", "pinv-vs-mujoco", "held-pinocchio"])
 def test_pose_task_tracks_a_line_with_a_turn(runs, label):
     """Sub-millimetre position error and under 1 mrad orientation error all along the path, on both plants."""
     robot, results = runs
