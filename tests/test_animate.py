@@ -10,7 +10,7 @@ from PIL import Image
 from flexbase import cli
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.results.animate import animate
+from flexbase.results.animate import sample_indices
 from flexbase.results.io import write_run
 
 
@@ -35,25 +35,23 @@ def _frames(path):
     return count, frames
 
 
-def test_gif_has_one_frame_per_step_and_is_drawn(run_dir, tmp_path):
-    out, written = animate(run_dir, tmp_path / "run.gif", fps=10.0)
-    count, (first, last) = _frames(out)
-    assert written == count == 13  # 1.2 s of simulated time at 10 frames/s, both ends included
-    for frame in (first, last):
-        colours = np.unique(frame.reshape(-1, 3), axis=0)
-        assert len(colours) > 8  # arm, base, path and axes, not a blank canvas
-        assert (frame.std(axis=2) > 30).mean() > 0.002  # coloured (arm, base) pixels, not only grey
-    assert np.abs(first.astype(int) - last).sum() > 0  # the arm moved
-
-
-def test_cli_writes_default_gif_and_still(run_dir, capsys):
+def test_cli_gif_has_one_frame_per_step_is_drawn_and_a_still(run_dir, capsys):
+    """One GIF per run (drawing it is the slow part): the CLI's default file at the default 15 frames/s."""
     assert cli.main(["animate", str(run_dir)]) == 0
-    assert (run_dir / "animation.gif").is_file()
     out, err = capsys.readouterr()
     frames = int(out.split("(")[1].split()[0])
     assert (
         err.strip().splitlines()[-1].startswith(f"animate animation.gif: {frames}/{frames} done")
     )  # progress on stderr
+    count, (first, last) = _frames(run_dir / "animation.gif")
+    assert frames == count == 19  # 1.2 s of simulated time at 15 frames/s, both ends included
+    t = np.linspace(0.0, 1.2, 1201)  # the run's samples at 1 kHz
+    assert len(sample_indices(t, 10.0)) == 13 and len(sample_indices(t, 15.0, max_frames=5)) == 5
+    for frame in (first, last):
+        colours = np.unique(frame.reshape(-1, 3), axis=0)
+        assert len(colours) > 8  # arm, base, path and axes, not a blank canvas
+        assert (frame.std(axis=2) > 30).mean() > 0.002  # coloured (arm, base) pixels, not only grey
+    assert np.abs(first.astype(int) - last).sum() > 0  # the arm moved
     assert cli.main(["animate", str(run_dir), "--at", "0.5"]) == 0
     with Image.open(run_dir / "still-0.5s.png") as im:
         assert np.asarray(im.convert("L")).std() > 5
