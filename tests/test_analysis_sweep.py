@@ -241,19 +241,22 @@ def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
     )
 
 
-@pytest.mark.parametrize("content", [b"[]", b"\xff\xfe not utf-8", b'{"case_id": "x", "source": "y"}', b"{half"])
-def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path, content):
+def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path):
+    """Four kinds of unreadable file, one in each of four case files, all found and run again by one sweep."""
     spec, _, frame = reference
     out = tmp_path / "out"
-    first = _copy_cases(reference, out)[0]
-    (out / "cases" / f"{first}.json").write_bytes(content)
+    contents = [b"[]", b"\xff\xfe not utf-8", b'{"case_id": "x", "source": "y"}', b"{half"]
+    spoiled = _copy_cases(reference, out)[: len(contents)]
+    for case_id, content in zip(spoiled, contents):
+        (out / "cases" / f"{case_id}.json").write_bytes(content)
     summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)
     assert (
-        summary["rerun_unreadable"] == 1
-        and summary["run_now"] == 1
-        and summary["skipped_already_stored"] == len(frame) - 1
+        summary["rerun_unreadable"] == len(contents)
+        and summary["run_now"] == len(contents)
+        and summary["skipped_already_stored"] == len(frame) - len(contents)
     )
-    assert json.loads((out / "cases" / f"{first}.json").read_text())["summary"]["completed"] is True
+    for case_id in spoiled:
+        assert json.loads((out / "cases" / f"{case_id}.json").read_text())["summary"]["completed"] is True
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
 
 
@@ -262,11 +265,11 @@ def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
     _two_sweeps_into_one_folder(tmp_path, workers=1)
 
 
-def _two_sweeps_into_one_folder(tmp_path, duration=60.0, **where):
+def _two_sweeps_into_one_folder(tmp_path, duration=20.0, **where):
     """Run two sweeps into one folder at once (``where``: workers or scheduler); every case is stored once.
 
-    ``duration`` [s]: long enough for the sweeps to overlap (60 s: ~1 s per case, longer than starting a local
-    worker process)."""
+    ``duration`` [s]: long enough for the sweeps to overlap (20 s: 6 cases of a few tenths of a second each per
+    worker, longer than the spread of the local workers' start-up)."""
     spec = _write(tmp_path, TINY.replace("durations = [1.0]", f"durations = [{duration}]"))
     out = tmp_path / "out"
     sweep = load_sweep(spec)
