@@ -337,20 +337,6 @@ def test_dask_local_cluster_gives_the_local_table(reference, cluster, tmp_path):
     assert got["shares"] == summary["shares"]
 
 
-def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(tmp_path, monkeypatch):
-    """The Dask path shares too: each submitting process holds the locks of the cases its futures run.  The
-    cluster's worker is a thread of this process, so the simulations themselves are counted."""
-    from distributed import LocalCluster
-
-    from flexbase.analysis import sweep as sweeps
-
-    simulated, simulate_case = [], sweeps._simulated
-    monkeypatch.setattr(sweeps, "_simulated", lambda case: simulated.append(case["case_id"]) or simulate_case(case))
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        cases = _two_sweeps_into_one_folder(tmp_path, 10.0, scheduler=cluster.scheduler_address)  # no process start
-    assert len(simulated) == len(set(simulated)) == cases
-
-
 def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, cluster, tmp_path):
     from distributed import Client
 

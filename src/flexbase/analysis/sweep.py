@@ -113,8 +113,6 @@ COORDINATE_COLUMNS = ("x0", "y0", "z0", "dx", "dy", "dz")
 MAX_Z_SLICES = 5
 #: Marker area of an explicit start point in the maps [pt^2] (grid points are drawn as cells instead).
 POINT_MARKER_SIZE = 36.0
-#: Most case locks a sweep on Dask holds at once (an open file each): its cases are submitted in batches of this many.
-DASK_LOCKS = 500
 #: Summary keys written as JSON text in the table (lists and objects; Parquet cannot store an empty object).
 LIST_METRICS = ("singularity_crossings_s", "vs_off_intervals_s", "base_equilibrium", "locked_joints")
 
@@ -463,31 +461,20 @@ def run_case(case: dict) -> dict:
         return record
 
 
-def _lock(folder: Path, case_id: str, wait: bool) -> int | None:
-    """Take ``folder/<case_id>.lock`` (flock): the open file holding it (close it to release), or None if another
-    process holds it (``wait=False``)."""
-    fd = os.open(folder / f"{case_id}.lock", os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
-    except BlockingIOError:
-        os.close(fd)
-        return None
-    except BaseException:
-        os.close(fd)
-        raise
-    return fd
-
-
 @contextmanager
 def _case_lock(folder: Path, case_id: str, wait: bool):
-    """Hold ``folder/<case_id>.lock`` while the block runs; yields False if another process holds it
+    """Hold ``folder/<case_id>.lock`` (flock) while the block runs; yields False if another process holds it
     (``wait=False``)."""
-    fd = _lock(folder, case_id, wait)
+    fd = os.open(folder / f"{case_id}.lock", os.O_RDWR | os.O_CREAT, 0o644)
     try:
-        yield fd is not None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+            mine = True
+        except BlockingIOError:
+            mine = False
+        yield mine
     finally:
-        if fd is not None:
-            os.close(fd)
+        os.close(fd)
 
 
 def _store(folder: Path, record: dict) -> None:
@@ -752,69 +739,42 @@ def run_sweep(sweep: Sweep, out, workers: int | None = None, scheduler: str | No
     run_now, by_another = len(todo), 0
     here = source_hash()
     bar = Progress(f"sweep {sweep.name}", len(todo)) if progress and todo else None
-    finished = set()
-
-    def take(case_id, record):
-        nonlocal by_another
-        by_another += int(record.pop("by_another", False))
-        records[case_id] = record
-        finished.add(case_id)
-        if bar:
-            bar.update(record["error"] is not None)
-
-    held = {}  # cases another process holds: waited for once nothing else is left
-    while todo or held:
-        if not todo:
-            for case_id, case in held.items():  # wait for the other process, then take its record
+    while todo:
+        local = None if scheduler else str(folder)
+        held = {}
+        for case_id, record, lost in run_tasks(
+            run_case, {k: {**c, "folder": local} for k, c in todo.items()}, workers, scheduler
+        ):
+            if lost is not None:
+                record = {"case_id": case_id, "summary": None, "error": lost, "source": here}
+            elif record.get("held"):
+                held[case_id] = todo[case_id]
+                continue
+            elif record["source"] != here:
+                record = {"case_id": case_id, "summary": None, "source": here,
+                          "error": f"the worker ran flexbase source {record['source']}, this machine has {here}"}
+            if local is None or lost is not None:  # a Dask result, or a local worker that died before storing
                 with _case_lock(folder, case_id, wait=True):
-                    kind, record = read_record(folder, case_id)
-                if kind == "stored" and record["error"] is None:
-                    take(case_id, {**record, "by_another": True})
-                else:  # that process failed or died: run it here
-                    todo[case_id] = case
-            held = {}
-            continue
-        locks = {}
-        try:
-            if scheduler:  # a Dask worker may not see the folder: this process holds the case locks instead
-                for case_id in list(todo)[:DASK_LOCKS]:
-                    fd = _lock(folder, case_id, wait=False)
-                    if fd is None:
-                        held[case_id] = todo[case_id]
-                        continue
                     kind, stored = read_record(folder, case_id)
                     if kind == "stored" and stored["error"] is None:  # another process did it meanwhile
-                        os.close(fd)
-                        take(case_id, {**stored, "by_another": True})
+                        record = {**stored, "by_another": True}
                     else:
-                        locks[case_id] = fd
-                tasks = {k: {**todo[k], "folder": None} for k in locks}
-            else:  # each local worker takes its case's lock (run_case)
-                tasks = {k: {**c, "folder": str(folder)} for k, c in todo.items()}
-            for case_id, record, lost in run_tasks(run_case, tasks, workers, scheduler):
-                if lost is not None:
-                    record = {"case_id": case_id, "summary": None, "error": lost, "source": here}
-                elif record.get("held"):
-                    held[case_id] = todo[case_id]
-                    continue
-                elif record["source"] != here:
-                    record = {"case_id": case_id, "summary": None, "source": here,
-                              "error": f"the worker ran flexbase source {record['source']}, this machine has {here}"}
-                if case_id in locks:  # a Dask result: stored under the lock this process holds
-                    _store(folder, record)
-                    os.close(locks.pop(case_id))
-                elif lost is not None:  # a local worker that died before storing
-                    with _case_lock(folder, case_id, wait=True):
-                        kind, stored = read_record(folder, case_id)
-                        if kind == "stored" and stored["error"] is None:  # another process did it meanwhile
-                            record = {**stored, "by_another": True}
-                        else:
-                            _store(folder, record)
-                take(case_id, record)
-        finally:
-            for fd in locks.values():
-                os.close(fd)
-        todo = {k: c for k, c in todo.items() if k not in finished and k not in held}  # Dask: the next batch
+                        _store(folder, record)
+            by_another += int(record.pop("by_another", False))
+            records[case_id] = record
+            if bar:
+                bar.update(record["error"] is not None)
+        todo = {}
+        for case_id, case in held.items():  # another process runs them: wait for it, then take its record
+            with _case_lock(folder, case_id, wait=True):
+                kind, record = read_record(folder, case_id)
+            if kind == "stored" and record["error"] is None:
+                records[case_id] = record
+                by_another += 1
+                if bar:
+                    bar.update(False)
+            else:  # that process failed or died: run it here
+                todo[case_id] = case
     frame = table(cases, records, sweep.criteria)
     for name, write in (("table.parquet", frame.to_parquet), ("table.csv", frame.to_csv)):
         with atomic(root / name) as tmp:
