@@ -47,12 +47,10 @@ Every finished case is stored at once as ``OUT/cases/<case_id>.json``
 into the same folder skips what is done, and a case is never stored twice);
 a case that raised is stored with its error and run again next time, and so
 is a case whose file cannot be read (not UTF-8 JSON, not a record: counted
-in ``rerun_unreadable``).  A case runs under its lock
-``OUT/cases/<case_id>.lock`` (flock), taken by the local worker that runs
-it or, on Dask, by the submitting process while the case's future runs (at
-most :data:`DASK_LOCKS` at once): two sweeps into one folder at once share
-the work, each skipping the cases the other holds and taking their stored
-records at the end (``run_by_another_process``).  Each
+in ``rerun_unreadable``).  A local worker runs a case under its lock
+``OUT/cases/<case_id>.lock`` (flock): two sweeps into one folder at once
+share the work, each skipping the cases the other holds and taking their
+stored records at the end (``run_by_another_process``).  Each
 record holds ``source``, the :func:`flexbase._jit.source_hash` of the code
 that ran it: a case stored by other code (flexbase edited or upgraded since)
 counts as not done and is run again, so one table never mixes versions; a
