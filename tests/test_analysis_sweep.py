@@ -104,6 +104,35 @@ def test_points_outside_the_workspace_are_excluded_from_the_shares():
     assert {(c["x0"], c["y0"]) for c in cases.values()} == {tuple(q) for q in p[expected]}
 
 
+@pytest.mark.parametrize("points", [[[0.7, 0.3], [0.5, 0.3]], [[0.7, 0.3], [0.6, 0.25], [0.55, 0.35], [0.75, 0.45]]])
+def test_explicit_start_points_are_drawn_as_markers_of_one_size(tmp_path, monkeypatch, points):
+    """Explicit points (not a grid) are markers of one size, whatever their spacing and count, and do not overlap."""
+    import matplotlib.pyplot as plt
+
+    from flexbase.analysis import sweep as sweeps
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep the figures _map_figures draws
+    edit = ("x = [0.55, 0.75, 3]\ny = [0.25, 0.35, 2]", f"points = {points}")
+    sweep = load_sweep(_write(tmp_path, TINY.replace(*edit)))
+    inside = reachable(sweep)
+    cases = plan(sweep, inside)  # drawn from made-up records: the figures need no simulation
+    records = {k: {"case_id": k, "error": None, "source": "", "summary": {
+        "completed": True, "peak_base_deflection_m": 0.01 * (j + 1), "max_tip_error_m": 1e-4,
+        "residual_base_deflection_m": 1e-4}} for j, k in enumerate(cases)}
+    frame = sweeps.table(cases, records, sweep.criteria)
+    sweeps._map_figures(sweep, frame, inside, sweeps.shares(sweep, frame, inside), tmp_path)
+    assert len(figures) == 2 and (tmp_path / "success.png").exists() and (tmp_path / "peak_deflection.png").exists()
+    for fig in figures:
+        fig.canvas.draw()
+        for ax in [a for a in fig.axes if a.get_xlabel() == "start x [m]"]:  # the panels, not the colour bar
+            drawn = [c for c in ax.collections if len(c.get_offsets())]
+            assert drawn and all(np.all(c.get_sizes() == sweeps.POINT_MARKER_SIZE) for c in drawn)
+            pixels = ax.transData.transform(np.asarray(points))
+            gaps = np.linalg.norm(pixels[:, None] - pixels[None], axis=-1)[np.triu_indices(len(points), 1)]
+            assert np.sqrt(sweeps.POINT_MARKER_SIZE) * fig.dpi / 72 < gaps.min()  # marker diameter [px] < spacing
+
+
 def test_case_ids_are_stable_and_unique(reference):
     spec, summary, frame = reference
     sweep = load_sweep(spec)
@@ -212,32 +241,41 @@ def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
     )
 
 
-@pytest.mark.parametrize("content", [b"[]", b"\xff\xfe not utf-8", b'{"case_id": "x", "source": "y"}', b"{half"])
-def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path, content):
+def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path):
+    """Four kinds of unreadable file, one in each of four case files, all found and run again by one sweep."""
     spec, _, frame = reference
     out = tmp_path / "out"
-    first = _copy_cases(reference, out)[0]
-    (out / "cases" / f"{first}.json").write_bytes(content)
+    contents = [b"[]", b"\xff\xfe not utf-8", b'{"case_id": "x", "source": "y"}', b"{half"]
+    spoiled = _copy_cases(reference, out)[: len(contents)]
+    for case_id, content in zip(spoiled, contents):
+        (out / "cases" / f"{case_id}.json").write_bytes(content)
     summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)
     assert (
-        summary["rerun_unreadable"] == 1
-        and summary["run_now"] == 1
-        and summary["skipped_already_stored"] == len(frame) - 1
+        summary["rerun_unreadable"] == len(contents)
+        and summary["run_now"] == len(contents)
+        and summary["skipped_already_stored"] == len(frame) - len(contents)
     )
-    assert json.loads((out / "cases" / f"{first}.json").read_text())["summary"]["completed"] is True
+    for case_id in spoiled:
+        assert json.loads((out / "cases" / f"{case_id}.json").read_text())["summary"]["completed"] is True
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
 
 
 def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
     """Two sweeps started together into one folder (threads of this process: flock locks conflict between them too)."""
-    spec = _write(
-        tmp_path, TINY.replace("durations = [1.0]", "durations = [60.0]")
-    )  # ~1 s per case: the sweeps overlap
+    _two_sweeps_into_one_folder(tmp_path, workers=1)
+
+
+def _two_sweeps_into_one_folder(tmp_path, duration=20.0, **where):
+    """Run two sweeps into one folder at once (``where``: workers or scheduler); every case is stored once.
+
+    ``duration`` [s]: long enough for the sweeps to overlap (20 s: 6 cases of a few tenths of a second each per
+    worker, longer than the spread of the local workers' start-up)."""
+    spec = _write(tmp_path, TINY.replace("durations = [1.0]", f"durations = [{duration}]"))
     out = tmp_path / "out"
     sweep = load_sweep(spec)
     results = [{}, {}]
     threads = [
-        threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, workers=1, progress=False, plots=False)))
+        threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, **where, progress=False, plots=False)))
         for r in results
     ]
     for t in threads:
@@ -249,8 +287,10 @@ def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
     assert a["run_now"] + b["run_now"] == cases  # every case simulated once, by one of them
     for r in results:
         assert r["run_now"] + r["run_by_another_process"] + r["skipped_already_stored"] == cases and r["errors"] == 0
+    assert a["skipped_already_stored"] == b["skipped_already_stored"] == 0  # they overlapped
     assert a["shares"] == b["shares"]
     assert len(list((out / "cases").glob("*.json"))) == cases
+    return cases
 
 
 def test_zero_workers_is_refused_before_any_folder_exists(tmp_path, capsys):
