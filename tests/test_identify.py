@@ -247,3 +247,62 @@ def test_identified_urdf_robot_file_round_trips(runs, tmp_path):
     again = load_robot(str(path))
     assert np.allclose(again.K_b, r.stiffness) and np.allclose(again.D_b, r.damping)
     assert again.urdf == robot.urdf and np.allclose(again.gravity, robot.gravity) and again.n == robot.n
+
+
+@pytest.fixture(scope="module")
+def panda_fast():
+    """panda-mount (gravity on) released from a deflection while the arm runs its line fast (0.6 s): the arm's
+    accelerations, the one known mass, show the platform's."""
+    scenario = load_scenario("panda-mount-line").replace(
+        controller="pinv", duration=0.6, settle=2.0, xi0=[0.002, -0.002, -0.03, -0.002]
+    )
+    result = simulate(scenario)
+    assert result.completed, result.message
+    return scenario.robot, result
+
+
+def test_platform_mass_and_inertia_recovered(panda_fast, tmp_path, capsys):
+    """The model's platform 30 % light and its inertia 30 % small: --platform recovers the plant's 12 kg and
+    I_yy = 0.3 kg m^2 (the tilt axis ry) within 1 % / 3 % and 3 standard errors; the others are not seen."""
+    robot, result = panda_fast
+    mount = robot.mount
+    wrong = replace(robot, mount=replace(mount, mass=0.7 * mount.mass, inertia=0.7 * mount.inertia))
+    for seed in range(3):
+        r = identify(log_from_columns(noisy_log(result, seed), robot), wrong, platform=True).platform
+        assert abs(r["platform_mass"] - mount.mass) < min(0.01 * mount.mass, 3 * r["platform_mass_std"]), (seed, r)
+        I, I_std = r["platform_inertia"][1][1], r["platform_inertia_std"][1][1]
+        assert abs(I - mount.inertia[1, 1]) < min(0.03 * mount.inertia[1, 1], 3 * I_std), (seed, I, I_std)
+        assert r["platform_not_seen"] == ["platform_inertia[1][1]", "platform_inertia[1][2]", "platform_inertia[1][3]",
+                                          "platform_inertia[2][3]", "platform_inertia[3][3]"]
+    # the CLI: --json keys and the written robot TOML carries the identified platform
+    log, model_file, out = tmp_path / "log.csv", tmp_path / "light.toml", tmp_path / "identified.toml"
+    _write(log, noisy_log(result, 0))
+    shipped = Path(__file__).parents[1] / "src" / "flexbase" / "data" / "robots" / "panda-mount.toml"
+    model_file.write_text(shipped.read_text().replace("mass = 12.0", "mass = 8.4"))
+    capsys.readouterr()
+    assert main(["identify", str(log), "--robot", str(model_file), "--platform", "--json", "--out", str(out)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert {"platform_mass", "platform_mass_std", "platform_inertia", "platform_inertia_std",
+            "platform_not_seen"} <= set(data)
+    again = load_robot(str(out))
+    assert again.mount.mass == pytest.approx(data["platform_mass"]) and abs(again.mount.mass - 12.0) < 0.12
+    assert again.mount.inertia[1, 1] == pytest.approx(data["platform_inertia"][1][1])
+    assert again.mount.inertia[0, 0] == mount.inertia[0, 0]  # not seen: the model's value kept
+
+
+def test_platform_unseen_combination_named(tmp_path, capsys):
+    """xarm7-mount (x, y, rx, ry): the platform's I_zz enters the base rows only through products of the tilt
+    rates, which this log does not excite: refused by name with the condition number; --platform needs a
+    [mount]."""
+    scenario = load_scenario("xarm7-mount-line").replace(controller="pinv", settle=1.0,
+                                                         xi0=[0.005, -0.005, 0.005, -0.005])
+    result = simulate(scenario)
+    log = tmp_path / "xarm.csv"
+    _write(log, noisy_log(result, 0))
+    assert main(["identify", str(log), "--robot", "xarm7-mount", "--platform"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not enough excitation" in err and "platform_inertia[3][3]" in err and "condition number" in err
+    assert len(err.splitlines()) == 1
+    _write(log, still_log(load_robot("paper-3r")))
+    assert main(["identify", str(log), "--robot", "paper-3r", "--platform"]) == 2
+    assert "--platform" in capsys.readouterr().err

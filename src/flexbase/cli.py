@@ -226,9 +226,11 @@ def _identify(args) -> int:
             raise FlexbaseError(
                 "--diagonal: --free-decay fits each base direction alone (diagonal) already; give one of the two"
             )
+        if args.platform:
+            raise FlexbaseError("--platform: --free-decay takes the platform from the model; give one of the two")
         result = free_decay(log, robot)
     else:
-        result = identify(log, robot, diagonal=args.diagonal, width_s=args.width)
+        result = identify(log, robot, diagonal=args.diagonal, width_s=args.width, platform=args.platform)
     written = write_identified(robot, result, args.out) if args.out else None
     print(json.dumps(result.as_json()) if args.json else report(result, robot))
     if written and not args.json:
@@ -434,6 +436,8 @@ def parser() -> argparse.ArgumentParser:
     idf.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     idf.add_argument("--out", metavar="FILE.toml", help="write the robot TOML with the identified K_b, D_b")
     idf.add_argument("--diagonal", action="store_true", help="fit diagonal K_b, D_b only")
+    idf.add_argument("--platform", action="store_true",
+                     help="also fit the [mount] platform's mass and inertia that the base rows see")
     idf.add_argument(
         "--free-decay",
         action="store_true",
@@ -443,7 +447,7 @@ def parser() -> argparse.ArgumentParser:
         "--width",
         type=float,
         metavar="S",
-        help="standard deviation of the Gaussian smoothing kernel [s] (default 0.01)",
+        help="standard deviation of the Gaussian smoothing kernel [s] (default 0.01; 0.005 with --platform)",
     )
     idf.set_defaults(func=_identify)
     ben = sub.add_parser(

@@ -10,7 +10,27 @@ Coriolis terms and gravity of the robot model) as the left-hand side ``y``,
 every sample gives k equations ``K_b xi + D_b vb = y``, solved for the
 entries of K_b and D_b by linear least squares (full symmetric: one parameter
 per upper-triangle entry; ``diagonal``: the k diagonal ones).  The mount's
-mass and inertia are those of the robot model (not identified).
+mass and inertia are those of the robot model unless ``platform`` is asked.
+
+**Platform** (``platform``, a ``[mount]`` robot).  The base rows are linear in
+the dynamic parameters of the platform (the body of the last mount joint):
+``y = K_b xi + D_b vb + Y_p dpi`` with ``Y_p`` the base rows of Pinocchio's
+joint torque regressor (``computeJointTorqueRegressor``) over the platform
+body's parameters and ``dpi`` their difference from the model's.  The
+parameters are the mount's own (SPEC section 7: centre of mass at the platform
+origin): the mass and the six entries of the inertia about the origin
+(:data:`PLATFORM_PARAMS`).  Those whose regressor over the base rows is
+identically zero (seen at a generic state: a mass the axes do not move, an
+inertia about an axis the mount does not turn about) are left out and listed
+as not seen; the others are fitted with K_b and D_b and go through the same
+noise compensation, standard errors and excitation checks.  The platform's
+regressor depends on the base signals (xi, vb, ab), so its noise terms use
+its derivatives with respect to them (central differences).  What the
+smoothing itself does to the nonlinear terms (the equation of smoothed
+signals is not the smoothed equation) is not in the standard errors: it is
+O(width^2), hence the smaller default kernel :data:`PLATFORM_WIDTH_S`.  The
+platform mass is seen through the arm, the one known mass: a log where the
+arm accelerates well (a fast path) determines it best.
 
 Signals.  Every measured column is smoothed by one Gaussian kernel (standard
 deviation :data:`WIDTH_S`), and the derivatives (vb, when not logged, and ab
@@ -74,6 +94,8 @@ from ..robots.model import PRESETS, Robot
 
 #: Standard deviation of the Gaussian smoothing kernel [s] and where it is cut [kernel widths].
 WIDTH_S = 0.01
+#: The kernel's default with ``platform`` [s]: the smoothing's own error (module docstring) is O(width^2).
+PLATFORM_WIDTH_S = 0.005
 KERNEL_CUT = 8.0
 #: Savitzky-Golay window [samples] and polynomial order of the noise estimate.
 NOISE_WINDOW = 15
@@ -89,6 +111,13 @@ MEASURED = {"xi": ("k", True), "vb": ("k", False), "ab": ("k", False), "q": ("n"
 IGNORED = re.compile(
     r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$"
 )
+#: The platform's inertial parameters (``--platform``), the mount's model of it (SPEC section 7: its centre of mass at
+#: its origin): name -> index in Pinocchio's dynamic parameters of a body, ``[m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy,
+#: I_xz, I_yz, I_zz]`` (inertia about the body origin, in its frame).
+PLATFORM_PARAMS = {("platform_mass", 0, 0): 0, ("platform_inertia", 0, 0): 4, ("platform_inertia", 0, 1): 5,
+                   ("platform_inertia", 1, 1): 6, ("platform_inertia", 0, 2): 7, ("platform_inertia", 1, 2): 8,
+                   ("platform_inertia", 2, 2): 9}
+PLATFORM_KINDS = ("platform_mass", "platform_inertia")
 #: Largest joint-angle range [rad] over a free-decay log ("the arm held still").
 HELD_RANGE_RAD = 1e-3
 
@@ -276,13 +305,14 @@ def _parameters(k: int, diagonal: bool) -> list[tuple[str, int, int]]:
 
 def _label(param) -> str:
     kind, i, j = param
-    return f"{kind}[{i + 1}][{j + 1}]"
+    return kind if kind == "platform_mass" else f"{kind}[{i + 1}][{j + 1}]"
 
 
 def _matrices(theta: np.ndarray, params, k: int) -> tuple[np.ndarray, np.ndarray]:
     out = {"stiffness": np.zeros((k, k)), "damping": np.zeros((k, k))}
     for value, (kind, i, j) in zip(theta, params):
-        out[kind][i, j] = out[kind][j, i] = value
+        if kind in out:
+            out[kind][i, j] = out[kind][j, i] = value
     return out["stiffness"], out["damping"]
 
 
@@ -307,6 +337,9 @@ class Identification:
     width_s : float
         Standard deviation of the Gaussian kernel [s]; ``window`` its cut length [samples]; ``dt`` the sample
         interval [s]; ``rows`` the samples fitted.
+    platform : dict or None
+        With ``--platform``: ``platform_mass`` [kg], ``platform_inertia`` (3 x 3 about the platform origin [kg m^2],
+        None where not seen), their ``*_std`` and ``platform_not_seen`` (names); see :func:`_platform_result`.
     """
 
     stiffness: np.ndarray
@@ -323,15 +356,17 @@ class Identification:
     rows: int
     diagonal: bool
     source: str = "log"
+    platform: dict | None = None
 
     def as_json(self) -> dict:
-        """The ``--json`` object (SPEC section 7)."""
+        """The ``--json`` object (SPEC section 7), with the ``platform`` keys when the platform was fitted."""
         return {"stiffness": self.stiffness.tolist(), "damping": self.damping.tolist(),
                 "stiffness_std": self.stiffness_std.tolist(), "damping_std": self.damping_std.tolist(),
-                "residual_rms": self.residual_rms, "condition_number": self.condition_number}
+                "residual_rms": self.residual_rms, "condition_number": self.condition_number, **(self.platform or {})}
 
 
-def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: float | None = None) -> Identification:
+def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: float | None = None,
+             platform: bool = False) -> Identification:
     """Fit K_b and D_b to the base rows of eq. (1) over ``log`` (module docstring).
 
     Parameters
@@ -342,19 +377,23 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     diagonal : bool
         Fit diagonal K_b and D_b only.
     width_s : float, optional
-        Standard deviation of the Gaussian kernel [s] (default :data:`WIDTH_S`).
+        Standard deviation of the Gaussian kernel [s] (default :data:`WIDTH_S`, :data:`PLATFORM_WIDTH_S` with
+        ``platform``).
+    platform : bool
+        Also fit the platform's mass and inertia that the base rows see (a ``[mount]`` robot; module docstring).
 
     Raises
     ------
     FlexbaseError
-        When the log does not excite some parameter combination enough to determine it.
+        When the log does not excite some parameter combination enough to determine it, or ``platform`` is asked of
+        a robot without a ``[mount]``.
     """
     import pinocchio as pin
 
     from ..dynamics.pinocchio import build_pinocchio
 
     k, n, N = robot.k, robot.n, log.t.size
-    width_s = WIDTH_S if width_s is None else width_s
+    width_s = (PLATFORM_WIDTH_S if platform else WIDTH_S) if width_s is None else width_s
     if not width_s > 0:
         raise FlexbaseError(f"--width: must be > 0 s, got {width_s}")
     filt = _Filter(log.dt, N, width_s)
@@ -367,19 +406,15 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     sig = {s: filt.apply(raw[c], d) for c, ds in uses.items() for d, s in ds}
     T = N - 2 * filt.h
     pm = build_pinocchio(robot)
-    y = np.empty((T, k))
-    dq_, dv_, M_ = np.empty((T, k, k + n)), np.empty((T, k, k + n)), np.empty((T, k, k + n))
-    for t in range(T):
-        x = np.concatenate([sig["xi"][t], sig["q"][t]])
-        v = np.concatenate([sig["vb"][t], sig["dq"][t]])
-        a = np.concatenate([sig["ab"][t], sig["ddq"][t]])
-        y[t] = -pin.rnea(pm.model, pm.data, x, v, a)[:k]
-        dtq, dtv, M = pin.computeRNEADerivatives(pm.model, pm.data, x, v, a)
-        dq_[t], dv_[t], M_[t] = dtq[:k], dtv[:k], M[:k]
-    params = _parameters(k, diagonal)
+    seen = _platform_seen(pm, robot) if platform else {}
+    y, Y, dq_, dv_, M_ = _base_terms(pm, sig, k, [10 * (seen.platform_joint - 1) + c for c in seen.values()])
+    params = _parameters(k, diagonal) + list(seen)
     p = len(params)
     A = np.zeros((T, k, p))
     for col, (kind, i, j) in enumerate(params):
+        if kind in PLATFORM_KINDS:
+            A[:, :, col] = Y[:, :, col - p + len(seen)]
+            continue
         z = sig["xi"] if kind == "stiffness" else sig["vb"]
         A[:, i, col] += z[:, j]
         if i != j:
@@ -397,17 +432,26 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     sigma = {c: filt.noise_std(raw[c]) for c in uses}
     # noise on the regressor: its expected Gram E[dA^T dA] and its correlation with the noise of y, E[dA^T dy]
     vb_from = ("vb", 0) if "vb" in uses else ("xi", 1)
-    source = {}  # (column, row) -> (raw column, its index, derivative) of the regressor entry
+    # the regressor's entries that carry noise: (column, row, raw column, its index, derivative, d entry / d signal)
+    entries = []
     for col, (kind, i, j) in enumerate(params):
-        c, dz = ("xi", 0) if kind == "stiffness" else vb_from
-        for row, other in {(i, j), (j, i)}:
-            source[col, row] = (c, other, dz)
+        if kind not in PLATFORM_KINDS:
+            c, dz = ("xi", 0) if kind == "stiffness" else vb_from
+            entries += [(col, row, c, other, dz, np.ones(T)) for row, other in {(i, j), (j, i)}]
+    if seen:
+        dY = _regressor_sensitivities(pm, sig, k, [10 * (seen.platform_joint - 1) + c for c in seen.values()])
+        for s, (c, dz) in {"xi": ("xi", 0), "vb": vb_from, "ab": ("xi", 2)}.items():
+            for pc, row, other in np.ndindex(len(seen), k, k):
+                g = dY[s][:, row, pc, other]
+                if np.any(g):
+                    entries.append((p - len(seen) + pc, row, c, other, dz, g))
     E_AA, E_Ay = np.zeros((p, p)), np.zeros(p)
-    for (col, row), (c, other, dz) in source.items():
-        E_Ay[col] += sigma[c][other] ** 2 * sum(filt.gram[dz, d] * dy[s][:, row, other].sum() for d, s in uses[c])
-        for (col2, row2), (c2, l2, dz2) in source.items():
+    for col, row, c, other, dz, g in entries:
+        var = sigma[c][other] ** 2
+        E_Ay[col] += var * sum(filt.gram[dz, d] * (g @ dy[s][:, row, other]) for d, s in uses[c])
+        for col2, row2, c2, l2, dz2, g2 in entries:
             if row2 == row and (c2, l2) == (c, other):
-                E_AA[col, col2] += T * sigma[c][other] ** 2 * filt.gram[dz, dz2]
+                E_AA[col, col2] += var * filt.gram[dz, dz2] * (g @ g2)
     gram = A2.T @ A2 - E_AA  # what the signal, not the noise, contributes
     scaled = gram / np.outer(norms, norms)
     vals, vecs = np.linalg.eigh(scaled)
@@ -421,6 +465,17 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     B = np.linalg.inv(gram)
     theta = B @ (A2.T @ y2 - E_Ay)
     K, D = _matrices(theta, params, k)
+    estimate = {param: value for param, value in zip(params, theta)}
+    if seen:  # the model with the identified platform: the sensitivities below are those of the true equation
+        dyn = pm.model.inertias[seen.platform_joint].toDynamicParameters()
+        for param, column in seen.items():  # the body also carries the links fixed to the platform
+            dyn[column] += estimate[param]
+            kind, i, j = param
+            estimate[param] += seen.model_mass if kind == "platform_mass" else seen.model_inertia[i, j]
+        pm.model.inertias[seen.platform_joint] = pin.Inertia.FromDynamicParameters(dyn)
+        _, _, dq_, dv_, M_ = _base_terms(pm, sig, k, [])
+        dy = {"xi": -dq_[:, :, :k], "q": -dq_[:, :, k:], "vb": -dv_[:, :, :k], "dq": -dv_[:, :, k:],
+              "ab": -M_[:, :, :k], "ddq": -M_[:, :, k:]}
     sens = {**{s: -v for s, v in dy.items()}, "xi": K - dy["xi"], "vb": D - dy["vb"]}  # of r = A theta - y
     resid = y - np.einsum("tip,p->ti", A, theta)
     info = np.zeros((p, p))
@@ -438,7 +493,7 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     cov = B @ info @ B * max(1.0, ratio)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     K_std, D_std = _matrices(std, params, k)
-    _check_identified(cov, params, K, D, condition)
+    _check_identified(cov, params, estimate, seen.model_inertia if seen else None, condition)
     return Identification(
         stiffness=K,
         damping=D,
@@ -454,6 +509,7 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
         rows=T,
         diagonal=diagonal,
         source=log.source,
+        platform=_platform_result(seen, estimate, std, params) if seen else None,
     )
 
 
@@ -466,29 +522,150 @@ def _combination(u: np.ndarray, params) -> str:
     return text.lstrip("+ ") + (" + ..." if np.sum(np.abs(u) > 0.05) > 4 else "")
 
 
-def _check_identified(cov, params, K, D, condition) -> None:
-    """Refuse (one line, naming the combination) what the log does not determine (module docstring)."""
-    diag = {"stiffness": np.diag(K), "damping": np.diag(D)}
-    for kind, values in diag.items():
-        for i, value in enumerate(values):
-            col = params.index((kind, i, i))
-            if value <= MAX_RELATIVE_STD ** -1 * math.sqrt(cov[col, col]):
-                raise FlexbaseError(
-                    f"LOG: not enough excitation: {kind}[{i + 1}][{i + 1}] = {value:.4g} +- "
-                    f"{math.sqrt(cov[col, col]):.3g} "
-                    f"is not determined by this log (base direction {i + 1} is not excited enough above the "
-                    "measurement noise; "
-                    f"condition number {condition:.3g}); nothing identified"
-                )
-    scale = np.array([math.sqrt(diag[kind][i] * diag[kind][j]) for kind, i, j in params])
+def _check_identified(cov, params, estimate, model_inertia, condition) -> None:
+    """Refuse (one line, naming the combination) what the log does not determine (module docstring).
+
+    ``estimate`` maps each parameter to its estimate; ``model_inertia`` (3, 3) is the model's platform inertia, the
+    scale of an inertia entry whose diagonal entries are not fitted.
+    """
+    for col, (kind, i, j) in enumerate(params):
+        std = math.sqrt(cov[col, col])
+        if i == j and estimate[kind, i, i] <= MAX_RELATIVE_STD**-1 * std:
+            what = (f"base direction {i + 1} is not excited enough" if kind in ("stiffness", "damping")
+                    else "the platform's motion does not show it")
+            raise FlexbaseError(
+                f"LOG: not enough excitation: {_label(params[col])} = {estimate[kind, i, i]:.4g} +- {std:.3g} "
+                f"is not determined by this log ({what} above the measurement noise; "
+                f"condition number {condition:.3g}); nothing identified"
+            )
+
+    def diagonal(kind, i):
+        if (kind, i, i) in estimate:
+            return estimate[kind, i, i]
+        return model_inertia[i, i]
+
+    scale = np.array([math.sqrt(diagonal(kind, i) * diagonal(kind, j)) for kind, i, j in params])
     rel = cov / np.outer(scale, scale)
     vals, vecs = np.linalg.eigh(rel)
     if math.sqrt(max(vals[-1], 0.0)) > MAX_RELATIVE_STD:
         raise FlexbaseError(
             f"LOG: not enough excitation: the combination {_combination(vecs[:, -1], params)} has a standard error of "
-            f"{100 * math.sqrt(vals[-1]):.0f}% of the stiffness/damping scale (condition number {condition:.3g}); "
+            f"{100 * math.sqrt(vals[-1]):.0f}% of the parameters' scale (condition number {condition:.3g}); "
             "nothing identified"
         )
+
+
+class _Platform(dict):
+    """The platform parameters the base rows see: parameter -> its index in Pinocchio's 10 dynamic parameters.
+
+    Attributes
+    ----------
+    platform_joint : int
+        Pinocchio joint id of the platform's body (the last mount joint).
+    model_mass : float
+        The model's platform mass [kg]; ``model_inertia`` (3, 3) its inertia about the platform origin [kg m^2].
+    not_seen : list of str
+        The parameters the base rows of this mount cannot see (names of :func:`_label`).
+    """
+
+    def __init__(self, columns, platform_joint, model_mass, model_inertia, not_seen):
+        super().__init__(columns)
+        self.platform_joint, self.model_mass, self.model_inertia = platform_joint, model_mass, model_inertia
+        self.not_seen = not_seen
+
+
+def _platform_seen(pm, robot: Robot) -> _Platform:
+    """The platform parameters (:data:`PLATFORM_PARAMS`) whose regressor over the base rows is not identically zero.
+
+    Which ones the base rows see is structural (the mount's axes and gravity): the regressor at one generic
+    (seeded random) state shows it.
+    """
+    import pinocchio as pin
+
+    if robot.mount is None:
+        raise FlexbaseError(f"--platform: {Path(robot.name).name} has no [mount]; allowed: a robot with a [mount] "
+                            "(SPEC section 7), whose platform is the body of the last mount joint")
+    model = pm.model
+    joint = model.getJointId(robot.mount.joints[-1])
+    rng = np.random.default_rng(0)
+    x, v, a = rng.normal(size=model.nq), rng.normal(size=model.nv), rng.normal(size=model.nv)
+    Y = pin.computeJointTorqueRegressor(model, pm.data, x, v, a)[: robot.k, 10 * (joint - 1) : 10 * joint]
+    norms = np.linalg.norm(Y, axis=0)
+    visible = {param: c for param, c in PLATFORM_PARAMS.items() if norms[c] > 1e-9 * norms.max()}
+    return _Platform(visible, joint, robot.mount.mass, robot.mount.inertia,
+                     [_label(param) for param in PLATFORM_PARAMS if param not in visible])
+
+
+def _base_terms(pm, sig: dict, k: int, columns: list):
+    """Pinocchio's terms of the base rows at every filtered sample.
+
+    Returns
+    -------
+    y : (T, k)
+        ``-rnea`` over the base rows [N or N m].
+    Y : (T, k, len(columns))
+        The joint torque regressor's base rows, its ``columns`` (the dynamic parameters of the platform's body).
+    dq_, dv_, M_ : (T, k, k + n)
+        The base rows of rnea's derivatives with respect to positions, velocities and accelerations.
+    """
+    import pinocchio as pin
+
+    model, data = pm.model, pm.data
+    T, nv = sig["xi"].shape[0], model.nv
+    y, Y = np.empty((T, k)), np.empty((T, k, len(columns)))
+    dq_, dv_, M_ = np.empty((T, k, nv)), np.empty((T, k, nv)), np.empty((T, k, nv))
+    for t in range(T):
+        x = np.concatenate([sig["xi"][t], sig["q"][t]])
+        v = np.concatenate([sig["vb"][t], sig["dq"][t]])
+        a = np.concatenate([sig["ab"][t], sig["ddq"][t]])
+        y[t] = -pin.rnea(model, data, x, v, a)[:k]
+        dtq, dtv, M = pin.computeRNEADerivatives(model, data, x, v, a)
+        dq_[t], dv_[t], M_[t] = dtq[:k], dtv[:k], M[:k]
+        if columns:
+            Y[t] = pin.computeJointTorqueRegressor(model, data, x, v, a)[:k, columns]
+    return y, Y, dq_, dv_, M_
+
+
+def _regressor_sensitivities(pm, sig: dict, k: int, columns: list, step: float = 1e-6) -> dict:
+    """Derivatives of the platform columns of the base rows' regressor (:func:`_base_terms`) with respect to the base
+    signals: ``{"xi", "vb", "ab"}`` -> (T, k, len(columns), k), central differences of ``step`` (exact for vb, ab: the
+    regressor is quadratic in vb and linear in ab)."""
+    import pinocchio as pin
+
+    model, data = pm.model, pm.data
+    T = sig["xi"].shape[0]
+    out = {s: np.empty((T, k, len(columns), k)) for s in ("xi", "vb", "ab")}
+    for t in range(T):
+        state = {"xi": np.concatenate([sig["xi"][t], sig["q"][t]]), "vb": np.concatenate([sig["vb"][t], sig["dq"][t]]),
+                 "ab": np.concatenate([sig["ab"][t], sig["ddq"][t]])}
+        for s in out:
+            for l in range(k):
+                pair = []
+                for sign in (1.0, -1.0):
+                    moved = dict(state)
+                    moved[s] = state[s].copy()
+                    moved[s][l] += sign * step
+                    pair.append(pin.computeJointTorqueRegressor(model, data, moved["xi"], moved["vb"], moved["ab"])
+                                [:k, columns])
+                out[s][t, :, :, l] = (pair[0] - pair[1]) / (2 * step)
+    return out
+
+
+def _platform_result(seen: _Platform, estimate: dict, std: np.ndarray, params) -> dict:
+    """The ``--platform`` part of the ``--json`` object: mass [kg] and inertia about the platform origin [kg m^2]
+    (3 x 3, None where the base rows do not see an entry) with standard errors, and what is not seen."""
+    out = {"platform_mass": None, "platform_mass_std": None,
+           "platform_inertia": [[None] * 3 for _ in range(3)], "platform_inertia_std": [[None] * 3 for _ in range(3)]}
+    for param in seen:
+        kind, i, j = param
+        value, error = float(estimate[param]), float(std[params.index(param)])
+        if kind == "platform_mass":
+            out["platform_mass"], out["platform_mass_std"] = value, error
+        else:
+            out["platform_inertia"][i][j] = out["platform_inertia"][j][i] = value
+            out["platform_inertia_std"][i][j] = out["platform_inertia_std"][j][i] = error
+    out["platform_not_seen"] = seen.not_seen
+    return out
 
 
 @dataclass
@@ -620,6 +797,17 @@ def report(result, robot: Robot) -> str:
         lines.append(f"{kind} (estimate +- standard error; rows in {', '.join(units[kind])}):")
         for i in range(robot.k):
             lines.append("  " + "  ".join(f"{value[i, j]:12.6g} +- {std[i, j]:<9.2g}" for j in range(robot.k)))
+    if result.platform:
+        pl = result.platform
+        if pl["platform_mass"] is not None:
+            lines.append(f"platform mass {pl['platform_mass']:.6g} +- {pl['platform_mass_std']:.2g} kg")
+        for (_, i, j) in (param for param in PLATFORM_PARAMS if param[0] == "platform_inertia"):
+            if pl["platform_inertia"][i][j] is not None:
+                lines.append(f"platform inertia[{i + 1}][{j + 1}] {pl['platform_inertia'][i][j]:.6g} +- "
+                             f"{pl['platform_inertia_std'][i][j]:.2g} kg m^2 (about the platform origin)")
+        if pl["platform_not_seen"]:
+            lines.append("not seen by the base rows of this mount (the model's values kept): "
+                         + ", ".join(pl["platform_not_seen"]))
     lines.append(
         f"residual rms {result.residual_rms:.3g} (N or N m): its variance is {result.noise_ratio:.2f} times what "
         f"the measurement noise explains{' (standard errors scaled up to match)' if result.noise_ratio > 1 else ''}; "
@@ -660,10 +848,20 @@ def write_identified(robot: Robot, result, out, command: str = "flexbase identif
             data["urdf"] = os.path.relpath((source.parent / urdf).resolve(), out.resolve().parent)
         if "mount" in data:  # SPEC section 7: the mount's k x k matrices
             data["mount"].update(stiffness=result.stiffness.tolist(), damping=result.damping.tolist())
+            platform = getattr(result, "platform", None)
+            if platform:  # the identified entries over the model's
+                if platform["platform_mass"] is not None:
+                    data["mount"]["mass"] = platform["platform_mass"]
+                inertia = robot.mount.inertia.copy()
+                fitted = np.array(platform["platform_inertia"], dtype=float)
+                inertia[np.isfinite(fitted)] = fitted[np.isfinite(fitted)]
+                data["mount"]["inertia"] = inertia.tolist()
         else:
             data["base"] = [{**old, **new} for old, new in zip(data["base"], rows)]
+    platform = getattr(result, "platform", None)
     header = (
         f"# {Path(robot.name).name} with the mount identified by {command} from {result.source}\n"
+        + (f"# platform: {platform}\n" if platform else "") +
         f"# stiffness std: {np.asarray(result.stiffness_std).tolist()}\n# damping std: "
         f"{np.asarray(result.damping_std).tolist()}\n"
     )
