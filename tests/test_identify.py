@@ -270,9 +270,10 @@ def test_platform_mass_and_inertia_recovered(panda_fast, tmp_path, capsys):
     for seed in range(3):
         r = identify(log_from_columns(noisy_log(result, seed), robot), wrong, platform=True).platform
         assert abs(r["platform_mass"] - mount.mass) < min(0.01 * mount.mass, 3 * r["platform_mass_std"]), (seed, r)
-        I, I_std = r["platform_inertia"][1][1], r["platform_inertia_std"][1][1]
-        assert abs(I - mount.inertia[1, 1]) < min(0.03 * mount.inertia[1, 1], 3 * I_std), (seed, I, I_std)
-        assert r["platform_not_seen"] == ["platform_inertia[1][1]", "platform_inertia[1][2]", "platform_inertia[1][3]",
+        I_yy, I_yy_std = r["platform_inertia"][1][1], r["platform_inertia_std"][1][1]
+        assert abs(I_yy - mount.inertia[1, 1]) < min(0.03 * mount.inertia[1, 1], 3 * I_yy_std), (seed, I_yy, I_yy_std)
+        assert r["platform_not_seen"] == ["platform_inertia[1][1]", "platform_inertia[1][2]",
+                                          "platform_inertia[1][3]",
                                           "platform_inertia[2][3]", "platform_inertia[3][3]"]
     # the CLI: --json keys and the written robot TOML carries the identified platform
     log, model_file, out = tmp_path / "log.csv", tmp_path / "light.toml", tmp_path / "identified.toml"

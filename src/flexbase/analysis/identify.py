@@ -392,7 +392,7 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
 
     from ..dynamics.pinocchio import build_pinocchio
 
-    k, n, N = robot.k, robot.n, log.t.size
+    k, N = robot.k, log.t.size
     width_s = (PLATFORM_WIDTH_S if platform else WIDTH_S) if width_s is None else width_s
     if not width_s > 0:
         raise FlexbaseError(f"--width: must be > 0 s, got {width_s}")
@@ -639,15 +639,15 @@ def _regressor_sensitivities(pm, sig: dict, k: int, columns: list, step: float =
         state = {"xi": np.concatenate([sig["xi"][t], sig["q"][t]]), "vb": np.concatenate([sig["vb"][t], sig["dq"][t]]),
                  "ab": np.concatenate([sig["ab"][t], sig["ddq"][t]])}
         for s in out:
-            for l in range(k):
+            for axis in range(k):
                 pair = []
                 for sign in (1.0, -1.0):
                     moved = dict(state)
                     moved[s] = state[s].copy()
-                    moved[s][l] += sign * step
+                    moved[s][axis] += sign * step
                     pair.append(pin.computeJointTorqueRegressor(model, data, moved["xi"], moved["vb"], moved["ab"])
                                 [:k, columns])
-                out[s][t, :, :, l] = (pair[0] - pair[1]) / (2 * step)
+                out[s][t, :, :, axis] = (pair[0] - pair[1]) / (2 * step)
     return out
 
 
