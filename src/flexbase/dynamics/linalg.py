@@ -253,14 +253,6 @@ def extended_jacobian(J, H_bm):
     return J_vs, vol, vol * X
 
 
-@njit(cache=True)
-def spd_solve(M, f):
-    """Solve M a = f for a symmetric positive definite M (n, n) by Cholesky, f (n,)."""
-    a = f.copy()
-    cholesky_solve_inplace(M.copy(), a)
-    return a
-
-
 @njit(cache=True, inline="always")
 def cholesky_solve_inplace(M, f):
     """Solve M a = f for a symmetric positive definite M (n, n), in place: f (n,) becomes a.

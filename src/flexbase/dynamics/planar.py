@@ -197,17 +197,6 @@ def _chain(x, p, M, c, com, Jc, Jcdv):
 
 
 @njit(cache=True)
-def planar_mass_bias(x, p):
-    """Mass matrix M (nv, nv) and bias forces c (nv,) (Coriolis and centrifugal) [SI], freshly allocated."""
-    nv = x.shape[0] // 2
-    M = np.empty((nv, nv))
-    c = np.empty(nv)
-    none = np.empty(0)
-    _chain(x, p, M, c, none, np.empty((0, nv)), none)
-    return M, c
-
-
-@njit(cache=True)
 def planar_terms(x, p):
     """Every term the controllers and the logger need, at state ``x``; every array freshly allocated.
 

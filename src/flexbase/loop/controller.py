@@ -31,8 +31,7 @@ def _call(t, xi, q, vb, dq, ab, z, cfg, model_p, ctrl_p, ref_p):
     The named structures come in as plain tuples (numba types plain tuples
     of arrays in its fast C path, named tuples in Python: tens of
     microseconds per call) and are named again here; the model's scratch
-    arrays are made here (cheaper than unboxing them: about 0.14 us per
-    array argument).  Bound: ``control_step``, ``model_params``
+    arrays are made here (cheaper than unboxing them from Python).  Bound: ``control_step``, ``model_params``
     (:attr:`flexbase.dynamics.Model.with_work`, or :func:`_only`).
     """
     k = xi.shape[0]
@@ -159,7 +158,7 @@ class Controller:
         ndarray, shape (n,)
             Joint torques [N m], saturated at the torque limit.
         """
-        if not (  # four contiguous float64 vectors of the right sizes pass as they are (one test, ~0.4 us)
+        if not (  # four contiguous float64 vectors of the right sizes pass as they are (one test)
             xi.__class__ is q.__class__ is vb.__class__ is dq.__class__ is np.ndarray
             and xi.dtype is q.dtype is vb.dtype is dq.dtype is _FLOAT64
             and (xi.shape, q.shape, vb.shape, dq.shape) == self._shapes

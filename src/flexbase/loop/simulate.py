@@ -64,6 +64,19 @@ def task_error_of(m: int):
     return pose_error if m == 6 else position_error
 
 
+@njit(cache=True, inline="always")
+def _rest_torque(H_bm, ab, dq, nle, D_m):
+    """Eq. (19) at ddq = 0: ``H_bm^T ab + D_m dq + c_m`` (n,) [N m], with ``nle`` (nv,) = [c_b; c_m]."""
+    k, n = H_bm.shape
+    tau = np.empty(n)
+    for i in range(n):
+        s = nle[k + i] + D_m[i] * dq[i]
+        for c in range(k):
+            s += H_bm[c, i] * ab[c]
+        tau[i] = s
+    return tau
+
+
 def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
     """The sampled control law at time ``t`` [s] and state ``x``: a :class:`~flexbase.structs.ControlStep`.
 
@@ -98,15 +111,10 @@ def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
     # what a QP's inequality constraints read, with ab' the last measured base acceleration:
     # w' = w - J_b ab' and tau_0 = H_bm^T ab' + D_m dq + c_m (eq. (19) at ddq = 0)
     w0 = w.copy()
-    tau_0 = np.empty(n)
     for r in range(m):
         for c in range(k):
             w0[r] -= Jt[r, c] * ab_meas[c]
-    for i in range(n):
-        s = nle[k + i] + cfg.D_m[i] * dq[i]
-        for c in range(k):
-            s += H_bm[c, i] * ab_meas[c]
-        tau_0[i] = s
+    tau_0 = _rest_torque(H_bm, ab_meas, dq, nle, cfg.D_m)
     out = resolve(ControlInput(J, H_bm, H_m, x[:k], x[k:nv], vb, dq, w0, tau_0, cfg.tau_max), ctrl_p)  # noqa: F821
     # ddq = A - B ab with A = L w + r and B = L J_b (J_b = Jt's base columns)
     L = out.L
@@ -139,13 +147,11 @@ def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
         for c in range(k):
             A[i] -= B[i, c] * ab[c]
     # eq. (19): tau = H_m ddq + H_bm^T ab + D_m dq + c_m, saturated
-    tau = np.empty(n)
+    tau = _rest_torque(H_bm, ab, dq, nle, cfg.D_m)
     for i in range(n):
-        s = nle[k + i] + cfg.D_m[i] * dq[i]
+        s = tau[i]
         for j in range(n):
             s += H_m[i, j] * A[j]
-        for c in range(k):
-            s += H_bm[c, i] * ab[c]
         tau[i] = np.copysign(cfg.tau_max[i], s) if abs(s) > cfg.tau_max[i] else s  # NaN stays NaN
     return ControlStep(tau, pd, out, terms, z_next)
 
@@ -370,7 +376,7 @@ def loop_config(scenario: Scenario, robot, noise: np.ndarray | None = None) -> L
         qd_max=float(scenario.max_joint_speed),
         measured=scenario.base_acceleration == "measured",
         noise=np.zeros((1, 2 * robot.k)) if noise is None else noise,
-        samples=int(round(scenario.t_total / scenario.dt)) + 1,
+        samples=scenario.steps + 1,
         log_stride=scenario.log_stride,
     )
 
@@ -487,7 +493,7 @@ def simulate(
         set_orientation_origin(model.pinocchio, x)
     p0 = np.asarray(model.terms(x, model.params).tip, dtype=float)
     check_path(scenario, p0)
-    N = int(round(scenario.t_total / dt)) + 1
+    N = scenario.steps + 1
     cfg = loop_config(scenario, ctrl_robot, _noise(scenario, N, k))
     log = allocate_log(scenario.log_rows, k, n, m)
     step, ref_p, ctrl_p = control_law(scenario, model, p0, ctrl_robot)
