@@ -122,9 +122,13 @@ def locked(out: str | Path):
 
 @contextmanager
 def atomic(path: str | Path):
-    """Yield a temporary name in ``path``'s folder (same extension); renamed to ``path`` when the block succeeds."""
+    """Yield a temporary name in ``path``'s folder (same extension); renamed to ``path`` when the block succeeds.
+
+    The name is the writer's own (process and thread), so two writers of one file never share it: the last
+    rename wins and neither fails.
+    """
     path = Path(path)
-    tmp = path.with_name(f"{TMP}{os.getpid()}-{path.name}")
+    tmp = path.with_name(f"{TMP}{os.getpid()}-{threading.get_ident()}-{path.name}")
     try:
         yield tmp
         os.replace(tmp, path)
