@@ -39,9 +39,10 @@ FLEX7 = Path(__file__).resolve().parents[1] / "src/flexbase/data/robots/flex7.to
 @njit
 def _loop_forward(X, TAU, p, calls):
     s = 0.0
+    out = np.empty(X.shape[1] // 2)
     for c in range(calls):
         i = c % X.shape[0]
-        s += chain_forward(X[i], TAU[i], p)[0]
+        s += chain_forward(X[i], TAU[i], p, out)[0]
     return s
 
 
@@ -88,7 +89,7 @@ def main() -> None:
     model, data = pm.model, pm.data
     for name, call in (
         ("chain_terms", lambda: chain_terms(X[0], p)),
-        ("chain_forward", lambda: chain_forward(X[0], TAU[0], p)),
+        ("chain_forward", lambda: chain_forward(X[0], TAU[0], p, np.empty(X.shape[1] // 2))),
     ):
         start = time.perf_counter()
         call()

@@ -43,7 +43,7 @@ def _looped(fn, arity: int):
     are inlined, which numba cannot do through ``*args``)."""
     if arity == 2:
 
-        @njit
+        @njit(error_model="numpy")  # as flexbase compiles its per-step functions (_jit.jit)
         def rep(N, a, b):
             for _ in range(N):
                 out = fn(a, b)
@@ -51,7 +51,7 @@ def _looped(fn, arity: int):
 
     elif arity == 3:
 
-        @njit
+        @njit(error_model="numpy")  # as flexbase compiles its per-step functions (_jit.jit)
         def rep(N, a, b, c):
             for _ in range(N):
                 out = fn(a, b, c)
@@ -59,7 +59,7 @@ def _looped(fn, arity: int):
 
     elif arity == 4:
 
-        @njit
+        @njit(error_model="numpy")  # as flexbase compiles its per-step functions (_jit.jit)
         def rep(N, a, b, c, d):
             for _ in range(N):
                 out = fn(a, b, c, d)
@@ -67,7 +67,7 @@ def _looped(fn, arity: int):
 
     else:
 
-        @njit
+        @njit(error_model="numpy")  # as flexbase compiles its per-step functions (_jit.jit)
         def rep(N, a, b, c, d, e, f, g, h, i):
             for _ in range(N):
                 out = fn(a, b, c, d, e, f, g, h, i)
@@ -95,7 +95,7 @@ def parts(name: str) -> dict[str, float]:
     tau = np.zeros(n)
     return {
         "model terms": _per_call(_looped(model.terms, 2), x, model.params),
-        "forward dynamics": _per_call(_looped(model.forward, 3), x, tau, model.params),
+        "forward dynamics": _per_call(_looped(model.forward, 4), x, tau, model.params, np.empty(k + n)),
         "RK4 plant step": _per_call(_looped(plant.step, 4), x, tau, scenario.dt, plant.params),
         "pinv-vs resolve": _per_call(_looped(get_controller("pinv-vs").resolve, 2), inp, ctrl_p),
         "control step": _per_call(_looped(step, 9), 0.5, x, z, zeros, zeros, cfg, model.params, ctrl_p, ref_p),

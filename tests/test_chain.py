@@ -88,7 +88,8 @@ def test_forward_equal_pinocchio(models):
         ref = pinocchio_forward(x, tau, pm)
         # 1e-10 in absolute terms up to unit size, relative beyond: a light wrist reaches 3e4 rad/s^2 at these
         # random states, where 1e-10 absolute would be 1.5 ulp (both engines round differently)
-        np.testing.assert_allclose(chain_forward(x, tau, p), ref, rtol=0, atol=1e-10 * max(1.0, np.abs(ref).max()))
+        acc = chain_forward(x, tau, p, np.empty(x.shape[0] // 2))
+        np.testing.assert_allclose(acc, ref, rtol=0, atol=1e-10 * max(1.0, np.abs(ref).max()))
 
 
 def test_terms_are_not_overwritten_by_forward():
@@ -97,7 +98,7 @@ def test_terms_are_not_overwritten_by_forward():
     x, y = random_states(robot, 2, seed=24)
     terms = chain_terms(x, p)
     kept = [a.copy() for a in terms]
-    chain_forward(y, np.ones(robot.n), p)
+    chain_forward(y, np.ones(robot.n), p, np.empty(robot.k + robot.n))
     chain_terms(y, p)
     for name, a, b in zip(Terms._fields, kept, terms):
         np.testing.assert_array_equal(b, a, err_msg=name)
@@ -142,7 +143,8 @@ def test_branched_tree_equals_pinocchio():
         for name, a, b in zip(Terms._fields, pinocchio_terms(x, pm), chain_terms(x, p)):
             np.testing.assert_allclose(b, a, rtol=0, atol=1e-10, err_msg=name)
         tau = rng.normal(size=5)
-        np.testing.assert_allclose(chain_forward(x, tau, p), pinocchio_forward(x, tau, pm), rtol=0, atol=1e-10)
+        acc = chain_forward(x, tau, p, np.empty(x.shape[0] // 2))
+        np.testing.assert_allclose(acc, pinocchio_forward(x, tau, pm), rtol=0, atol=1e-10)
 
 
 def test_unsupported_joints_and_armature_are_refused():
@@ -192,7 +194,7 @@ def test_energy_balance_along_an_rk4_trajectory():
         return tau(t) @ dq - vb @ robot.D_b @ vb - dq @ (robot.D_m * dq)
 
     def f(t, x):
-        return np.concatenate([x[nv:], chain_forward(x, tau(t), p)])
+        return np.concatenate([x[nv:], chain_forward(x, tau(t), p, np.empty(nv))])
 
     E0, P = energy(x), [power(0.0, x)]
     for i in range(steps):  # classical RK4 with the torque as a function of time

@@ -6,7 +6,7 @@ from conftest import random_states
 
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
-from flexbase.plants.rk4 import make_rk4
+from flexbase.plants.rk4 import make_rk4, rk4_params
 from flexbase.robots.model import paper_3r
 
 
@@ -109,8 +109,9 @@ def test_energy_conserved_without_damping_or_torque():
     x = random_states(undamped, 1, seed=7)[0]
     e0 = _energy(undamped, pm, x)
     drift = 0.0
+    params = rk4_params(pm, 4, 1)
     for _ in range(int(round(2.0 / 1e-4))):
-        x, _ = step(x, np.zeros(3), 1e-4, (pm, 1))
+        x, _ = step(x, np.zeros(3), 1e-4, params)
         drift = max(drift, abs(_energy(undamped, pm, x) - e0) / e0)
     assert drift < 1e-6
 
@@ -121,8 +122,9 @@ def test_energy_never_rises_with_damping():
     step = make_rk4(pinocchio_forward, False)
     x = random_states(robot, 1, seed=8)[0]
     energies = [_energy(robot, pm, x)]
+    params = rk4_params(pm, 4, 1)
     for _ in range(2000):
-        x, _ = step(x, np.zeros(3), 1e-3, (pm, 1))
+        x, _ = step(x, np.zeros(3), 1e-3, params)
         energies.append(_energy(robot, pm, x))
     rises = np.diff(energies)
     # RK4's local error at 1 ms is far below the dissipated power per step

@@ -29,7 +29,8 @@ def test_forward_equal_pinocchio(planar_robot):
     rng = np.random.default_rng(12)
     for x in random_states(planar_robot, 30, seed=13):
         tau = rng.normal(scale=5.0, size=planar_robot.n)
-        np.testing.assert_allclose(planar_forward(x, tau, p), pinocchio_forward(x, tau, pm), rtol=0, atol=1e-10)
+        acc = planar_forward(x, tau, p, np.empty(x.shape[0] // 2))
+        np.testing.assert_allclose(acc, pinocchio_forward(x, tau, pm), rtol=0, atol=1e-10)
 
 
 def test_compiled_loop_equals_python_loop_on_pinocchio():

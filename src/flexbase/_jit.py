@@ -90,7 +90,14 @@ def _specialize(template, compiled: bool, bindings: tuple):
     fn.__qualname__ = template.__qualname__ + "__" + hashlib.sha256(labels.encode()).hexdigest()[:16]
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
-    return njit(cache=True)(fn) if compiled else fn
+    return jit(fn) if compiled else fn
+
+
+def jit(fn=None, **options):
+    """numba's ``njit`` with flexbase's options: cached on disk and numpy's error model (see :func:`specialize`);
+    ``options`` (e.g. ``inline="always"``) are added.  Use as ``@jit`` or ``@jit(inline="always")``."""
+    options = {"cache": True, "error_model": "numpy", **options}
+    return njit(**options) if fn is None else njit(**options)(fn)
 
 
 def specialize(template, compiled: bool, **bindings):
@@ -101,7 +108,10 @@ def specialize(template, compiled: bool, **bindings):
     template : function
         A module-level function that calls the bound names as globals.
     compiled : bool
-        Return a numba-compiled (and disk-cached) function; otherwise Python.
+        Return a numba-compiled (and disk-cached) function; otherwise Python.  Compiled with numpy's error
+        model: a float division by zero gives inf or NaN (which the loop reports as divergence) instead of
+        raising; without the raise paths numba can prune the reference counts of the per-step functions'
+        arrays (``benchmarks/refcounts.py``).
     **bindings
         Name -> function; compiled functions when ``compiled`` is true.
     """

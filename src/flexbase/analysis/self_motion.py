@@ -20,9 +20,9 @@ usable the elbow-up and elbow-down solutions are two separate loops.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from scipy.optimize import minimize_scalar
 
+from .._jit import jit
 from ..dynamics.linalg import det_jvs, det_small, mm
 from ..dynamics.planar import planar_params, planar_terms
 from ..errors import FlexbaseError
@@ -41,7 +41,7 @@ def require_planar(robot: Robot, what: str, n: int | None = None) -> None:
         raise FlexbaseError(f"robot: {what} needs {need}; {robot.name} has n = {robot.n}, k = {robot.k}")
 
 
-@njit(cache=True)
+@jit
 def _measures(Q, k, p):
     n = Q.shape[1]
     out = np.empty((Q.shape[0], 2))

@@ -29,7 +29,7 @@ Adding a controller is one module in this package, listed in
     DESCRIPTION = "one line for flexbase list"
     GAINS = {"alpha": 0.5}               # optional: its own gains and their defaults, set by a scenario's [gains]
 
-    @njit(cache=True)
+    @jit
     def resolve(inp, p):
         ...                              # read inp.J, inp.H_bm, p.G_b, p.gains[0] (alpha), ...
         return ControlOutput(L, r, det_jvs, b_b, vs_on)

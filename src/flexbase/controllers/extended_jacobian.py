@@ -11,8 +11,8 @@ when k < n - m), with b_b = 1 / vol(J_vs).
 """
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from ..dynamics.linalg import extended_jacobian, mv
 from ..structs import ControlOutput
 
@@ -20,7 +20,7 @@ NAME = "extended-jacobian"
 DESCRIPTION = "Square extended Jacobian J_vs = [J; H_bm] inverted (eq. 7); unbounded at algorithmic singularities"
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     m = inp.J.shape[0]
     _, det, adj = extended_jacobian(inp.J, inp.H_bm)

@@ -31,8 +31,8 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from .trajectory import quintic
 
 #: Shaper kinds: name -> the impulse amplitudes' polynomial in K (coefficients of K^j).
@@ -59,7 +59,7 @@ def impulses(kind: str, omega, zeta) -> tuple[np.ndarray, np.ndarray]:
     return np.array([t for t, _ in combos]), np.array([a for _, a in combos])
 
 
-@njit(cache=True)
+@jit
 def shaped_line_reference(t, z, terms, k, params):
     """The quintic straight line convolved with impulses: sum_j A_j (p, v, a)(t - t_j).
 

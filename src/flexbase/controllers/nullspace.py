@@ -1,10 +1,11 @@
 """The arm's self-motion and its coupling to the base, shared by ``pinv-bvs`` and the coupling-warped timing."""
 
 import numpy as np
-from numba import njit
+
+from .._jit import jit
 
 
-@njit(cache=True)
+@jit
 def self_motion_coupling(J, H_bm):
     """An orthonormal basis of the self-motion and the base force it produces.
 

@@ -5,8 +5,8 @@ J_vs (see :func:`flexbase.dynamics.linalg.extended_jacobian`).
 """
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from ..dynamics.linalg import det_jvs, right_pinv
 from ..structs import ControlOutput
 
@@ -14,7 +14,7 @@ NAME = "pinv"
 DESCRIPTION = "Pseudoinverse tip tracking, no vibration suppression (eq. 15, zeta_a = 0)"
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     det = det_jvs(inp.J, inp.H_bm)
     return ControlOutput(right_pinv(inp.J), np.zeros(inp.J.shape[1]), det, 0.0, False)

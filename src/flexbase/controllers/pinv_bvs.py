@@ -22,8 +22,8 @@ untouched (J U = 0), so tip tracking is the pseudoinverse's everywhere.
 """
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from ..dynamics.linalg import det_jvs, mv, right_pinv
 from ..structs import ControlOutput
 from .nullspace import self_motion_coupling
@@ -38,7 +38,7 @@ DESCRIPTION = (
 GAINS = {"rho": 0.2}
 
 
-@njit(cache=True)
+@jit
 def vs_problem(inp, p, rho, k_s):
     """The damped least-squares problem of :func:`bounded_vs` at one sample.
 
@@ -79,7 +79,7 @@ def vs_problem(inp, p, rho, k_s):
     return U, A, g, (share / det if det != 0.0 else 0.0), det
 
 
-@njit(cache=True)
+@jit
 def bounded_vs(inp, p, rho, k_s):
     """Damped least-squares vibration suppression in the null space of J, with self-motion damping prior.
 
@@ -95,6 +95,6 @@ def bounded_vs(inp, p, rho, k_s):
     return ControlOutput(right_pinv(inp.J), U @ np.linalg.solve(A, g), det, b_b, True)
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     return bounded_vs(inp, p, p.gains[0], 0.0)

@@ -13,8 +13,8 @@ off through lambda: the damping costs vibration suppression in proportion
 lambda^2 / (|H_n|^2 + lambda^2).
 """
 
-from numba import njit
 
+from .._jit import jit
 from .pinv_bvs import GAINS as BVS_GAINS
 from .pinv_bvs import bounded_vs
 
@@ -25,6 +25,6 @@ DESCRIPTION = "pinv-bvs + self-motion damping as the least-squares prior (beyond
 GAINS = {**BVS_GAINS, "k_s": 3.0}
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     return bounded_vs(inp, p, p.gains[0], p.gains[1])

@@ -17,8 +17,8 @@ test: off while |b_b| exceeds the threshold, i.e. near a rank loss of H_bm P.
 """
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from ..dynamics.linalg import extended_jacobian, mv, right_pinv
 from ..structs import ControlOutput
 
@@ -26,7 +26,7 @@ NAME = "pinv-vs"
 DESCRIPTION = "Pseudoinverse tip tracking + switched vibration-suppression null-space term (the paper, eqs. 16-20)"
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     m = inp.J.shape[0]
     _, det, adj = extended_jacobian(inp.J, inp.H_bm)

@@ -60,8 +60,9 @@ unless the scenario sets them; the limits are the scenario's
 
 import numpy as np
 import proxsuite
-from numba import njit, objmode
+from numba import objmode
 
+from .._jit import jit
 from ..dynamics.linalg import mv, right_pinv
 from ..structs import ControlOutput
 from .pinv_bvs import vs_problem
@@ -117,7 +118,7 @@ def solve_limited(A, g, C, tau_p, tau_max):
     return np.ascontiguousarray(qp.results.x[:d])
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     U, A, g, b_b, det = vs_problem(inp, p, p.gains[0], p.gains[1])
     Jp = right_pinv(inp.J)

@@ -12,8 +12,8 @@ inverse when k > n); det_jvs is then the volume of J_vs
 """
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from ..dynamics.linalg import det_jvs
 from ..structs import ControlOutput
 
@@ -23,7 +23,7 @@ DESCRIPTION = (
 )
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     J, H_bm = inp.J, inp.H_bm
     n = J.shape[1]

@@ -40,8 +40,8 @@ and rho from the gain rule (:mod:`flexbase.controllers.gain_rule`).
 """
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from ..dynamics.linalg import extended_jacobian, mv, right_pinv
 from ..structs import ControlOutput
 from .nullspace import self_motion_coupling
@@ -53,7 +53,7 @@ DESCRIPTION = ("Reaction null-space composite control (Nenchev et al. 1999): rea
 GAINS = {"rho": None, "k_s": None}
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     J, H_bm = inp.J, inp.H_bm
     m, n = J.shape

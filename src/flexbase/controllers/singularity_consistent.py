@@ -24,8 +24,8 @@ least-squares solution map), so that b adj -> X away from a rank loss and
 -> 0 at one, as in the square case.
 """
 
-from numba import njit
 
+from .._jit import jit
 from ..dynamics.linalg import extended_jacobian, mv
 from ..structs import ControlOutput
 
@@ -33,7 +33,7 @@ NAME = "singularity-consistent"
 DESCRIPTION = "b_m n_m + b_b n_b from the column-augmented Jacobian (eqs. 8-14), b = det/(det^2+eps^2) bounded"
 
 
-@njit(cache=True)
+@jit
 def resolve(inp, p):
     m = inp.J.shape[0]
     eps = 1.0 / p.threshold

@@ -1,12 +1,12 @@
 """References for the tip: the paper's quintic rest-to-rest straight line, on real or warped time."""
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from .nullspace import self_motion_coupling
 
 
-@njit(cache=True)
+@jit
 def quintic(s):
     """Quintic rest-to-rest time scaling and its first two derivatives at s = t/T in [0, 1].
 
@@ -26,7 +26,7 @@ def quintic(s):
     )
 
 
-@njit(cache=True)
+@jit
 def _on_line(p0, d, T, tau, tau_dot, tau_ddot):
     """Point, velocity and acceleration of the quintic line at virtual time ``tau`` with rate ``tau_dot``,
     ``tau_ddot``."""
@@ -34,7 +34,7 @@ def _on_line(p0, d, T, tau, tau_dot, tau_ddot):
     return p0 + sigma * d, (ds * tau_dot / T) * d, (dds * tau_dot * tau_dot / (T * T) + ds * tau_ddot / T) * d
 
 
-@njit(cache=True)
+@jit
 def line_reference(t, z, terms, k, params):
     """Desired tip position, velocity and acceleration on a straight line at time ``t`` (the paper's timing).
 
@@ -66,7 +66,7 @@ def line_reference(t, z, terms, k, params):
     return p, v, a, z
 
 
-@njit(cache=True)
+@jit
 def warped_line_reference(t, z, terms, k, params):
     """The same line and quintic, run on a virtual time whose rate follows the base coupling of the self-motion.
 

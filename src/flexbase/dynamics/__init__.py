@@ -1,7 +1,7 @@
 """Dynamics of eq. (1): Pinocchio (the reference of record), the compiled chains, small linear algebra.
 
 :func:`model_for` picks, for a robot, the functions the loop and the plant
-call: ``terms(x, params) -> Terms`` and ``forward(x, tau, params) -> acc``.
+call: ``terms(x, params) -> Terms`` and ``forward(x, tau, params, out) -> out`` (accelerations into ``out``).
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ class Model:
     terms : callable
         ``terms(x (2 nv,), params) -> flexbase.structs.Terms``.
     forward : callable
-        ``forward(x (2 nv,), tau (n,), params) -> acc (nv,)``, eq. (1) with the base's springs and dampers.
+        ``forward(x (2 nv,), tau (n,), params, out (nv,)) -> out``, eq. (1) with the base's springs and dampers:
+        the accelerations ``[ab; ddq]`` written into ``out``.
     params : object
         What both take.
     compiled : bool
@@ -29,8 +30,10 @@ class Model:
         The reference model the terms come from or are held equal to; None for the compiled planar
         chains (:func:`flexbase.dynamics.pinocchio.build_pinocchio` builds theirs).
     with_work : callable or None
-        Compiled: ``with_work(fields) -> params`` from every field of ``params`` but its last, ``work``
-        (the scratch arrays), with fresh scratch arrays; a caller from Python passes fewer arrays.
+        Compiled: ``with_work(fields) -> params`` from every field of ``params`` but its last
+        ``work_fields`` (the scratch arrays), with fresh scratch arrays; a caller from Python passes fewer arrays.
+    work_fields : int
+        How many fields at the end of ``params`` are scratch arrays.
     """
 
     terms: Callable
@@ -39,6 +42,7 @@ class Model:
     compiled: bool
     pinocchio: Any
     with_work: Callable | None = None
+    work_fields: int = 1
 
 
 def model_for(robot, compiled: bool = True) -> Model:
@@ -48,9 +52,9 @@ def model_for(robot, compiled: bool = True) -> Model:
     robot by :mod:`flexbase.dynamics.chain` (both held equal to Pinocchio by the tests).
     """
     if compiled and robot.planar is not None and not robot.gravity.any():
-        from .planar import planar_forward, planar_params, planar_terms, planar_with_work
+        from .planar import WORK_FIELDS, planar_forward, planar_params, planar_terms, planar_with_work
 
-        return Model(planar_terms, planar_forward, planar_params(robot), True, None, planar_with_work)
+        return Model(planar_terms, planar_forward, planar_params(robot), True, None, planar_with_work, WORK_FIELDS)
     from .pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
 
     pm = build_pinocchio(robot)

@@ -27,8 +27,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from ..errors import FlexbaseError
 from ..structs import Terms
 from .linalg import cholesky_solve_inplace, log3, mm
@@ -158,7 +158,7 @@ class ChainParams(NamedTuple):
     work: ChainWork
 
 
-@njit(cache=True)
+@jit
 def chain_work(nv):
     """Fresh scratch arrays for a tree of ``nv`` joints."""
     return ChainWork(np.zeros((nv, 3, 3)), np.zeros((nv, 3)), np.zeros((nv, 3)), np.zeros((nv, 3)),
@@ -166,7 +166,7 @@ def chain_work(nv):
                      np.zeros((nv, 3)), np.zeros((nv, 3, 3)), np.zeros((nv, nv)), np.zeros(nv))
 
 
-@njit(cache=True)
+@jit
 def chain_with_work(fields):
     """:class:`ChainParams` from its fields but the last, with fresh scratch arrays (``work``)."""
     return ChainParams(*fields, chain_work(fields[0].shape[0]))
@@ -224,12 +224,12 @@ def chain_params(pm) -> ChainParams:
     )
 
 
-@njit(cache=True)
+@jit
 def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def _kinematics(x, p):
     """Forward pass into ``p.work``: frames, axes, twists, accelerations and each body's inertia and force.
 
@@ -346,7 +346,7 @@ def _kinematics(x, p):
         cI[i, 1, 0], cI[i, 2, 0], cI[i, 2, 1] = I01, I02, I12
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def _mass_bias(x, p, M, nle):
     """Both passes: the mass matrix into M (nv, nv) and the bias forces with gravity into nle (nv,)."""
     _kinematics(x, p)
@@ -412,8 +412,8 @@ def _mass_bias(x, p, M, nle):
             cm[par] += mc
 
 
-@njit(cache=True, inline="always")
-def chain_forward(x, tau, p):
+@jit(inline="always")
+def chain_forward(x, tau, p, out):
     """Forward dynamics of eq. (1): accelerations ``[ab; ddq]`` (nv,) [m/s^2, rad/s^2].
 
     Parameters
@@ -423,16 +423,17 @@ def chain_forward(x, tau, p):
     tau : ndarray, shape (n,)
         Arm joint torques [N m].
     p : ChainParams
+    out : ndarray, shape (nv,)
+        Receives the accelerations; returned.  Nothing is allocated.
     """
     w = p.work
     _mass_bias(x, p, w.M, w.nle)
-    f = np.empty(w.nle.shape[0])
-    net_force(x, tau, w.nle, p.K_b, p.D_b, p.D_m, f)
-    cholesky_solve_inplace(w.M, f)
-    return f
+    net_force(x, tau, w.nle, p.K_b, p.D_b, p.D_m, out)
+    cholesky_solve_inplace(w.M, out)
+    return out
 
 
-@njit(cache=True)
+@jit
 def _tip_rotation(p):
     """Tip orientation (3, 3), from the joint frames of the last :func:`_kinematics` (pose task)."""
     Rw, t, T = p.work.R, p.tip_joint, p.tip_R
@@ -443,7 +444,7 @@ def _tip_rotation(p):
     return R
 
 
-@njit(cache=True)
+@jit
 def chain_terms(x, p):
     """Every term the controllers and the logger need, at state ``x`` (2 nv,): a :class:`~flexbase.structs.Terms`.
 

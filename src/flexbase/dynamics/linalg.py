@@ -5,10 +5,11 @@ per-call overhead, which would otherwise dominate a control step.
 """
 
 import numpy as np
-from numba import njit
+
+from .._jit import jit
 
 
-@njit(cache=True)
+@jit
 def det_small(A):
     """Determinant of a square A (n, n); closed form for n <= 3."""
     n = A.shape[0]
@@ -23,7 +24,7 @@ def det_small(A):
     return _det_inverse(A, False)[0]
 
 
-@njit(cache=True)
+@jit
 def _det_inverse(A, with_inverse=True):
     """det A and A^-1 of a square A (n, n) by Gauss-Jordan elimination with partial pivoting.
 
@@ -62,7 +63,7 @@ def _det_inverse(A, with_inverse=True):
     return det, inv
 
 
-@njit(cache=True)
+@jit
 def _cofactor_adjugate(A):
     """Adjugate of A (n = 2 or 3) in closed form (its cofactors): exact at any rank."""
     if A.shape[0] == 2:
@@ -76,7 +77,7 @@ def _cofactor_adjugate(A):
     return adj
 
 
-@njit(cache=True)
+@jit
 def det_adjugate(A):
     """det A and the adjugate of a square A (n, n), exact also where A is singular: ``A adj(A) = det(A) I``.
 
@@ -160,7 +161,7 @@ def det_adjugate(A):
     return sign * det1 * u_nn, adj
 
 
-@njit(cache=True)
+@jit
 def adjugate(A):
     """Adjugate (transposed cofactor matrix) of a square A (n, n), exact also where A is singular.
 
@@ -170,7 +171,7 @@ def adjugate(A):
     return det_adjugate(A)[1]
 
 
-@njit(cache=True)
+@jit
 def inv_small(A):
     """Inverse of a square A (n, n); by the adjugate for n <= 3, else by elimination (inf where singular)."""
     if A.shape[0] <= 3:
@@ -188,7 +189,7 @@ def inv_small(A):
     return inv
 
 
-@njit(cache=True)
+@jit
 def right_pinv(J):
     """Moore-Penrose pseudoinverse J^T (J J^T)^-1 of a full-row-rank J (m, n) -> (n, m)."""
     return mm(J.T, inv_small(mm(J, J.T)))
@@ -199,7 +200,7 @@ def right_pinv(J):
 PINV_RCOND = 1e-10
 
 
-@njit(cache=True)
+@jit
 def det_jvs(J, H_bm):
     """det J_vs as :func:`extended_jacobian` gives it (the volume of J_vs where it is not square), alone: cheaper."""
     m, n = J.shape
@@ -211,7 +212,7 @@ def det_jvs(J, H_bm):
     return np.sqrt(max(det_small(gram), 0.0))
 
 
-@njit(cache=True)
+@jit
 def extended_jacobian(J, H_bm):
     """J_vs = [J; H_bm] (m + k, n), its determinant and its adjugate, generalised to k != n - m.
 
@@ -253,7 +254,7 @@ def extended_jacobian(J, H_bm):
     return J_vs, vol, vol * X
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def cholesky_solve_inplace(M, f):
     """Solve M a = f for a symmetric positive definite M (n, n), in place: f (n,) becomes a.
 
@@ -283,7 +284,7 @@ def cholesky_solve_inplace(M, f):
         f[i] = s / M[i, i]
 
 
-@njit(cache=True)
+@jit
 def mm(A, B):
     """Matrix product A (p, q) B (q, r) by plain loops: faster than a BLAS call at these sizes."""
     p, q = A.shape
@@ -297,7 +298,7 @@ def mm(A, B):
     return C
 
 
-@njit(cache=True)
+@jit
 def mv(A, x):
     """Matrix-vector product A (p, q) x (q,) by plain loops."""
     p, q = A.shape
@@ -310,7 +311,7 @@ def mv(A, x):
     return y
 
 
-@njit(cache=True)
+@jit
 def all_finite(a):
     """Whether every entry of the 1-D array ``a`` is finite (no temporary array, unlike ``np.isfinite``)."""
     for v in a:
@@ -319,7 +320,7 @@ def all_finite(a):
     return True
 
 
-@njit(cache=True)
+@jit
 def max_abs(a):
     """The largest absolute value of the 1-D array ``a`` (0 for an empty one)."""
     big = 0.0
@@ -332,7 +333,7 @@ def max_abs(a):
 SMALL_ANGLE = 1e-6
 
 
-@njit(cache=True)
+@jit
 def exp3(w):
     """Rotation matrix (3, 3) of the rotation vector w (3,) [rad] (Rodrigues' formula).
 
@@ -347,7 +348,7 @@ def exp3(w):
     return np.eye(3) + a * W + b * mm(W, W)
 
 
-@njit(cache=True)
+@jit
 def log3(R):
     """Rotation vector (3,) [rad] of a rotation matrix R (3, 3), angle in [0, pi]; the inverse of :func:`exp3`.
 

@@ -181,7 +181,7 @@ def set_orientation_origin(pm: PinocchioModel, x: np.ndarray) -> None:
     pm.R0[:] = pm.data.oMf[pm.tip_id].rotation  # in place: compiled models built from pm share this array
 
 
-def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel) -> np.ndarray:
+def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel, out: np.ndarray | None = None) -> np.ndarray:
     """Forward dynamics of eq. (1) by Pinocchio's ABA.
 
     Parameters
@@ -191,16 +191,17 @@ def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel) -> np.
     tau : ndarray, shape (n,)
         Arm joint torques [N m].
     pm : PinocchioModel
-
-    Returns
-    -------
-    ndarray, shape (nv,)
-        Accelerations ``[ab; ddq]`` [m/s^2, rad/s^2].
+    out : ndarray, shape (nv,), optional
+        Receives the accelerations ``[ab; ddq]`` [m/s^2, rad/s^2] (default: a new array); returned.
     """
     nv = pm.model.nv
     f = np.zeros(nv)
     net_force(x, tau, f, pm.K_b, pm.D_b, pm.D_m, f)
-    return pin.aba(pm.model, pm.data, x[:nv], x[nv:], f).copy()
+    acc = pin.aba(pm.model, pm.data, x[:nv], x[nv:], f)
+    if out is None:
+        return acc.copy()
+    out[:] = acc
+    return out
 
 
 def base_equilibrium(pm: PinocchioModel, q0: np.ndarray, xi_start: np.ndarray | None = None) -> np.ndarray:

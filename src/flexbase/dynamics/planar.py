@@ -17,27 +17,18 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from .._jit import jit
 from ..robots.model import Robot
 from ..structs import Terms
 from .linalg import cholesky_solve_inplace
 
 
-class PlanarWork(NamedTuple):
-    """Scratch arrays every call overwrites: link angles' cosines, sines, rates (n,), one point's terms."""
-
-    cos: np.ndarray
-    sin: np.ndarray
-    w: np.ndarray
-    pos: np.ndarray
-    jac: np.ndarray
-    jdv: np.ndarray
-    M: np.ndarray
-
-
 class PlanarParams(NamedTuple):
-    """The planar chain that the compiled functions take, built by :func:`planar_params`.
+    """The planar chain that the compiled functions take, built by :func:`planar_params`, and their scratch arrays.
+
+    One flat structure (no nested tuple): numba increfs every array of a tuple each time a variable holds it, so
+    the per-step functions take it once and hand its arrays, not the tuple, to their helpers.
 
     Attributes
     ----------
@@ -51,7 +42,10 @@ class PlanarParams(NamedTuple):
         Base stiffness [N/m] and damping [N s/m].
     D_m : ndarray, shape (n,)
         Joint damping [N m s/rad].
-    work : PlanarWork
+    cos, sin, w, pos, jac, jdv, M, com, Jc, Jcdv : ndarray
+        Scratch (:data:`WORK_FIELDS`), overwritten by every call: the link angles' cosines, sines and rates (n,),
+        one point's position (2,), Jacobian (2, nv) and drift (2,), the mass matrix (nv, nv), and the arm CoM's
+        terms (3,), (3, nv), (3,) that :func:`planar_forward` computes and does not return.
     """
 
     base_axes: np.ndarray
@@ -63,42 +57,55 @@ class PlanarParams(NamedTuple):
     K_b: np.ndarray
     D_b: np.ndarray
     D_m: np.ndarray
-    work: PlanarWork
+    cos: np.ndarray
+    sin: np.ndarray
+    w: np.ndarray
+    pos: np.ndarray
+    jac: np.ndarray
+    jdv: np.ndarray
+    M: np.ndarray
+    com: np.ndarray
+    Jc: np.ndarray
+    Jcdv: np.ndarray
 
 
-@njit(cache=True)
+#: The number of scratch fields that end :class:`PlanarParams`.
+WORK_FIELDS = 10
+
+
+@jit
 def planar_work(k, n):
-    """Fresh scratch arrays for a chain of ``n`` links on ``k`` base directions."""
+    """Fresh scratch arrays (the last :data:`WORK_FIELDS` fields of :class:`PlanarParams`) for ``n`` links on ``k``
+    base directions."""
     nv = k + n
-    return PlanarWork(np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty((2, nv)), np.empty(2),
-                      np.empty((nv, nv)))
+    return (np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty((2, nv)), np.empty(2), np.empty((nv, nv)),
+            np.empty(3), np.empty((3, nv)), np.empty(3))
 
 
-@njit(cache=True)
+@jit
 def planar_with_work(fields):
-    """:class:`PlanarParams` from its fields but the last, with fresh scratch arrays (``work``)."""
-    return PlanarParams(*fields, planar_work(fields[0].shape[0], fields[2].shape[0]))
+    """:class:`PlanarParams` from its fields but the scratch ones, with fresh scratch arrays."""
+    return PlanarParams(*fields, *planar_work(fields[0].shape[0], fields[2].shape[0]))
 
 
 def planar_params(robot: Robot) -> PlanarParams:
     """The compiled functions' parameters for a :class:`PlanarChain` robot."""
     c = robot.planar
-    work = planar_work(robot.k, robot.n)
-    return PlanarParams(
-        base_axes=np.ascontiguousarray(c.base_axes, dtype=float),
-        base_mass=float(c.base_mass),
-        link_lengths=c.link_lengths.astype(float),
-        link_masses=c.link_masses.astype(float),
-        link_com=c.link_com.astype(float),
-        link_inertia=c.link_inertia.astype(float),
-        K_b=np.ascontiguousarray(robot.K_b, dtype=float),
-        D_b=np.ascontiguousarray(robot.D_b, dtype=float),
-        D_m=robot.D_m.astype(float),
-        work=work,
+    chain = (
+        np.ascontiguousarray(c.base_axes, dtype=float),
+        float(c.base_mass),
+        c.link_lengths.astype(float),
+        c.link_masses.astype(float),
+        c.link_com.astype(float),
+        c.link_inertia.astype(float),
+        np.ascontiguousarray(robot.K_b, dtype=float),
+        np.ascontiguousarray(robot.D_b, dtype=float),
+        robot.D_m.astype(float),
     )
+    return PlanarParams(*chain, *planar_work(robot.k, robot.n))
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def _point(axes, lengths, cos, sin, w, x, link, dist, pos, jac, jdv):
     """Position (2,), Jacobian (2, nv) and velocity-product acceleration J'v (2,) of a point on a link.
 
@@ -130,7 +137,7 @@ def _point(axes, lengths, cos, sin, w, x, link, dist, pos, jac, jdv):
         jdv[1] -= d * w[j] ** 2 * s
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def _absolute(x, k, n, cos, sin, w):
     """Cosine and sine of the absolute link angles and the links' angular velocities [rad/s], into (n,) arrays."""
     phi = 0.0
@@ -143,36 +150,33 @@ def _absolute(x, k, n, cos, sin, w):
         w[i] = rate
 
 
-@njit(cache=True, inline="always")
-def _chain(x, p, M, c, com, Jc, Jcdv):
-    """One pass over the links: M (nv, nv), c (nv,) and, if ``com`` has size 3, the arm's CoM terms, in place.
+@jit(inline="always")
+def _chain(x, axes, base_mass, lengths, masses, com_d, inertia, cos, sin, w, pos, jac, jdv, M, c, com, Jc, Jcdv):
+    """One pass over the links: M (nv, nv), c (nv,) and the arm's CoM terms, in place.
 
-    ``com`` (3,), ``Jc`` (3, nv), ``Jcdv`` (3,) receive the arm's centre of
-    mass, its Jacobian and drift; give them size 0 when they are not wanted.
-    Leaves the link angles in ``p.work``.
+    The chain's arrays and the scratch ``cos`` ... ``jdv`` are :class:`PlanarParams`'s fields (given one by one:
+    see its docstring); ``com`` (3,), ``Jc`` (3, nv), ``Jcdv`` (3,) receive the arm's centre of mass, its
+    Jacobian and drift.  Leaves the link angles in ``cos``, ``sin``, ``w``.
     """
-    axes, lengths, masses, com_d, inertia = p.base_axes, p.link_lengths, p.link_masses, p.link_com, p.link_inertia
-    wk = p.work
-    cos, sin, w, pos, jac, jdv = wk.cos, wk.sin, wk.w, wk.pos, wk.jac, wk.jdv
     k = axes.shape[0]
     n = lengths.shape[0]
     nv = k + n
-    with_com = com.shape[0] == 3
     _absolute(x, k, n, cos, sin, w)
     for a in range(k):
         for b in range(k):
-            M[a, b] = p.base_mass * (axes[a, 0] * axes[b, 0] + axes[a, 1] * axes[b, 1])
+            M[a, b] = base_mass * (axes[a, 0] * axes[b, 0] + axes[a, 1] * axes[b, 1])
         for b in range(k, nv):
             M[a, b] = 0.0
     for a in range(k, nv):
         for b in range(nv):
             M[a, b] = 0.0
     c[:] = 0.0
-    if with_com:
-        com[:] = 0.0
-        Jc[:] = 0.0
-        Jcdv[:] = 0.0
-    total = masses.sum()
+    com[:] = 0.0
+    Jc[:] = 0.0
+    Jcdv[:] = 0.0
+    total = 0.0
+    for i in range(n):
+        total += masses[i]
     for i in range(n):
         _point(axes, lengths, cos, sin, w, x, i, com_d[i], pos, jac, jdv)
         mi = masses[i]
@@ -184,19 +188,18 @@ def _chain(x, p, M, c, com, Jc, Jcdv):
         for a in range(i + 1):
             for b in range(a, i + 1):
                 M[k + a, k + b] += inertia[i]
-        if with_com:
-            f = mi / total
-            for r in range(2):
-                com[r] += f * pos[r]
-                Jcdv[r] += f * jdv[r]
-                for a in range(cols):
-                    Jc[r, a] += f * jac[r, a]
+        f = mi / total
+        for r in range(2):
+            com[r] += f * pos[r]
+            Jcdv[r] += f * jdv[r]
+            for a in range(cols):
+                Jc[r, a] += f * jac[r, a]
     for a in range(nv):
         for b in range(a):
             M[a, b] = M[b, a]
 
 
-@njit(cache=True)
+@jit
 def planar_terms(x, p):
     """Every term the controllers and the logger need, at state ``x``; every array freshly allocated.
 
@@ -213,16 +216,16 @@ def planar_terms(x, p):
     com = np.zeros(3)
     Jc = np.zeros((3, nv))
     Jcdv = np.zeros(3)
-    _chain(x, p, M, nle, com, Jc, Jcdv)
+    _chain(x, axes, p.base_mass, lengths, p.link_masses, p.link_com, p.link_inertia, p.cos, p.sin, p.w, p.pos, p.jac,
+           p.jdv, M, nle, com, Jc, Jcdv)
     tip = np.empty(2)
     Jt = np.empty((2, nv))
     Jtdv = np.empty(2)
-    wk = p.work
-    _point(axes, lengths, wk.cos, wk.sin, wk.w, x, n - 1, lengths[n - 1], tip, Jt, Jtdv)
+    _point(axes, lengths, p.cos, p.sin, p.w, x, n - 1, lengths[n - 1], tip, Jt, Jtdv)
     return Terms(M, nle, Jt, Jtdv, tip, com, Jc, Jcdv)
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def net_force(x, tau, bias, K_b, D_b, D_m, out):
     """The generalized force ``[0; tau] - bias - [K_b xi + D_b vb; D_m dq]`` (nv,) [N, N m] into ``out``.
 
@@ -240,14 +243,14 @@ def net_force(x, tau, bias, K_b, D_b, D_m, out):
         out[i] = s
 
 
-@njit(cache=True, inline="always")
-def planar_forward(x, tau, p):
-    """Forward dynamics of eq. (1): accelerations [ab; ddq] (nv,) for arm torques ``tau`` (n,) [N m]."""
-    nv = x.shape[0] // 2
-    M = p.work.M
-    f = np.empty(nv)
-    none = np.empty(0)
-    _chain(x, p, M, f, none, p.work.jac[:0], none)
-    net_force(x, tau, f, p.K_b, p.D_b, p.D_m, f)
-    cholesky_solve_inplace(M, f)
-    return f
+@jit(inline="always")
+def planar_forward(x, tau, p, out):
+    """Forward dynamics of eq. (1): accelerations [ab; ddq] (nv,) for arm torques ``tau`` (n,) [N m], into ``out``.
+
+    Allocates nothing (numba then prunes the reference counts of its arguments); returns ``out``.
+    """
+    _chain(x, p.base_axes, p.base_mass, p.link_lengths, p.link_masses, p.link_com, p.link_inertia, p.cos, p.sin, p.w,
+           p.pos, p.jac, p.jdv, p.M, out, p.com, p.Jc, p.Jcdv)
+    net_force(x, tau, out, p.K_b, p.D_b, p.D_m, out)
+    cholesky_solve_inplace(p.M, out)
+    return out

@@ -125,7 +125,7 @@ class Controller:
             self._model_p = model.params
         else:
             self._call = specialize(_call, True, control_step=step, model_params=model.with_work)
-            self._model_p = tuple(model.params)[:-1]
+            self._model_p = tuple(model.params)[: -model.work_fields]
         self._ctrl_p = tuple(self._ctrl_p)
         self._cfg = loop_config(scenario, robot)
         self._measured = self._cfg.measured

@@ -22,9 +22,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
-from .._jit import specialize
+from .._jit import jit, specialize
 from ..controllers import get_controller
 from ..controllers.gain_rule import modes_at_start
 from ..controllers.trajectory import line
@@ -40,13 +39,13 @@ STATUS = {0: "ok", 1: "diverged", 2: "diverged", 3: "diverged"}
 REASON = {1: "non-finite state", 2: "joint speed above the bound", 3: "non-finite torque from the controller"}
 
 
-@njit(cache=True)
+@jit
 def position_error(pd, tip):
     """Task error (m,) of a position task: desired minus actual tip position [m]."""
     return pd - tip
 
 
-@njit(cache=True)
+@jit
 def pose_error(pd, tip):
     """Task error (6,) of the pose task: position error [m], then the orientation error log3(R_d R^T) [rad].
 
@@ -64,7 +63,7 @@ def task_error_of(m: int):
     return pose_error if m == 6 else position_error
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def _rest_torque(H_bm, ab, dq, nle, D_m):
     """Eq. (19) at ddq = 0: ``H_bm^T ab + D_m dq + c_m`` (n,) [N m], with ``nle`` (nv,) = [c_b; c_m]."""
     k, n = H_bm.shape
@@ -161,7 +160,8 @@ def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
 
     Bound by :func:`make_loop`: ``control_step``, ``plant_fn``.  Returns
     (rows done, status, state), status 0 ok, 1 non-finite state, 2 joint
-    speed above ``cfg.qd_max``, 3 non-finite torque from the controller.
+    speed above ``cfg.qd_max``, 3 non-finite torque from the controller;
+    after a plant step the state is the one it reached.
     """
     k = cfg.k
     x, ab_meas, z = state
@@ -172,15 +172,14 @@ def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
         step = control_step(i * cfg.dt, x, z, ab_meas, noise[k:], cfg, model_p, ctrl_p, ref_p)  # noqa: F821
         if not all_finite(step.tau):
             return i, 3, LoopState(x, ab_meas, z)
-        x_next, acc = plant_fn(x, step.tau, cfg.dt, plant_p)  # noqa: F821
-        if i % cfg.log_stride == 0:  # every log_stride-th sample
-            row = i // cfg.log_stride
+        logged = i % cfg.log_stride == 0  # every log_stride-th sample
+        row = i // cfg.log_stride
+        if logged:  # before the plant step: x may be the plant's own array, which the step overwrites
             log.t[row] = i * cfg.dt
             log.xi[row] = x[:k]
             log.q[row] = x[k:nv]
             log.vb[row] = x[nv : nv + k]
             log.dq[row] = x[nv + k :]
-            log.ab[row] = acc[:k]
             log.tau[row] = step.tau
             log.tip[row] = step.terms.tip
             log.tip_des[row] = step.tip_des
@@ -188,6 +187,9 @@ def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
             log.b_b[row] = step.out.b_b
             log.vs_active[row] = 1.0 if step.out.vs_on else 0.0
             log.arm_com[row] = step.terms.com
+        x_next, acc = plant_fn(x, step.tau, cfg.dt, plant_p)  # noqa: F821
+        if logged:
+            log.ab[row] = acc[:k]
             Jc, Jcdv = step.terms.Jc, step.terms.Jcdv
             for r in range(Jcdv.shape[0]):
                 s = Jcdv[r]
@@ -196,11 +198,11 @@ def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
                 log.arm_com_acc[row, r] = s
         ab_meas = acc[:k] + noise[:k]
         if i == last:
-            return i + 1, 0, LoopState(x, ab_meas, z)
+            return i + 1, 0, LoopState(x_next, ab_meas, z)
         if not all_finite(x_next):
-            return i + 1, 1, LoopState(x, ab_meas, z)
+            return i + 1, 1, LoopState(x_next, ab_meas, z)
         if max_abs(x_next[nv + k :]) > cfg.qd_max:
-            return i + 1, 2, LoopState(x, ab_meas, z)
+            return i + 1, 2, LoopState(x_next, ab_meas, z)
         x = x_next
         z = step.z_next
     return i1, 0, LoopState(x, ab_meas, z)

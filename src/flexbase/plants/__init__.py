@@ -2,7 +2,8 @@
 
 A :class:`Plant` steps the state one control step under a zero-order hold
 on the torque: ``plant.step(x, tau, dt, plant.params) -> (x_next, acc)``,
-``acc`` the accelerations ``[ab; ddq]`` at the start of the step.
+``acc`` the accelerations ``[ab; ddq]`` at the start of the step (the
+compiled RK4 returns its own arrays, which its next step overwrites).
 ``pinocchio`` integrates eq. (1) by RK4 (compiled where the dynamics are);
 ``mujoco`` hands the same robot to MuJoCo's own RK4.  :func:`make_plant`
 builds either by name.

@@ -7,10 +7,11 @@ else Pinocchio's ABA.
 
 from ..dynamics import model_for
 from . import Plant
-from .rk4 import make_rk4
+from .rk4 import make_rk4, rk4_params
 
 
 def rk4_plant(robot, substeps: int, compiled: bool) -> Plant:
     """RK4 on the forward dynamics of ``robot`` with ``substeps`` steps per control step."""
     model = model_for(robot, compiled)
-    return Plant("pinocchio", make_rk4(model.forward, model.compiled), (model.params, substeps), model.compiled)
+    params = rk4_params(model.params, robot.k + robot.n, substeps)
+    return Plant("pinocchio", make_rk4(model.forward, model.compiled), params, model.compiled)
