@@ -282,6 +282,7 @@ def _two_sweeps_into_one_folder(tmp_path, duration=20.0, **where):
         t.start()
     for t in threads:
         t.join(timeout=600)
+    assert not any(t.is_alive() for t in threads), "a sweep did not finish within 600 s"
     a, b = results
     cases = a["cases"]
     assert a["run_now"] + b["run_now"] == cases  # every case simulated once, by one of them
@@ -291,6 +292,41 @@ def _two_sweeps_into_one_folder(tmp_path, duration=20.0, **where):
     assert a["shares"] == b["shares"]
     assert len(list((out / "cases").glob("*.json"))) == cases
     return cases
+
+
+@pytest.mark.parametrize("stored", [True, False])
+def test_a_case_held_by_another_process_is_waited_for_then_taken_or_run(reference, tmp_path, stored):
+    """A case whose lock another process holds is skipped, waited for once the sweep's own cases are stored, then
+    taken from its stored record; if that process stored none (it died), the sweep runs the case itself."""
+    import fcntl
+
+    spec, _, frame = reference
+    out = tmp_path / "out"
+    (out / "cases").mkdir(parents=True)
+    other = frame.case_id[0]
+    fd = os.open(out / "cases" / f"{other}.lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # this test is the other process
+    result = {}
+    runner = threading.Thread(
+        target=lambda: result.update(run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)),
+        daemon=True,
+    )
+    runner.start()
+    try:
+        deadline = time.time() + 300
+        while len(list((out / "cases").glob("*.json"))) < len(frame) - 1 and time.time() < deadline:
+            time.sleep(0.05)
+        assert not (out / "cases" / f"{other}.json").exists()  # skipped while held
+        if stored:
+            (out / "cases" / f"{other}.json").write_text(
+                (Path(spec).parent / "out" / "cases" / f"{other}.json").read_text()
+            )
+    finally:
+        os.close(fd)
+    runner.join(timeout=300)
+    assert not runner.is_alive(), "the sweep did not finish within 300 s of the lock's release"
+    assert result["run_by_another_process"] == int(stored) and result["run_now"] == len(frame) - int(stored)
+    pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
 
 
 def test_zero_workers_is_refused_before_any_folder_exists(tmp_path, capsys):
@@ -367,6 +403,61 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, clust
     assert len(list((out / "cases").glob("*.json"))) == len(table)
     # the T = 1 s cases are the reference's cases (same ids) with the same numbers
     pd.testing.assert_frame_equal(_comparable(table[table.duration == 1.0]), _comparable(frame))
+
+
+DASK_SWEEP = """
+import json, sys
+from flexbase.analysis.sweep import load_sweep, run_sweep
+print(json.dumps(run_sweep(load_sweep(sys.argv[1]), sys.argv[2], scheduler=sys.argv[3], progress=False, plots=False)))
+"""
+
+
+def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(reference, tmp_path, monkeypatch):
+    """Two ``run_sweep`` processes on one Dask cluster into one folder: each case runs once, both get the whole table.
+
+    The cluster's workers are threads of this process, so ``run_case`` there reads the scenario through this
+    module's patched ``scenario_from_dict``: it records every case run (its layout), and holds the first ones until
+    both sweeps are connected (so they overlap).  Each sweep is a subprocess with a timeout: the test fails instead
+    of hanging."""
+    from distributed import LocalCluster
+
+    from flexbase.analysis import sweep as sweeps
+
+    spec, _, frame = reference
+    sweep = load_sweep(spec)
+    planned = [json.dumps(c["layout"], sort_keys=True) for c in plan(sweep, reachable(sweep)).values()]
+    ran, read = [], sweeps.scenario_from_dict
+
+    def counted(layout, *args):
+        deadline = time.time() + 60
+        while len([c for c in cluster.scheduler.clients if c != "fire-and-forget"]) < 2 and time.time() < deadline:
+            time.sleep(0.05)
+        ran.append(json.dumps(layout, sort_keys=True))
+        return read(layout, *args)
+
+    monkeypatch.setattr(sweeps, "scenario_from_dict", counted)
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://",
+                      dashboard_address=None) as cluster:
+        sweeps_ = [subprocess.Popen([sys.executable, "-c", DASK_SWEEP, str(spec), str(out), cluster.scheduler_address],
+                                    env=env, stdout=subprocess.PIPE, text=True) for _ in range(2)]
+        deadline = time.time() + 240
+        try:
+            outputs = [p.communicate(timeout=max(deadline - time.time(), 1))[0] for p in sweeps_]
+        finally:
+            for p in sweeps_:
+                p.kill()
+    assert [p.returncode for p in sweeps_] == [0, 0]
+    a, b = (json.loads(o.strip().splitlines()[-1]) for o in outputs)
+    cases = len(frame)
+    assert len(planned) == cases and sorted(ran) == sorted(planned)  # every case run exactly once in all
+    assert a["run_now"] + b["run_now"] == cases and a["run_now"] > 0 and b["run_now"] > 0  # shared
+    for r in (a, b):
+        assert r["run_now"] + r["run_by_another_process"] == cases and r["skipped_already_stored"] == 0
+        assert r["errors"] == 0 and sum(s["completed"] for s in r["shares"]) == cases  # its whole table
+    assert a["shares"] == b["shares"]
+    pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
 
 
 def test_pinv_vs_succeeds_on_a_clearly_larger_share_than_extended_jacobian(tmp_path):

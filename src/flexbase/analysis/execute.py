@@ -20,28 +20,40 @@ import signal
 import sys
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures import as_completed as local_completed
+import uuid
+from collections.abc import Mapping
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
 from ..errors import FlexbaseError
 
-#: Local pools started for one batch of tasks before unfinished tasks are reported lost.
+#: Local pools a task is started in before it is reported lost (a dead worker process breaks its pool).
 ATTEMPTS = 3
+#: Tasks in flight per worker process or Dask thread: one running, one waiting (no worker waits for this process).
+IN_FLIGHT_PER_WORKER = 2
+#: Most tasks in flight at once, whatever the workers (a caller may hold an open file per task, see run_tasks).
+MAX_IN_FLIGHT = 256
 #: prctl option: the signal a process gets when its parent dies (linux/prctl.h).
 PR_SET_PDEATHSIG = 1
 #: Polling period of the parent watchdog where prctl is not available [s].
 WATCH_S = 1.0
 
 
-def run_tasks(fn, tasks: dict, workers: int | None = None, scheduler: str | None = None):
+def run_tasks(fn, tasks, workers: int | None = None, scheduler: str | None = None):
     """Run ``fn(task)`` for every task; yield ``(key, value, error)`` as each finishes.
+
+    Tasks are drawn from ``tasks`` one at a time, as workers free up: at
+    most :func:`in_flight` of them are submitted and not yet yielded, and
+    the next one is drawn only after a finished one was yielded.  A caller
+    may therefore hold something per task drawn (a sweep holds its case's
+    lock, :func:`flexbase.analysis.sweep.run_sweep`) and know that it holds
+    at most that many at once.
 
     Parameters
     ----------
     fn : callable
         A module-level (picklable) function of one task.
-    tasks : dict
+    tasks : dict or iterable of (key, task)
         Key (str, unique) -> task (picklable).
     workers : int, optional
         Local worker processes (default: all cores); ignored with ``scheduler``.
@@ -54,10 +66,17 @@ def run_tasks(fn, tasks: dict, workers: int | None = None, scheduler: str | None
         ``error`` is None or a one-line message (the task was lost, ``value`` is None).
     """
     check_workers(workers)
+    pairs = iter(tasks.items() if isinstance(tasks, Mapping) else tasks)
     if scheduler:
-        yield from _dask(fn, tasks, scheduler)
+        yield from _dask(fn, pairs, scheduler)
     else:
-        yield from _local(fn, tasks, workers or os.cpu_count() or 1)
+        yield from _local(fn, pairs, workers or os.cpu_count() or 1)
+
+
+def in_flight(workers: int) -> int:
+    """Most tasks submitted and not yet yielded for ``workers`` worker processes (or Dask threads):
+    :data:`IN_FLIGHT_PER_WORKER` each, at most :data:`MAX_IN_FLIGHT`."""
+    return min(IN_FLIGHT_PER_WORKER * max(workers, 1), MAX_IN_FLIGHT)
 
 
 def check_workers(workers) -> None:
@@ -86,41 +105,58 @@ def _watch(parent: int) -> None:
     os._exit(1)
 
 
-def _local(fn, tasks, workers):
-    pending = dict(tasks)
-    for _ in range(ATTEMPTS):
-        if not pending:
-            return
-        pool = ProcessPoolExecutor(min(workers, len(pending)), mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_end_with_parent, initargs=(os.getpid(),))
-        finished = False
-        try:
-            futures = {pool.submit(fn, task): key for key, task in pending.items()}
-            for future in local_completed(futures):
-                key = futures[future]
+def _local(fn, pairs, workers):
+    """The local pool.  A dead worker process breaks the pool: its unfinished tasks go to a fresh pool, each task
+    up to :data:`ATTEMPTS` times."""
+    retry, attempts, running = [], {}, {}  # running: future -> (key, task)
+    pool, finished = None, False
+    try:
+        while True:
+            while len(running) < in_flight(workers):
+                pair = retry.pop() if retry else next(pairs, None)
+                if pair is None:
+                    break
+                if pool is None:
+                    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                               initializer=_end_with_parent, initargs=(os.getpid(),))
+                running[pool.submit(fn, pair[1])] = pair
+            if not running:
+                finished = True
+                return
+            done, broken = wait(running, return_when=FIRST_COMPLETED).done, False
+            while done:
+                future = done.pop()
+                key, task = running.pop(future)
                 try:
                     value = future.result()
                 except BrokenProcessPool:
-                    continue  # a worker died: resubmitted to a fresh pool below
+                    attempts[key] = attempts.get(key, 0) + 1
+                    if attempts[key] < ATTEMPTS:
+                        retry.append((key, task))
+                    else:
+                        yield key, None, f"worker process died {ATTEMPTS} times while running it"
+                    if not broken:  # the pool's other tasks: finished before the death, or broken too
+                        broken = True
+                        done |= wait(running).done
+                    continue
                 except Exception as exc:  # e.g. the task could not be pickled
-                    del pending[key]
                     yield key, None, f"{type(exc).__name__}: {exc}"
                     continue
-                del pending[key]
                 yield key, value, None
-            finished = True
-        finally:
-            if not finished:  # Ctrl-C or an error here: stop the tasks already running too (they may store results)
+            if broken:
+                pool.shutdown(wait=True)
+                pool = None
+    finally:
+        if pool is not None:
+            if not finished:  # Ctrl-C or an error here: stop the tasks already running too
                 for process in list(
                     (getattr(pool, "_processes", None) or {}).values()
                 ):  # no public API before Python 3.14
                     process.terminate()
             pool.shutdown(wait=finished, cancel_futures=True)
-    for key in pending:
-        yield key, None, f"worker process died {ATTEMPTS} times while running it"
 
 
-def _dask(fn, tasks, scheduler):
+def _dask(fn, pairs, scheduler):
     try:
         from distributed import Client, as_completed
     except ImportError:  # pragma: no cover - a pinned dependency
@@ -135,16 +171,32 @@ def _dask(fn, tasks, scheduler):
                 f"flexbase: waiting for a worker to join the scheduler at {scheduler} ...", file=sys.stderr, flush=True
             )
             client.wait_for_workers(1)
-        futures = {client.submit(fn, task, key=f"flexbase-{key}", pure=False): key for key, task in tasks.items()}
-        for future in as_completed(futures):
-            key = futures[future]
+        # Keys of this run only: the scheduler shares a task between the clients that submit one key, and
+        # releasing it from one of them could cancel it for another (a second sweep into the same folder).
+        run = uuid.uuid4().hex[:8]
+        futures, finished = {}, as_completed()
+
+        def submit():
+            while len(futures) < in_flight(sum(client.nthreads().values())):
+                pair = next(pairs, None)
+                if pair is None:
+                    return
+                future = client.submit(fn, pair[1], key=f"flexbase-{pair[0]}-{run}")
+                futures[future] = pair[0]
+                finished.add(future)
+
+        submit()
+        for future in finished:
+            key = futures.pop(future)
             try:
                 value = future.result()
             except Exception as exc:  # KilledWorker after the scheduler's retries, or a lost connection
-                yield key, None, f"{type(exc).__name__}: {exc}".splitlines()[0]
-                continue
+                value, error = None, f"{type(exc).__name__}: {exc}".splitlines()[0]
+            else:
+                error = None
             future.release()
-            yield key, value, None
+            yield key, value, error
+            submit()
     finally:
         client.close()
 

@@ -47,10 +47,16 @@ Every finished case is stored at once as ``OUT/cases/<case_id>.json``
 into the same folder skips what is done, and a case is never stored twice);
 a case that raised is stored with its error and run again next time, and so
 is a case whose file cannot be read (not UTF-8 JSON, not a record: counted
-in ``rerun_unreadable``).  A local worker runs a case under its lock
-``OUT/cases/<case_id>.lock`` (flock): two sweeps into one folder at once
-share the work, each skipping the cases the other holds and taking their
-stored records at the end (``run_by_another_process``).  Each
+in ``rerun_unreadable``).  The process running the sweep holds a case's
+lock ``OUT/cases/<case_id>.lock`` (flock) from before the case is
+submitted (to a local worker or a Dask cluster alike) until its record is
+stored, and takes a lock only without waiting; at most
+:func:`flexbase.analysis.execute.in_flight` cases are held at once.  So
+two sweeps into one folder at once share the work: each skips the cases
+the other holds, and once its own are stored (holding no lock) waits for
+each skipped case's lock in turn and takes the stored record
+(``run_by_another_process``), or runs the case itself if none was stored
+(the other sweep died).  Each
 record holds ``source``, the :func:`flexbase._jit.source_hash` of the code
 that ran it: a case stored by other code (flexbase edited or upgraded since)
 counts as not done and is run again, so one table never mixes versions; a
@@ -73,7 +79,6 @@ import fcntl
 import hashlib
 import json
 import os
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -415,9 +420,16 @@ def _axes(sweep: Sweep) -> tuple:
     return ("x", "y", "z")[: sweep.points.shape[1]]
 
 
-def _simulated(case: dict) -> dict:
-    """Simulate one case (no plots, no time series): ``case_id``, ``summary`` (or None), ``error`` (or None),
-    ``source``."""
+def run_case(case: dict) -> dict:
+    """Simulate one case (no plots, no time series), on a local worker or a Dask worker.
+
+    Returns
+    -------
+    dict
+        ``case_id``, ``summary`` (SPEC section 5, or None), ``error``
+        (None, or the one-line error of a case that raised) and ``source``
+        (:func:`flexbase._jit.source_hash` of the code that ran it).
+    """
     record = {"case_id": case["case_id"], "summary": None, "error": None, "source": source_hash()}
     try:
         scenario = scenario_from_dict(
@@ -429,50 +441,50 @@ def _simulated(case: dict) -> dict:
     return record
 
 
-def run_case(case: dict) -> dict:
-    """The record of one case: simulated here, or found stored by another process.
-
-    With ``case["folder"]`` (the local executor; a Dask worker may not see
-    the folder) the case is run under its lock ``<folder>/<case_id>.lock``
-    and stored there before the lock is released; a case whose lock another
-    process holds is not run (``{"held": True}``), and one that another
-    process stored meanwhile is returned as stored (``"by_another": True``).
-
-    Returns
-    -------
-    dict
-        ``case_id``, ``summary`` (SPEC section 5, or None), ``error``
-        (None, or the one-line error of a case that raised) and ``source``
-        (:func:`flexbase._jit.source_hash` of the code that ran it).
-    """
-    if case.get("folder") is None:
-        return _simulated(case)
-    folder = Path(case["folder"])
-    with _case_lock(folder, case["case_id"], wait=False) as mine:
-        if not mine:
-            return {"case_id": case["case_id"], "held": True}
-        kind, record = read_record(folder, case["case_id"])
-        if kind == "stored" and record["error"] is None:
-            return {**record, "by_another": True}
-        record = _simulated(case)
-        _store(folder, record)
-        return record
-
-
-@contextmanager
-def _case_lock(folder: Path, case_id: str, wait: bool):
-    """Hold ``folder/<case_id>.lock`` (flock) while the block runs; yields False if another process holds it
-    (``wait=False``)."""
+def _lock(folder: Path, case_id: str, wait: bool) -> int | None:
+    """Take ``folder/<case_id>.lock`` (flock): the open file that holds it (close it to release), or None if
+    another process holds it (``wait=False``)."""
     fd = os.open(folder / f"{case_id}.lock", os.O_RDWR | os.O_CREAT, 0o644)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
-            mine = True
-        except BlockingIOError:
-            mine = False
-        yield mine
-    finally:
+        fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+    except BlockingIOError:
         os.close(fd)
+        return None
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def _claimed(folder: Path, todo: dict, records: dict, locks: dict, held: dict):
+    """Yield ``(case_id, case)`` for each case of ``todo`` this process takes, holding its lock.
+
+    Each case's lock ``folder/<case_id>.lock`` is tried without waiting
+    when the case is drawn (:func:`flexbase.analysis.execute.run_tasks`
+    draws the next case as a worker frees up).  A case whose lock this
+    process gets and that no other process stored meanwhile (see
+    :func:`_fresh`; ``records``: the records read before the run) is
+    yielded, its open lock file put in ``locks`` (case_id -> file
+    descriptor) for the caller to close once the case's record is stored.
+    Every other case (another process holds or stored it) goes to
+    ``held`` (case_id -> case), its lock released at once.
+    """
+    for case_id, case in todo.items():
+        fd = _lock(folder, case_id, wait=False)
+        if fd is not None and _fresh(folder, case_id, records) is None:
+            locks[case_id] = fd
+            yield case_id, case
+            continue
+        if fd is not None:
+            os.close(fd)
+        held[case_id] = case
+
+
+def _fresh(folder: Path, case_id: str, records: dict) -> dict | None:
+    """The record of ``case_id`` stored since ``records`` (case_id -> record) were read, by another process, or
+    None."""
+    kind, record = read_record(folder, case_id)
+    return record if kind == "stored" and record != records.get(case_id) else None
 
 
 def _store(folder: Path, record: dict) -> None:
@@ -738,41 +750,38 @@ def run_sweep(sweep: Sweep, out, workers: int | None = None, scheduler: str | No
     here = source_hash()
     bar = Progress(f"sweep {sweep.name}", len(todo)) if progress and todo else None
     while todo:
-        local = None if scheduler else str(folder)
-        held = {}
-        for case_id, record, lost in run_tasks(
-            run_case, {k: {**c, "folder": local} for k, c in todo.items()}, workers, scheduler
-        ):
-            if lost is not None:
-                record = {"case_id": case_id, "summary": None, "error": lost, "source": here}
-            elif record.get("held"):
-                held[case_id] = todo[case_id]
+        locks, held = {}, {}
+        try:
+            for case_id, record, lost in run_tasks(
+                run_case, _claimed(folder, todo, records, locks, held), workers, scheduler
+            ):
+                if lost is not None:
+                    record = {"case_id": case_id, "summary": None, "error": lost, "source": here}
+                elif record["source"] != here:
+                    record = {"case_id": case_id, "summary": None, "source": here,
+                              "error": f"the worker ran flexbase source {record['source']}, this machine has {here}"}
+                _store(folder, record)
+                os.close(locks.pop(case_id))
+                records[case_id] = record
+                if bar:
+                    bar.update(record["error"] is not None)
+        finally:
+            for fd in locks.values():
+                os.close(fd)
+        todo = {}
+        for case_id, case in held.items():  # this process holds no lock now: wait for each other one's, one at a time
+            fd = _lock(folder, case_id, wait=True)
+            try:
+                record = _fresh(folder, case_id, records)
+            finally:
+                os.close(fd)
+            if record is None:  # that process failed or died before storing it: run it here
+                todo[case_id] = case
                 continue
-            elif record["source"] != here:
-                record = {"case_id": case_id, "summary": None, "source": here,
-                          "error": f"the worker ran flexbase source {record['source']}, this machine has {here}"}
-            if local is None or lost is not None:  # a Dask result, or a local worker that died before storing
-                with _case_lock(folder, case_id, wait=True):
-                    kind, stored = read_record(folder, case_id)
-                    if kind == "stored" and stored["error"] is None:  # another process did it meanwhile
-                        record = {**stored, "by_another": True}
-                    else:
-                        _store(folder, record)
-            by_another += int(record.pop("by_another", False))
             records[case_id] = record
+            by_another += 1
             if bar:
                 bar.update(record["error"] is not None)
-        todo = {}
-        for case_id, case in held.items():  # another process runs them: wait for it, then take its record
-            with _case_lock(folder, case_id, wait=True):
-                kind, record = read_record(folder, case_id)
-            if kind == "stored" and record["error"] is None:
-                records[case_id] = record
-                by_another += 1
-                if bar:
-                    bar.update(False)
-            else:  # that process failed or died: run it here
-                todo[case_id] = case
     frame = table(cases, records, sweep.criteria)
     for name, write in (("table.parquet", frame.to_parquet), ("table.csv", frame.to_csv)):
         with atomic(root / name) as tmp:
