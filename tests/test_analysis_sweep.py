@@ -412,13 +412,17 @@ print(json.dumps(run_sweep(load_sweep(sys.argv[1]), sys.argv[2], scheduler=sys.a
 """
 
 
-def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(reference, tmp_path, monkeypatch):
-    """Two ``run_sweep`` processes on one Dask cluster into one folder: each case runs once, both get the whole table.
+@pytest.mark.parametrize("clusters", [1, 2])
+def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(reference, tmp_path, monkeypatch, clusters):
+    """Two ``run_sweep`` processes on Dask into one folder: each case runs once, both get the whole table.
 
-    The cluster's workers are threads of this process, so ``run_case`` there reads the scenario through this
-    module's patched ``scenario_from_dict``: it records every case run (its layout), and holds the first ones until
-    both sweeps are connected (so they overlap).  Each sweep is a subprocess with a timeout: the test fails instead
-    of hanging."""
+    ``clusters``: both sweeps on one cluster, or each on its own (two clusters sharing a file system; no task of
+    one can stand for the other's).  The clusters' workers are threads of this process, so ``run_case`` there reads
+    the scenario through this module's patched ``scenario_from_dict``: it records every case run (its layout), and
+    holds the cases until both sweeps are connected (so they overlap).  Each sweep is a subprocess with a timeout:
+    the test fails instead of hanging."""
+    from contextlib import ExitStack
+
     from distributed import LocalCluster
 
     from flexbase.analysis import sweep as sweeps
@@ -430,7 +434,7 @@ def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(reference, tmp_pa
 
     def counted(layout, *args):
         deadline = time.time() + 60
-        while len([c for c in cluster.scheduler.clients if c != "fire-and-forget"]) < 2 and time.time() < deadline:
+        while sum(len(set(c.scheduler.clients) - {"fire-and-forget"}) for c in started) < 2 and time.time() < deadline:
             time.sleep(0.05)
         ran.append(json.dumps(layout, sort_keys=True))
         return read(layout, *args)
@@ -438,17 +442,20 @@ def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(reference, tmp_pa
     monkeypatch.setattr(sweeps, "scenario_from_dict", counted)
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://",
-                      dashboard_address=None) as cluster:
-        sweeps_ = [subprocess.Popen([sys.executable, "-c", DASK_SWEEP, str(spec), str(out), cluster.scheduler_address],
-                                    env=env, stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    with ExitStack() as stack:
+        started = [stack.enter_context(LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                                    protocol="tcp://", dashboard_address=None))
+                   for _ in range(clusters)]
+        runs = [subprocess.Popen([sys.executable, "-c", DASK_SWEEP, str(spec), str(out),
+                                  started[i % clusters].scheduler_address], env=env, stdout=subprocess.PIPE, text=True)
+                for i in range(2)]
         deadline = time.time() + 240
         try:
-            outputs = [p.communicate(timeout=max(deadline - time.time(), 1))[0] for p in sweeps_]
+            outputs = [p.communicate(timeout=max(deadline - time.time(), 1))[0] for p in runs]
         finally:
-            for p in sweeps_:
+            for p in runs:
                 p.kill()
-    assert [p.returncode for p in sweeps_] == [0, 0]
+    assert [p.returncode for p in runs] == [0, 0]
     a, b = (json.loads(o.strip().splitlines()[-1]) for o in outputs)
     cases = len(frame)
     assert len(planned) == cases and sorted(ran) == sorted(planned)  # every case run exactly once in all
