@@ -482,7 +482,7 @@ def _claimed(folder: Path, todo: dict, records: dict, locks: dict, held: dict):
 
 def _fresh(folder: Path, case_id: str, records: dict) -> dict | None:
     """The record of ``case_id`` stored since ``records`` (case_id -> record) were read, by another process, or
-    None."""
+    None (a record equal to the one read before, such as the same error again, counts as not stored)."""
     kind, record = read_record(folder, case_id)
     return record if kind == "stored" and record != records.get(case_id) else None
 
