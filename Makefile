@@ -10,12 +10,15 @@ LOCK := requirements.lock
 
 # --- set-up ---------------------------------------------------------------------------------------------
 
+# uv installs the lock (pip takes minutes for it): first uv itself, at the lock's version and hashes, with the
+# venv's own pip; then the lock with uv; then flexbase, built by the lock's setuptools.
 $(STAMP): $(LOCK) pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (flexbase needs Python 3.10-3.14; make PYTHON=...)"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -r $(LOCK)
-	$(BIN)/pip install --quiet --no-deps -e .
+	awk '/^[^ #]/ { uv = /^uv==/ } uv' $(LOCK) > $(VENV)/uv-requirement.txt
+	$(BIN)/pip install --quiet --require-hashes --no-deps -r $(VENV)/uv-requirement.txt
+	$(BIN)/uv pip install --quiet --python $(BIN)/python --require-hashes -r $(LOCK)
+	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
 # Regenerate the lock after changing a dependency in pyproject.toml (DEVELOPING.md): every Python of
@@ -29,8 +32,9 @@ lock: | $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# -n auto: one pytest worker per CPU (pytest-xdist); the simulations are single-threaded
 test: lint browser
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 docs: $(STAMP)
 	$(BIN)/python -m sphinx -W --keep-going -q -b html -d docs/_build/doctrees docs docs/_build/html

@@ -6,7 +6,8 @@ run), not the whole ``flexbase reproduce``, which runs ten closed loops (about 1
 controller compiled) and needs nothing of the package that one run does not: the installed code, a
 shipped scenario and the compiled loop.  The wheel test checks every shipped data file is in the wheel.
 To stay fast and offline, the fresh venv reuses this environment's dependencies through a ``.pth``
-file, and the wheel goes in with ``--no-deps``: what is tested is the wheel's own contents.
+file, and the wheel goes in with ``--no-deps`` (by the lock's uv, which, unlike pip, sees only the fresh venv's
+own packages, not the ones the ``.pth`` file adds): what is tested is the wheel's own contents.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import pytest
 from packaging.markers import Marker
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
+from uv import find_uv_bin
 
 from flexbase.files import tomllib
 
@@ -112,15 +114,15 @@ def installed(wheel, tmp_path_factory) -> dict:
     # The dependencies: this environment's site-packages, with their own .pth files (cmeel's for Pinocchio).
     (purelib / "_flexbase_test_deps.pth").write_text("".join(f"import site; site.addsitedir({d!r})\n"
                                                              for d in site.getsitepackages()))
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install", "--quiet",
-                    "--no-deps", "--ignore-installed", str(wheel)], check=True)
+    subprocess.run([find_uv_bin(), "pip", "install", "--quiet", "--offline", "--python", str(venv / "bin" / "python"),
+                    "--no-deps", str(wheel)], check=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     return {"bin": venv / "bin", "purelib": purelib, "cwd": home, "env": env}
 
 
-def _flexbase(installed, *args) -> subprocess.CompletedProcess:
-    return subprocess.run([str(installed["bin"] / "flexbase"), *args], cwd=installed["cwd"], env=installed["env"],
-                          capture_output=True, text=True, timeout=600)
+def _flexbase(installed, *args, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([str(installed["bin"] / "flexbase"), *args], cwd=installed["cwd"],
+                          env={**installed["env"], **(env or {})}, capture_output=True, text=True, timeout=600)
 
 
 def test_installed_wheel_is_what_runs(installed):
@@ -137,18 +139,14 @@ def test_installed_list_shows_the_shipped_files(installed):
     assert {s["name"] for s in listed["scenarios"]} == {p.stem for p in (SRC / "data" / "scenarios").glob("*.toml")}
 
 
-def _compiled_cache() -> set[Path]:
-    """The files of numba's cache folder that this process's flexbase compiles into."""
-    return set(Path(numba.core.config.CACHE_DIR).rglob("*"))
-
-
 def test_installed_run_matches_the_source_tree_and_reuses_its_compiled_code(installed):
     """paper-fast run by the installed command gives the metrics of the same run from this tree, compiling nothing."""
     from flexbase import load_scenario, simulate
 
     reference = simulate(load_scenario("paper-fast")).summary()
-    compiled = _compiled_cache()
-    done = _flexbase(installed, "run", "paper-fast", "--out", "run")
+    # numba prints each cache file it loads or saves ("[cache] data loaded from '...'"): the run's own account,
+    # which other tests compiling into the same folder at the same time (pytest -n) cannot disturb
+    done = _flexbase(installed, "run", "paper-fast", "--out", "run", env={"NUMBA_DEBUG_CACHE": "1"})
     assert done.returncode == 0, done.stderr
     run = installed["cwd"] / "run"
     assert {p.name for p in run.iterdir()} >= {"timeseries.csv", "summary.json", "figure.png"}
@@ -158,4 +156,8 @@ def test_installed_run_matches_the_source_tree_and_reuses_its_compiled_code(inst
         assert summary[key] == pytest.approx(reference[key], rel=1e-9, abs=1e-15), key
     # The same sources at another path share the compiled cache (flexbase._jit): nothing was compiled again.
     if not installed["env"].get("NUMBA_CACHE_DIR"):
-        assert _compiled_cache() == compiled
+        cache = [line for line in done.stdout.splitlines() if line.startswith("[cache] ")]
+        loaded = [line for line in cache if line.startswith("[cache] data loaded from ")]
+        ours = f"[cache] data loaded from '{numba.core.config.CACHE_DIR}{os.sep}"
+        assert loaded and all(line.startswith(ours) for line in loaded), cache
+        assert not [line for line in cache if " saved to " in line], cache
