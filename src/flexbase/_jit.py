@@ -21,6 +21,7 @@ wheel, a cluster's workers) shares one compiled cache.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import re
@@ -70,6 +71,29 @@ class _PackageCacheLocator(caching.UserProvidedCacheLocator):
     def from_function(cls, py_func, py_file):
         return super().from_function(py_func, py_file) if Path(py_file).resolve().is_relative_to(_ROOT) else None
 
+
+def _locked(save):
+    """numba's ``IndexDataCacheFile.save`` under an exclusive lock on ``<index file>.lock``.
+
+    numba saves a cache entry as: read the index, add the entry (a new data file name, the first free one),
+    write the index, write the data.  Two processes compiling two signatures of one function at once (parallel
+    tests, a sweep's workers, after a source edit) could both take the same data file name, leaving the index
+    pointing at the other's code; under the lock one save sees the other's entry.
+    """
+
+    def locked_save(self, key, data):
+        try:
+            lock = open(self._index_path + ".lock", "a")
+        except OSError:  # an unwritable cache folder: numba's own handling of the save applies
+            return save(self, key, data)
+        with lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            return save(self, key, data)
+
+    return locked_save
+
+
+caching.IndexDataCacheFile.save = _locked(caching.IndexDataCacheFile.save)
 
 if not os.environ.get("NUMBA_CACHE_DIR"):  # a user's own choice wins
     numba.core.config.CACHE_DIR = _cache_dir()
