@@ -69,8 +69,8 @@ class PlanarParams(NamedTuple):
     Jcdv: np.ndarray
 
 
-#: The number of scratch fields that end :class:`PlanarParams`.
-WORK_FIELDS = 10
+#: The number of scratch fields that end :class:`PlanarParams` (from ``cos`` on).
+WORK_FIELDS = len(PlanarParams._fields) - PlanarParams._fields.index("cos")
 
 
 @jit
