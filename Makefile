@@ -32,8 +32,9 @@ lock: | $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-# -n auto: one pytest worker per CPU (pytest-xdist); the simulations are single-threaded
-test: lint browser
+# -n auto: one pytest worker per CPU (pytest-xdist); the simulations are single-threaded.  The browser tests
+# (tests/test_view.py) are skipped, with one line saying so, where no Chromium is installed: `make browser`.
+test: lint
 	$(BIN)/python -m pytest -q -n auto
 
 docs: $(STAMP)
@@ -43,9 +44,13 @@ docs: $(STAMP)
 
 # --- browser and viewer assets --------------------------------------------------------------------------
 
-# Headless Chromium and its driver for tests/test_view.py (Debian packages; installed once, as root).
+# Headless Chromium and its driver for tests/test_view.py: Debian's packages (apt, as root; elsewhere install
+# Chromium or Chrome and a matching chromedriver on PATH).  Nothing to do where they are installed.
 browser:
-	@test -x /usr/bin/chromium -a -x /usr/bin/chromedriver || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver; }
+	@command -v chromedriver >/dev/null && { command -v chromium || command -v google-chrome; } >/dev/null || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver; \
+	  else echo "make browser: install Chromium (or Chrome) and chromedriver, e.g. sudo apt-get install chromium chromium-driver"; exit 1; fi; }
 
 # Regenerates the vendored src/flexbase/data/viewer/three.min.js (three.js + OrbitControls, one minified script
 # that sets window.THREE) from the npm registry; needs node and npm. Not run by the other targets.

@@ -8,7 +8,7 @@ from flexbase.controllers import CONTROLLERS, control_params
 from flexbase.controllers.gain_rule import base_modes
 from flexbase.dynamics.linalg import adjugate, det_small
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
-from flexbase.loop.simulate import make_control_step, position_error
+from flexbase.loop.kernels import make_control_step, position_error
 from flexbase.robots.model import paper_3r
 from flexbase.structs import LoopConfig
 

@@ -1,15 +1,18 @@
 """``qp-vs`` (issue 11 part 1): the vibration-suppression QP with joint torque limits.
 
 References independent of the code: numpy's least squares over a null-space basis of scipy's (no limit),
-scipy's SLSQP over the joint accelerations with the tip task as an equality constraint (limits active),
-Pinocchio's terms for the matrices; closed loop on paper-fast and on xarm7-mount-line with gravity.
+the exact optimum of the same problem over the joint accelerations with the tip task as an equality constraint
+and the limits as hard bounds, found by enumerating the active sets and solving each one's KKT system (limits
+active; no iterative solver, so nothing depends on a convergence test), Pinocchio's terms for the matrices;
+closed loop on paper-fast and on xarm7-mount-line with gravity.
 """
+
+import itertools
 
 import numpy as np
 import pytest
 from conftest import control_input, random_states
 from scipy.linalg import null_space
-from scipy.optimize import minimize
 
 from flexbase.controllers import control_params, get_controller
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
@@ -55,18 +58,48 @@ def _resolve(d, G_b, tau_max):
 
 
 def _objective(d, G_b):
-    """The objective of the module docstring as a function of ddq (given J ddq = w): r = ddq - J^+ w."""
+    """The objective of the module docstring as a function of ddq (given J ddq = w), r = ddq - J^+ w:
+    f(ddq) = |H_bm r - G_b vb|^2 + lambda^2 |r + k_s P dq|^2 = |A ddq - b|^2 (A, b returned with f)."""
     J, H_bm = d["J"], d["H_bm"]
-    lam2 = RHO**2 * np.sum(H_bm**2)
+    lam = RHO * np.sqrt(np.sum(H_bm**2))
     Jp = np.linalg.pinv(J)
     P = np.eye(J.shape[1]) - Jp @ J
-    target = G_b @ d["vb"]
+    A = np.vstack([H_bm, lam * np.eye(J.shape[1])])
+    b = np.concatenate([G_b @ d["vb"] + H_bm @ Jp @ d["w"], lam * (Jp @ d["w"] - K_S * P @ d["dq"])])
+    return (lambda ddq: float(np.sum((A @ ddq - b) ** 2))), A, b
 
-    def f(ddq):
-        r = ddq - Jp @ d["w"]
-        return np.sum((H_bm @ r - target) ** 2) + lam2 * np.sum((r + K_S * P @ d["dq"]) ** 2)
 
-    return f
+def _exact_optimum(d, G_b, tau_max):
+    """argmin f(ddq) s.t. J ddq = w, |H_m ddq + tau_0| <= tau_max, by enumerating the active sets.
+
+    f is strictly convex (lambda > 0), so the optimum is the one point that meets the KKT conditions: for each
+    choice of joints at their upper or lower limit, the equality-constrained problem's KKT system is solved;
+    the optimum is a solution that meets every limit and whose multipliers have the limits' signs.
+    """
+    J, H_m, tau_0, w = d["J"], d["H_m"], d["tau_0"], d["w"]
+    f, A, b = _objective(d, G_b)
+    m, n = J.shape
+    Q, c = A.T @ A, A.T @ b
+    scale = np.abs(tau_max).max()
+    best = None
+    for signs in itertools.product((0, 1, -1), repeat=n):
+        act = [j for j in range(n) if signs[j]]
+        E = np.vstack([J, H_m[act]])
+        e = np.concatenate([w, [signs[j] * tau_max[j] - tau_0[j] for j in act]])
+        if np.linalg.matrix_rank(E) < E.shape[0]:
+            continue
+        K = np.block([[Q, E.T], [E, np.zeros((E.shape[0], E.shape[0]))]])
+        sol = np.linalg.solve(K, np.concatenate([c, e]))
+        ddq, nu = sol[:n], sol[n + m :]
+        # stationarity Q ddq - c + E^T nu = 0: a limit s_j (tau_j) <= tau_max_j needs s_j nu_j >= 0
+        if np.any(np.abs(H_m @ ddq + tau_0) > tau_max + 1e-9 * scale):
+            continue
+        if np.any(np.array([signs[j] for j in act]) * nu < -1e-9 * (1.0 + np.abs(nu).max(initial=0.0))):
+            continue
+        if best is None or f(ddq) < f(best):
+            best = ddq
+    assert best is not None  # the problem is feasible by construction (beta = 0 meets the limits)
+    return best
 
 
 def test_without_limits_it_is_the_least_squares_solution(case):
@@ -87,8 +120,8 @@ def test_without_limits_it_is_the_least_squares_solution(case):
 
 
 def test_with_limits_it_is_the_constrained_optimum(case):
-    """Active limits: the torques H_m ddq + tau_0 meet them, the tip task holds exactly, and ddq is the optimum
-    of the same problem solved over ddq by SLSQP (J ddq = w as an equality constraint)."""
+    """Active limits: the torques H_m ddq + tau_0 meet them, the tip task holds exactly, and ddq is the exact
+    optimum of the same problem over ddq (J ddq = w as an equality constraint, the limits as hard bounds)."""
     robot, inputs, G_b = case
     active = 0
     for d in inputs:
@@ -104,17 +137,12 @@ def test_with_limits_it_is_the_constrained_optimum(case):
         scale = np.abs(tau_max).max()
         assert np.all(np.abs(H_m @ ddq + tau_0) <= tau_max + 1e-6 * scale)
         np.testing.assert_allclose(J @ ddq, d["w"], atol=1e-9 * np.abs(d["w"]).max())
-        f = _objective(d, G_b)
-        def margins(a, J=J, H_m=H_m, tau_0=tau_0, tau_max=tau_max, w=d["w"]):
-            tau = H_m @ a + tau_0
-            return J @ a - w, np.concatenate([tau_max - tau, tau_max + tau])
-
-        cons = [{"type": "eq", "fun": lambda a: margins(a)[0]}, {"type": "ineq", "fun": lambda a: margins(a)[1]}]
-        ref = minimize(f, np.linalg.pinv(J) @ d["w"], constraints=cons, method="SLSQP",
-                       options={"ftol": 1e-15, "maxiter": 1000})
-        assert ref.success, ref.message
-        assert f(ddq) <= f(ref.x) * (1 + 1e-6) + 1e-12
-        np.testing.assert_allclose(ddq, ref.x, rtol=1e-4, atol=1e-4 * np.abs(ref.x).max())
+        f = _objective(d, G_b)[0]
+        ref = _exact_optimum(d, G_b, tau_max)
+        assert f(ddq) <= f(ref) * (1 + 1e-6) + 1e-12
+        # the law's limits are soft (a slack weighted 1e6 x the objective's curvature): they hold to ~1e-6 of the
+        # torque change they cause, so ddq is the hard optimum to about that share of its size
+        np.testing.assert_allclose(ddq, ref, rtol=1e-4, atol=1e-4 * np.abs(ref).max())
         assert f(ddq) > f(free)  # the limits cost vibration suppression
     assert active >= 2
 

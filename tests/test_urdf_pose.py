@@ -15,8 +15,8 @@ from test_urdf import write_flex7_pose
 from flexbase import cli
 from flexbase.dynamics.linalg import exp3, log3
 from flexbase.errors import FlexbaseError
+from flexbase.loop.kernels import pose_error
 from flexbase.loop.scenario import load_scenario
-from flexbase.loop.simulate import pose_error
 from flexbase.plants.mujoco_plant import build_mujoco
 from flexbase.robots.urdf import load_robot_toml
 

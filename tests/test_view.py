@@ -7,6 +7,7 @@ and one-line errors for bad input.
 """
 
 import json
+import os
 import shutil
 import struct
 import time
@@ -36,7 +37,8 @@ from flexbase.results.view import (
 from flexbase.robots.model import load_robot
 from flexbase.robots.urdf import reach_of
 
-CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
+#: Browsers the test can drive (the first found on PATH), and their drivers.
+BROWSERS, DRIVERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"), ("chromedriver",)
 FLEX7 = Path(str(shipped_files("robots")["flex7"]))
 BACKGROUND = np.array([244, 245, 247])  # the page's background colour (view.html)
 
@@ -64,13 +66,18 @@ def paper_run(tmp_path_factory):
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
     """Headless Chromium driven by the system chromedriver, console log kept."""
-    if not (CHROMIUM.is_file() and CHROMEDRIVER.is_file()):
-        pytest.fail("headless Chromium is missing: `make browser` installs Debian's chromium and chromium-driver")
+    chromium = next(filter(None, map(shutil.which, BROWSERS)), None)
+    chromedriver = next(filter(None, map(shutil.which, DRIVERS)), None)
+    if not (chromium and chromedriver):
+        missing = "headless Chromium or Chrome and its chromedriver are not installed: `make browser` installs them"
+        if os.environ.get("FLEXBASE_REQUIRE_BROWSER"):  # CI: the browser tests must run
+            pytest.fail(missing)
+        pytest.skip(missing)
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
     options = webdriver.ChromeOptions()
-    options.binary_location = str(CHROMIUM)
+    options.binary_location = chromium
     for flag in (
         "--headless=new",
         "--no-sandbox",
@@ -86,7 +93,7 @@ def browser(tmp_path_factory):
     ):
         options.add_argument(flag)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
+    driver = webdriver.Chrome(service=Service(chromedriver), options=options)
     yield driver
     driver.quit()
 

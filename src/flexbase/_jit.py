@@ -9,20 +9,26 @@ take compiled functions as arguments or in closures (their pickled identity
 changes per process), but it caches functions that call module globals; each
 specialisation gets its own qualified name, hence its own on-disk cache entry.
 
-Numba keys a cached function by its own source file only, so a change to a
-function it calls in another module (a controller, ``linalg``) would leave a
-stale compiled caller in place.  Importing this module therefore points
-numba's cache at a folder named by a hash of every source file of the
-package: any change to flexbase's code starts a fresh cache.  Inside that
-folder a file's entries are named by its place in the package, not by its
-absolute path, so every copy of the same sources (a checkout, an installed
-wheel, a cluster's workers) shares one compiled cache.
+Numba checks a cached function against its own source file only, so a change
+to a function it calls in another module (a controller, ``linalg``) would
+leave a stale compiled caller in place.  flexbase therefore files every
+compiled function of the package under a folder named by a hash of what its
+compiled code can depend on (:func:`dependencies`): the import closure of its
+module (module-level imports within the package, ``TYPE_CHECKING`` blocks
+left out), and for a specialisation also the dependencies of every function
+bound into it.  Editing a module recompiles the functions whose closure holds
+it and nothing else: the analysis modules, the CLI, the docs and the tests
+are in no compiled function's closure.  A function's entries live under its
+place in the package, not its absolute path, so every copy of the same
+sources (a checkout, an installed wheel, a cluster's workers) shares one cache.
 """
 
 from __future__ import annotations
 
+import ast
 import fcntl
 import hashlib
+import inspect
 import os
 import re
 import tempfile
@@ -39,29 +45,115 @@ _ROOT = Path(__file__).resolve().parent
 
 @cache
 def source_hash() -> str:
-    """16 hex digits of a hash of every source file of the package (as this process first read them)."""
-    root = _ROOT
+    """16 hex digits of a hash of every source file of the package (as this process first read them).
+
+    What a stored result record says of the code that made it (:mod:`flexbase.analysis.sweep`); the compiled
+    cache is keyed more finely, by :func:`dependencies`.
+    """
+    return _digest(tuple(sorted(_ROOT.rglob("*.py"))))
+
+
+@cache
+def _digest(files: tuple[Path, ...]) -> str:
+    """16 hex digits of a hash of ``files``' names (package-relative where they are in it) and contents."""
     digest = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode())
+    for path in files:
+        digest.update((path.relative_to(_ROOT).as_posix() if path.is_relative_to(_ROOT) else str(path)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
+def _module_file(name: str) -> Path | None:
+    """The source file of the package module ``name`` (dotted, below ``flexbase``), or None."""
+    path = _ROOT.joinpath(*name.split(".")) if name else _ROOT
+    if path.with_suffix(".py").is_file():
+        return path.with_suffix(".py")
+    return path / "__init__.py" if (path / "__init__.py").is_file() else None
+
+
+def _top_level(body):
+    """The statements run on import: ``body`` and the blocks of its if/try/with, without ``if TYPE_CHECKING``."""
+    for node in body:
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            yield from _top_level(node.orelse)
+        elif isinstance(node, (ast.If, ast.Try, ast.With)):
+            for block in ("body", "orelse", "finalbody"):
+                yield from _top_level(getattr(node, block, []))
+            for handler in getattr(node, "handlers", []):
+                yield from _top_level(handler.body)
+        else:
+            yield node
+
+
+@cache
+def _imports(path: Path) -> frozenset[Path]:
+    """The package's source files that module ``path`` imports when it is imported (module-level imports)."""
+    if not path.is_relative_to(_ROOT):
+        return frozenset()
+    package = path.parent.relative_to(_ROOT).parts
+    found = set()
+    for node in _top_level(ast.parse(path.read_bytes()).body):
+        if isinstance(node, ast.Import):
+            names = [a.name.removeprefix("flexbase.") for a in node.names if a.name.startswith("flexbase.")]
+        elif isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").split(".")[0] == "flexbase"):
+            base = package[: len(package) - node.level + 1] if node.level else ()
+            module = ".".join(base + tuple((node.module or "").split(".")[1 if not node.level else 0 :]))
+            module = module.strip(".")
+            names = [module] + [f"{module}.{a.name}".strip(".") for a in node.names]  # a name may be a submodule
+        else:
+            continue
+        found.update(f for f in map(_module_file, names) if f is not None)
+    return frozenset(found - {path})
+
+
+@cache
+def _closure(path: Path) -> frozenset[Path]:
+    """``path`` and every package source file its import reaches."""
+    seen, todo = set(), [path]
+    while todo:
+        p = todo.pop()
+        if p not in seen:
+            seen.add(p)
+            todo.extend(_imports(p))
+    return frozenset(seen)
+
+
+def dependencies(fn) -> frozenset[Path]:
+    """The source files the compiled code of ``fn`` (a function or a numba dispatcher) can depend on.
+
+    The import closure of its module and this module; for a :func:`specialize` result, also the dependencies
+    of every function bound into it.
+    """
+    fn = getattr(fn, "py_func", fn)
+    bound = getattr(fn, "_flexbase_dependencies", None)
+    if bound is not None:
+        return bound
+    try:
+        path = Path(inspect.getfile(fn)).resolve()
+    except TypeError:  # a builtin: nothing of ours
+        return frozenset()
+    return _closure(path) | {Path(__file__).resolve()}
+
+
 def _cache_dir() -> str:
-    """``$FLEXBASE_CACHE_DIR`` (default ``~/.cache/flexbase``) / ``numba-<hash of the package's sources>``."""
+    """``$FLEXBASE_CACHE_DIR`` (default ``~/.cache/flexbase``) / ``numba``."""
     base = os.environ.get("FLEXBASE_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "flexbase")
-    path = os.path.join(base, "numba-" + source_hash())
+    path = os.path.join(base, "numba")
     try:
         os.makedirs(path, exist_ok=True)
     except OSError:  # no writable home: a per-user temporary folder still caches within the machine
-        path = os.path.join(tempfile.gettempdir(), f"flexbase-{os.getuid()}", "numba-" + source_hash())
+        path = os.path.join(tempfile.gettempdir(), f"flexbase-{os.getuid()}", "numba")
         os.makedirs(path, exist_ok=True)
     return path
 
 
 class _PackageCacheLocator(caching.UserProvidedCacheLocator):
-    """numba's locator for ``CACHE_DIR``, with a flexbase file's entries under its package-relative folder."""
+    """numba's locator for ``CACHE_DIR``: a package function's entries under its package-relative folder and the
+    hash of its :func:`dependencies`, so that no two versions of its dependencies share an entry."""
+
+    def __init__(self, py_func, py_file):
+        super().__init__(py_func, py_file)
+        self._cache_path = os.path.join(self._cache_path, _digest(tuple(sorted(dependencies(py_func)))))
 
     @classmethod
     def get_suitable_cache_subpath(cls, py_file):
@@ -114,6 +206,7 @@ def _specialize(template, compiled: bool, bindings: tuple):
     fn.__qualname__ = template.__qualname__ + "__" + hashlib.sha256(labels.encode()).hexdigest()[:16]
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
+    fn._flexbase_dependencies = frozenset().union(dependencies(template), *(dependencies(v) for _, v in bindings))
     return jit(fn) if compiled else fn
 
 
@@ -122,6 +215,12 @@ def jit(fn=None, **options):
     ``options`` (e.g. ``inline="always"``) are added.  Use as ``@jit`` or ``@jit(inline="always")``."""
     options = {"cache": True, "error_model": "numpy", **options}
     return njit(**options) if fn is None else njit(**options)(fn)
+
+
+def unbound(*args):
+    """What a template's collaborator names stand for until :func:`specialize` binds them (a module binds
+    ``name = unbound`` at its top, so a reader finds the name and the binder beside it)."""
+    raise NotImplementedError("a compiled template's collaborator was called before specialize bound it")
 
 
 def specialize(template, compiled: bool, **bindings):

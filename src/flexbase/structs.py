@@ -230,7 +230,7 @@ class LoopLog(NamedTuple):
     Each field becomes a :class:`~flexbase.loop.simulate.SimulationResult`
     attribute of the same name and ``timeseries.csv`` columns.  To log one
     more signal: add a field here with its width in :data:`LOG_WIDTHS`, write
-    it in ``_loop`` (:mod:`flexbase.loop.simulate`); its columns
+    it in ``_loop`` (:mod:`flexbase.loop.kernels`); its columns
     ``<name>_1..`` follow the SPEC ones.
 
     Attributes

@@ -14,14 +14,16 @@ State layout (all functions): ``x = [xi (k), q (n), vb (k), dq (n)]``.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from .._jit import jit
-from ..robots.model import Robot
 from ..structs import Terms
 from .linalg import cholesky_solve_inplace
+
+if TYPE_CHECKING:  # a type in a signature only: the compiled code does not depend on it (flexbase._jit)
+    from ..robots.model import Robot
 
 
 class PlanarParams(NamedTuple):

@@ -1,7 +1,7 @@
 """``flexbase.Controller``: the control law on its own, for any loop.
 
 The same compiled control step that :func:`flexbase.simulate` applies
-(:func:`flexbase.loop.simulate.make_control_step`), with its reference
+(:func:`flexbase.loop.kernels.make_control_step`), with its reference
 (planner) state kept between calls, so it can be closed around the user's own
 MuJoCo model, another simulator or a real robot's control thread::
 
@@ -16,47 +16,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import specialize
 from ..dynamics import model_for
 from ..errors import FlexbaseError
 from ..robots.model import as_float_array
-from ..structs import ControlParams, LoopConfig
+from .kernels import _only, make_call
 from .scenario import Scenario
 from .simulate import check_path, control_law, loop_config
 
-
-def _call(t, xi, q, vb, dq, ab, z, cfg, model_p, ctrl_p, ref_p):
-    """One control step at the measured state; the reference state ``z`` (2,) advances in place.
-
-    The named structures come in as plain tuples (numba types plain tuples
-    of arrays in its fast C path, named tuples in Python: tens of
-    microseconds per call) and are named again here; the model's scratch
-    arrays are made here (cheaper than unboxing them from Python).  Bound: ``control_step``, ``model_params``
-    (:attr:`flexbase.dynamics.Model.with_work`, or :func:`_only`).
-    """
-    k = xi.shape[0]
-    n = q.shape[0]
-    x = np.empty(2 * (k + n))
-    for i in range(k):
-        x[i] = xi[i]
-        x[k + n + i] = vb[i]
-    for i in range(n):
-        x[k + i] = q[i]
-        x[2 * k + n + i] = dq[i]
-    step = control_step(t, x, z, ab, np.zeros(k), LoopConfig(*cfg), model_params(model_p),  # noqa: F821 (bound)
-                        ControlParams(*ctrl_p), ref_p)
-    z[0] = step.z_next[0]
-    z[1] = step.z_next[1]
-    return step.tau
-
-
 _FLOAT64 = np.dtype(np.float64)
 _CONTIGUOUS = ((8,),) * 4  # the strides of four contiguous float64 vectors
-
-
-def _only(params):
-    """The one argument (the Python path's model parameters)."""
-    return params
 
 
 class Controller:
@@ -121,10 +89,10 @@ class Controller:
         check_path(scenario, p0)
         step, self._ref_p, self._ctrl_p = control_law(scenario, model, p0)
         if not model.compiled:  # Python around Pinocchio: the model parameters pass as they are
-            self._call = specialize(_call, False, control_step=step, model_params=_only)
+            self._call = make_call(step, _only, False)
             self._model_p = model.params
         else:
-            self._call = specialize(_call, True, control_step=step, model_params=model.with_work)
+            self._call = make_call(step, model.with_work, True)
             self._model_p = tuple(model.params)[: -model.work_fields]
         self._ctrl_p = tuple(self._ctrl_p)
         self._cfg = loop_config(scenario, robot)

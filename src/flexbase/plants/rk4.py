@@ -2,7 +2,10 @@
 
 import numpy as np
 
-from .._jit import specialize
+from .._jit import specialize, unbound
+
+#: The forward dynamics ``forward(x, tau, p, out) -> out`` that :func:`_rk4_step` integrates, bound by :func:`make_rk4`.
+forward = unbound
 
 
 def rk4_params(model_params, nv: int, substeps: int) -> tuple:
@@ -33,7 +36,7 @@ def _rk4_step(x, tau, dt, params):
         for j in range(size):
             xs[j] = x_next[j]
         for stage in range(4):
-            forward(xs, tau, p, a)  # noqa: F821 (bound by specialize)
+            forward(xs, tau, p, a)
             if s == 0 and stage == 0:
                 for j in range(nv):
                     acc0[j] = a[j]
