@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 LOCK := requirements.lock
 
-.PHONY: test lint docs browser three-bundle reproduce bench lock clean
+.PHONY: test lint docs browser three-bundle reproduce bench lock wheel clean
 
 # --- set-up ---------------------------------------------------------------------------------------------
 
@@ -19,6 +19,7 @@ $(STAMP): $(LOCK) pyproject.toml
 	$(BIN)/pip install --quiet --require-hashes --no-deps -r $(VENV)/uv-requirement.txt
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --require-hashes -r $(LOCK)
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
+	$(BIN)/python -m flexbase._precompile paper-slow   # the first flexbase run in seconds (compiled once, cached)
 	touch $(STAMP)
 
 # Regenerate the lock after changing a dependency in pyproject.toml (DEVELOPING.md): every Python of
@@ -26,6 +27,10 @@ $(STAMP): $(LOCK) pyproject.toml
 lock: | $(STAMP)
 	$(BIN)/uv pip compile pyproject.toml --universal --python-version 3.10 --all-extras --generate-hashes \
 		--quiet -o $(LOCK)
+
+# The wheel, with the shipped scenarios' compiled code for the portable CPU target (tools/flexbase_build.py)
+wheel: $(STAMP)
+	$(BIN)/python -m pip wheel --no-deps --no-build-isolation --wheel-dir dist .
 
 # --- checks ---------------------------------------------------------------------------------------------
 
@@ -76,4 +81,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
 
 clean:
-	rm -rf $(VENV) results docs/_build
+	rm -rf $(VENV) results docs/_build dist build src/flexbase/_compiled

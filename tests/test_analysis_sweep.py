@@ -45,8 +45,8 @@ def _write(tmp_path, text, name="tiny.toml") -> Path:
 
 
 def _comparable(frame: pd.DataFrame) -> pd.DataFrame:
-    """The table without the one column that measures the machine (wall_time_s)."""
-    return frame.drop(columns=["wall_time_s"]).reset_index(drop=True)
+    """The table without the columns that measure the machine (wall_time_s, compile_time_s)."""
+    return frame.drop(columns=["wall_time_s", "compile_time_s"]).reset_index(drop=True)
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The compiled cache is keyed by what the compiled code depends on (flexbase._jit.dependencies).
+"""The compiled cache is keyed by what the compiled code depends on (flexbase._cache.dependencies).
 
 Editing a module that no compiled function imports (the analysis, the CLI, the result writers, the scenario
 reader) must recompile nothing; editing a controller must recompile that controller and the loops bound to it,
@@ -15,7 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from flexbase._jit import dependencies
+from flexbase._cache import dependencies
 from flexbase.dynamics import model_for
 from flexbase.loop.kernels import make_loop
 from flexbase.loop.scenario import load_scenario

@@ -23,7 +23,6 @@ import zipfile
 from importlib import metadata
 from pathlib import Path
 
-import numba.core.config
 import pytest
 from packaging.markers import Marker
 from packaging.requirements import Requirement
@@ -87,9 +86,13 @@ def wheel(tmp_path_factory) -> Path:
     (tree / "src").mkdir(parents=True)
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, tree)
-    shutil.copytree(SRC, tree / "src" / "flexbase", ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    shutil.copytree(ROOT / "tools", tree / "tools", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(SRC, tree / "src" / "flexbase",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc", "_compiled"))
+    # the portable compiled code of the one scenario the tests below run (a release wheel holds every shipped one)
+    env = {**os.environ, "FLEXBASE_PRECOMPILE_SCENARIOS": "paper-fast"}
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
-                    "--wheel-dir", str(out), str(tree)], check=True, cwd=out)
+                    "--wheel-dir", str(out), str(tree)], check=True, cwd=out, env=env)
     (path,) = out.glob("flexbase-*.whl")
     return path
 
@@ -98,8 +101,10 @@ def test_wheel_holds_every_source_and_data_file(wheel):
     with zipfile.ZipFile(wheel) as zf:
         names = set(zf.namelist())
     expected = {"flexbase/" + p.relative_to(SRC).as_posix() for p in SRC.rglob("*")
-                if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".nbi", ".nbc")}
+                if p.is_file() and not {"__pycache__", "_compiled"} & set(p.parts)
+                and p.suffix not in (".pyc", ".nbi", ".nbc")}
     assert expected - names == set()
+    assert any(n.startswith("flexbase/_compiled/flexbase_loop/") and n.endswith(".nbc") for n in names)
     assert any(n.endswith(".dist-info/entry_points.txt") for n in names)
 
 
@@ -139,14 +144,15 @@ def test_installed_list_shows_the_shipped_files(installed):
     assert {s["name"] for s in listed["scenarios"]} == {p.stem for p in (SRC / "data" / "scenarios").glob("*.toml")}
 
 
-def test_installed_run_matches_the_source_tree_and_reuses_its_compiled_code(installed):
-    """paper-fast run by the installed command gives the metrics of the same run from this tree, compiling nothing."""
+def test_installed_run_matches_the_source_tree_and_compiles_nothing(installed, tmp_path):
+    """paper-fast run by the installed command, with an empty cache: the metrics of the same run from this tree,
+    and nothing compiled: every compiled function comes from the wheel's portable code (flexbase._cache)."""
     from flexbase import load_scenario, simulate
 
     reference = simulate(load_scenario("paper-fast")).summary()
-    # numba prints each cache file it loads or saves ("[cache] data loaded from '...'"): the run's own account,
-    # which other tests compiling into the same folder at the same time (pytest -n) cannot disturb
-    done = _flexbase(installed, "run", "paper-fast", "--out", "run", env={"NUMBA_DEBUG_CACHE": "1"})
+    # numba prints each cache file it loads or saves ("[cache] data loaded from '...'"): the run's own account
+    env = {"NUMBA_DEBUG_CACHE": "1", "FLEXBASE_CACHE_DIR": str(tmp_path / "empty-cache")}
+    done = _flexbase(installed, "run", "paper-fast", "--out", "run", env=env)
     assert done.returncode == 0, done.stderr
     run = installed["cwd"] / "run"
     assert {p.name for p in run.iterdir()} >= {"timeseries.csv", "summary.json", "figure.png"}
@@ -154,10 +160,8 @@ def test_installed_run_matches_the_source_tree_and_reuses_its_compiled_code(inst
     assert summary["completed"] is True
     for key in ("t_end", "peak_base_deflection_m", "residual_base_deflection_m", "max_tip_error_m"):
         assert summary[key] == pytest.approx(reference[key], rel=1e-9, abs=1e-15), key
-    # The same sources at another path share the compiled cache (flexbase._jit): nothing was compiled again.
-    if not installed["env"].get("NUMBA_CACHE_DIR"):
-        cache = [line for line in done.stdout.splitlines() if line.startswith("[cache] ")]
-        loaded = [line for line in cache if line.startswith("[cache] data loaded from ")]
-        ours = f"[cache] data loaded from '{numba.core.config.CACHE_DIR}{os.sep}"
-        assert loaded and all(line.startswith(ours) for line in loaded), cache
-        assert not [line for line in cache if " saved to " in line], cache
+    cache = [line for line in done.stdout.splitlines() if line.startswith("[cache] ")]
+    loaded = [line for line in cache if line.startswith("[cache] data loaded from ")]
+    shipped = f"[cache] data loaded from '{installed['purelib'] / 'flexbase' / '_compiled'}{os.sep}"
+    assert loaded and all(line.startswith(shipped) for line in loaded), cache
+    assert not [line for line in cache if " saved to " in line], cache

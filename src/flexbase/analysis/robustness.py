@@ -21,7 +21,7 @@ the controllers then run with the identified K_b, D_b (times the drawn factors;
 ``torque_limit`` saturates the joint torques in every run.  Every
 controller runs every sample (paired comparison).  The table has one row per
 sample and controller: the draws and the SPEC section 5 metrics except
-``wall_time_s``, so the same seed gives the same table, byte for byte.
+``wall_time_s`` and ``compile_time_s``, so the same seed gives the same table, byte for byte.
 """
 
 from __future__ import annotations
@@ -204,6 +204,7 @@ def robustness(
     for key, task in tasks.items():
         summary = dict(results[key]["summary"] or {})
         summary.pop("wall_time_s", None)
+        summary.pop("compile_time_s", None)
         summary.pop("controller", None)
         for k, v in summary.items():  # lists and tables (crossings, locked joints, ...) as JSON text in one cell
             if isinstance(v, (list, dict)):

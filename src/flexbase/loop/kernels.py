@@ -17,7 +17,7 @@ plant_fn       ``step(x, tau, dt, plant_p) -> (x_next, acc)`` (plants)      make
 model_params   ``Model.with_work`` or :func:`_only`                         make_call
 ============== ============================================================ =====================
 
-This module imports only compiled code (its cache key, :func:`flexbase._jit.dependencies`, is what it imports).
+This module imports only compiled code (its cache key, :func:`flexbase._cache.dependencies`, is what it imports).
 """
 
 from __future__ import annotations

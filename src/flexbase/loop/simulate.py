@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._cache import CompileClock
 from ..controllers import get_controller
 from ..controllers.gain_rule import modes_at_start
 from ..controllers.trajectory import line
@@ -56,7 +57,9 @@ class SimulationResult:
     status : str
         ``ok``, ``diverged`` or ``interrupted``; ``message`` says why.
     wall_time_s : float
-        Seconds spent in the simulation loop.
+        Seconds spent in the simulation loop, compiling left out.
+    compile_time_s : float
+        Seconds numba spent compiling during the run (0 when every compiled function came from the cache).
     params : dict
         Sizes and settings the result files and figures need.
     """
@@ -68,6 +71,7 @@ class SimulationResult:
     status: str
     message: str
     wall_time_s: float
+    compile_time_s: float = 0.0
     params: dict = field(default_factory=dict)
 
     def __getattr__(self, name):
@@ -298,6 +302,13 @@ def simulate(
     ctrl_robot = controller_robot or robot
     if ctrl_robot.k != robot.k or ctrl_robot.n != robot.n or ctrl_robot.task != robot.task:
         raise FlexbaseError("controller_robot: must have the plant robot's k, n and task")
+    with CompileClock() as clock:  # numba compiling in first calls: kept apart from the loop time
+        return _simulate(scenario, ctrl_robot, compiled, progress, clock)
+
+
+def _simulate(scenario: Scenario, ctrl_robot, compiled: bool, progress, clock: CompileClock) -> SimulationResult:
+    """:func:`simulate` after its checks; ``clock`` counts the compile time."""
+    robot = scenario.robot
     model = model_for(ctrl_robot, compiled)
     dt = scenario.dt
     plant = make_plant(scenario.plant, robot, dt, scenario.substeps, compiled)
@@ -320,11 +331,11 @@ def simulate(
     wall = 0.0
     with _Interrupt() as interrupt:
         while done < N and status == 0 and not interrupt.raised:
-            start = time.perf_counter()
+            start, compiling = time.perf_counter(), clock.seconds
             done, status, state = loop(
                 done, min(N, done + chunk), state, cfg, model.params, plant.params, ctrl_p, ref_p, log
             )
-            wall += time.perf_counter() - start
+            wall += time.perf_counter() - start - (clock.seconds - compiling)
             if progress is not None:
                 progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done
     rows = -(-done // scenario.log_stride)  # the logged samples among the first ``done``
@@ -343,6 +354,7 @@ def simulate(
         status=name,
         message=message,
         wall_time_s=wall,
+        compile_time_s=clock.seconds,
         params={
             "dt": dt,
             "k": k,

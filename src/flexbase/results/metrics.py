@@ -88,4 +88,5 @@ def summarize(result) -> dict:
         "singularity_crossings_s": sign_changes(t, result.det_jvs),
         "vs_off_intervals_s": off_intervals(t, result.vs_active),
         "wall_time_s": float(result.wall_time_s),
+        "compile_time_s": float(result.compile_time_s),
     }
