@@ -19,7 +19,7 @@ $(STAMP): $(LOCK) pyproject.toml
 	$(BIN)/pip install --quiet --require-hashes --no-deps -r $(VENV)/uv-requirement.txt
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --require-hashes -r $(LOCK)
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
-	$(BIN)/python -m flexbase._precompile paper-slow   # the first flexbase run in seconds (compiled once, cached)
+	$(BIN)/python -m flexbase._precompile paper-slow xarm7-mount-line   # first runs in seconds: compiled once, cached
 	touch $(STAMP)
 
 # Regenerate the lock after changing a dependency in pyproject.toml (DEVELOPING.md): every Python of
