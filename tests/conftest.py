@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 
@@ -46,3 +48,24 @@ def resolve(name, J, H_bm, H_m, vb, dq, params):
 
     module = get_controller(name)
     return module.resolve(control_input(J, H_bm, H_m, vb, dq), control_params(module, *params))
+
+
+if os.environ.get("FLEXBASE_COMPILE_REPORT"):  # numba's compile seconds per test and fixture, appended to this file
+    from flexbase._cache import CompileClock
+
+    def _record(name: str, clock) -> None:
+        if clock.seconds:
+            with open(os.environ["FLEXBASE_COMPILE_REPORT"], "a") as f:
+                f.write(f"{clock.seconds:.2f}\t{name}\n")
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_call(item):
+        with CompileClock() as clock:
+            yield
+        _record(item.nodeid, clock)
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_fixture_setup(fixturedef, request):
+        with CompileClock() as clock:
+            yield
+        _record(f"{request.node.nodeid} [fixture {fixturedef.argname}]", clock)
