@@ -69,28 +69,19 @@ reported as ``condition_number``) exceeds :data:`MAX_CONDITION`; when a
 combination's standard error exceeds :data:`MAX_RELATIVE_STD` of the
 estimates' own scale (the diagonal entries); or when a diagonal entry is not
 more than 1 / MAX_RELATIVE_STD standard errors above zero.
-
-**Free decay** (:func:`free_decay`).  The arm held still and the base
-released: each ``xi_i`` is fitted (nonlinear least squares) by a decaying
-sinusoid ``exp(-sigma t) (a cos(w_d t) + b sin(w_d t)) + c``, giving the
-axis' natural frequency ``f = sqrt(w_d^2 + sigma^2) / (2 pi)`` [Hz] and
-damping ratio ``zeta = sigma / (2 pi f)``, and with the model's H_b at the
-held pose the per-axis ``K_ii = H_b,ii (2 pi f)^2`` and ``D_ii = 2 zeta (2 pi
-f) H_b,ii`` (exact for decoupled axes, such as planar translations).
 """
 
 from __future__ import annotations
 
 import math
-import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import FlexbaseError
-from ..robots.model import PRESETS, Robot
+from ...errors import FlexbaseError
+from ...robots.model import Robot
+from .log import MeasuredLog
 
 #: Standard deviation of the Gaussian smoothing kernel [s] and where it is cut [kernel widths].
 WIDTH_S = 0.01
@@ -104,13 +95,6 @@ POLYORDER = 4
 MAX_RELATIVE_STD = 1.0 / 3.0
 #: Largest condition number of the excitation (the regressor's signal part, unit-norm columns) accepted.
 MAX_CONDITION = 1.0e3
-#: Measured columns: prefix -> (size attribute of the robot, required).
-MEASURED = {"xi": ("k", True), "vb": ("k", False), "ab": ("k", False), "q": ("n", True), "dq": ("n", True),
-            "tau": ("n", False)}
-#: timeseries.csv columns that a log may carry but identification does not use (computed, not measured).
-IGNORED = re.compile(
-    r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$"
-)
 #: The platform's inertial parameters (``--platform``), the mount's model of it (SPEC section 7: its centre of mass at
 #: its origin): name -> index in Pinocchio's dynamic parameters of a body, ``[m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy,
 #: I_xz, I_yz, I_zz]`` (inertia about the body origin, in its frame).
@@ -118,129 +102,6 @@ PLATFORM_PARAMS = {("platform_mass", 0, 0): 0, ("platform_inertia", 0, 0): 4, ("
                    ("platform_inertia", 1, 1): 6, ("platform_inertia", 0, 2): 7, ("platform_inertia", 1, 2): 8,
                    ("platform_inertia", 2, 2): 9}
 PLATFORM_KINDS = ("platform_mass", "platform_inertia")
-#: Largest joint-angle range [rad] over a free-decay log ("the arm held still").
-HELD_RANGE_RAD = 1e-3
-
-
-@dataclass(frozen=True, eq=False)
-class MeasuredLog:
-    """The measured columns of a log.  Time-first arrays, SI units.
-
-    Attributes
-    ----------
-    t : (N,) time [s], evenly spaced
-    xi : (N, k) base deflection [m or rad]
-    q, dq : (N, n) joint angles [rad] and velocities [rad/s]
-    vb, ab : (N, k) or None
-        Measured base velocity and acceleration, when logged (``ab`` is not used: module docstring).
-    tau : (N, n) or None
-        Joint torques [N m] (read, not needed by the base rows).
-    source : str
-        Where the log came from (for messages and the written robot file).
-    """
-
-    t: np.ndarray
-    xi: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    vb: np.ndarray | None = None
-    ab: np.ndarray | None = None
-    tau: np.ndarray | None = None
-    source: str = "log"
-
-    @property
-    def dt(self) -> float:
-        """Sample interval [s]."""
-        return float(self.t[1] - self.t[0])
-
-
-def read_log(path, robot: Robot) -> MeasuredLog:
-    """Read and check a CSV log (header row; the timeseries.csv names) for ``robot``.
-
-    Raises
-    ------
-    FlexbaseError
-        For a missing or unreadable file, unknown or missing columns, columns
-        that do not match the robot's k and n, text or NaN values, and time
-        that does not increase evenly.
-    """
-    import pandas as pd
-
-    path = Path(path)
-    try:
-        frame = pd.read_csv(path)
-    except FileNotFoundError:
-        raise FlexbaseError(f"LOG: file not found: {path}") from None
-    except (IsADirectoryError, PermissionError) as exc:
-        raise FlexbaseError(f"LOG: cannot read {path}: {exc.strerror}; allowed: a readable CSV file") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise FlexbaseError(f"LOG: {path} is not a CSV table: {str(exc).splitlines()[0]}") from None
-    return log_from_columns({str(c).strip(): frame[c].to_numpy() for c in frame.columns}, robot, str(path))
-
-
-def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> MeasuredLog:
-    """A :class:`MeasuredLog` from named columns (name -> (N,) array), checked as :func:`read_log` says."""
-    groups = {p: {} for p in MEASURED}
-    if "t" not in columns:
-        raise FlexbaseError(f"LOG: required column 't' is missing in {source}")
-    for name in columns:
-        m = re.match(r"^(xi|vb|ab|q|dq|tau)_([1-9][0-9]*)$", name)
-        if m:
-            groups[m.group(1)][int(m.group(2))] = name
-        elif name != "t" and not IGNORED.match(name):
-            raise FlexbaseError(
-                f"LOG: unknown column {name!r}; allowed: t, xi_i, vb_i, ab_i (i = 1..k), q_j, dq_j, tau_j "
-                "(j = 1..n) and the other timeseries.csv columns"
-            )
-    arrays = {}
-    for prefix, (size, required) in MEASURED.items():
-        want = getattr(robot, size)
-        got = sorted(groups[prefix])
-        if not got and not required:
-            continue
-        if got != list(range(1, want + 1)):
-            have = ", ".join(groups[prefix][i] for i in got) or "none"
-            raise FlexbaseError(f"LOG: columns {prefix}_*: the robot {Path(robot.name).name} has {size} = {want} "
-                                f"({prefix}_1..{prefix}_{want}), the log has {have}")
-        arrays[prefix] = np.column_stack([_numbers(columns[groups[prefix][i]], groups[prefix][i]) for i in got])
-    t = _numbers(columns["t"], "t")
-    if t.size < 2:
-        raise FlexbaseError(f"LOG: {source} has {t.size} rows; allowed: at least 2")
-    step = np.diff(t)
-    if np.any(step <= 0):
-        i = int(np.argmax(step <= 0)) + 1
-        raise FlexbaseError(
-            f"t: must increase from row to row; row {i + 1} has t = {t[i]:.9g} s after t = {t[i - 1]:.9g} s"
-        )
-    if np.max(np.abs(step - step.mean())) > 1e-6 * step.mean():
-        raise FlexbaseError(
-            f"t: the samples must be evenly spaced (the filter assumes it); steps from {step.min():.6g} "
-            f"to {step.max():.6g} s"
-        )
-    return MeasuredLog(t=t, source=source, **arrays)
-
-
-def _numbers(values, name: str) -> np.ndarray:
-    """A column as finite floats, or a one-line error naming the first bad row (row 1 = first data row)."""
-    try:
-        arr = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        bad = next(i for i, v in enumerate(values) if not _is_number(v))
-        raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {values[bad]!r} is not a number") from None
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.argmax(~np.isfinite(arr)))
-        raise FlexbaseError(
-            f"LOG: column {name}, data row {bad + 1}: {arr[bad]} (empty or not finite); allowed: finite numbers"
-        )
-    return arr
-
-
-def _is_number(value) -> bool:
-    try:
-        float(value)
-        return True
-    except (TypeError, ValueError):
-        return False
 
 
 class _Filter:
@@ -390,7 +251,7 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     """
     import pinocchio as pin
 
-    from ..dynamics.pinocchio import build_pinocchio
+    from ...dynamics.pinocchio import build_pinocchio
 
     k, N = robot.k, log.t.size
     width_s = (PLATFORM_WIDTH_S if platform else WIDTH_S) if width_s is None else width_s
@@ -667,230 +528,3 @@ def _platform_result(seen: _Platform, estimate: dict, std: np.ndarray, params) -
     out["platform_not_seen"] = seen.not_seen
     return out
 
-
-@dataclass
-class FreeDecay:
-    """Per-axis natural frequency and damping ratio from a free-decay log.
-
-    Attributes
-    ----------
-    frequency_hz, frequency_hz_std, damping_ratio, damping_ratio_std : ndarray, shape (k,)
-    stiffness, damping : ndarray, shape (k, k)
-        Diagonal K_b, D_b implied with the model's H_b at the held pose.
-    stiffness_std, damping_std : ndarray, shape (k, k)
-    residual_rms : float
-        RMS of the sinusoid fits' residual [m or rad].
-    """
-
-    frequency_hz: np.ndarray
-    frequency_hz_std: np.ndarray
-    damping_ratio: np.ndarray
-    damping_ratio_std: np.ndarray
-    stiffness: np.ndarray
-    damping: np.ndarray
-    stiffness_std: np.ndarray
-    damping_std: np.ndarray
-    residual_rms: float
-    source: str = "log"
-
-    def as_json(self) -> dict:
-        """The ``--json --free-decay`` object."""
-        return {key: (value.tolist() if isinstance(value, np.ndarray) else value)
-                for key, value in self.__dict__.items() if key != "source"}
-
-
-def free_decay(log: MeasuredLog, robot: Robot) -> FreeDecay:
-    """Fit a decaying sinusoid to each base axis of a free-decay log (module docstring).
-
-    Raises
-    ------
-    FlexbaseError
-        When the arm moves (a joint's range exceeds :data:`HELD_RANGE_RAD`) or an axis does not oscillate.
-    """
-    import pinocchio as pin
-    from scipy.optimize import curve_fit
-
-    from ..dynamics.pinocchio import build_pinocchio
-
-    span = np.ptp(log.q, axis=0)
-    if np.max(span) > HELD_RANGE_RAD:
-        j = int(np.argmax(span))
-        raise FlexbaseError(
-            f"q_{j + 1}: the arm must be held still for --free-decay; the joint moves over {span[j]:.3g} rad "
-            f"(allowed: at most {HELD_RANGE_RAD:g} rad)"
-        )
-    pm = build_pinocchio(robot)
-    H_b = pin.crba(pm.model, pm.data, np.concatenate([np.zeros(robot.k), log.q.mean(axis=0)]))[: robot.k, : robot.k]
-    t = log.t - log.t[0]
-    out = {key: np.zeros(robot.k) for key in ("f", "f_std", "z", "z_std", "K_std", "D_std")}
-    K, D = np.zeros((robot.k, robot.k)), np.zeros((robot.k, robot.k))
-    squares = 0.0
-
-    def model(t, a, b, c, sigma, wd):
-        return np.exp(-sigma * t) * (a * np.cos(wd * t) + b * np.sin(wd * t)) + c
-
-    for i in range(robot.k):
-        x = log.xi[:, i]
-        spectrum = np.abs(np.fft.rfft(x - x.mean()))
-        freqs = np.fft.rfftfreq(x.size, log.dt)
-        peak = int(np.argmax(spectrum[1:])) + 1
-        if peak >= freqs.size - 1 or spectrum[peak] < 10 * np.median(spectrum[1:]):
-            raise FlexbaseError(
-                f"xi_{i + 1}: base direction {i + 1} does not oscillate in the log; --free-decay needs a released, "
-                "decaying oscillation on every axis"
-            )
-        guess = (x[0] - x.mean(), 0.0, x.mean(), 1.0 / max(t[-1], 1e-9), 2 * np.pi * freqs[peak])
-        try:
-            theta, cov = curve_fit(model, t, x, p0=guess, maxfev=20000)
-        except RuntimeError:
-            raise FlexbaseError(f"xi_{i + 1}: no decaying sinusoid fits base direction {i + 1}") from None
-        sigma, wd = theta[3], abs(theta[4])
-        wn = math.hypot(wd, sigma)
-        jac = np.array([[0.0, 0.0, 0.0, sigma / wn, wd / wn], [0.0, 0.0, 0.0, wd**2 / wn**3, -sigma * wd / wn**3]])
-        c2 = jac @ cov @ jac.T  # (wn, zeta) covariance, delta method
-        out["f"][i], out["f_std"][i] = wn / (2 * np.pi), math.sqrt(c2[0, 0]) / (2 * np.pi)
-        out["z"][i], out["z_std"][i] = sigma / wn, math.sqrt(c2[1, 1])
-        m = H_b[i, i]
-        gk, gd = np.array([2 * m * wn, 0.0]), np.array([2 * m * sigma / wn, 2 * m * wn])
-        K[i, i], D[i, i] = m * wn**2, 2 * m * sigma
-        out["K_std"][i] = math.sqrt(gk @ c2 @ gk)
-        out["D_std"][i] = math.sqrt(gd @ c2 @ gd)
-        squares += float(np.sum((x - model(t, *theta)) ** 2))
-    return FreeDecay(frequency_hz=out["f"], frequency_hz_std=out["f_std"], damping_ratio=out["z"],
-                     damping_ratio_std=out["z_std"], stiffness=K, damping=D, stiffness_std=np.diag(out["K_std"]),
-                     damping_std=np.diag(out["D_std"]), residual_rms=math.sqrt(squares / (robot.k * t.size)),
-                     source=log.source)
-
-
-def report(result, robot: Robot) -> str:
-    """The text ``flexbase identify`` prints: estimates +- standard errors, the fit residual and how it was obtained."""
-    from ..robots.urdf import prismatic_mask
-
-    prismatic = prismatic_mask(robot)
-    units = {
-        "stiffness": ["N/m" if p else "N m/rad" for p in prismatic],
-        "damping": ["N s/m" if p else "N m s/rad" for p in prismatic],
-    }
-    lines = []
-    if isinstance(result, FreeDecay):
-        lines.append(f"free decay of {result.source}: a decaying sinusoid per base direction (arm held still)")
-        for i in range(robot.k):
-            lines.append(
-                f"  base {i + 1}: f = {result.frequency_hz[i]:.5g} +- {result.frequency_hz_std[i]:.2g} Hz, "
-                f"damping ratio {result.damping_ratio[i]:.4g} +- {result.damping_ratio_std[i]:.2g}; with H_b of the "
-                f"model: K = {result.stiffness[i, i]:.6g} +- {result.stiffness_std[i, i]:.3g}, "
-                f"D = {result.damping[i, i]:.4g} +- {result.damping_std[i, i]:.3g} "
-                f"({units['stiffness'][i]}, {units['damping'][i]})"
-            )
-        lines.append(f"residual rms of the fits: {result.residual_rms:.3g} (m or rad)")
-        return "\n".join(lines)
-    lines.append(
-        f"{result.source}: {result.rows} samples fitted ({'diagonal' if result.diagonal else 'full symmetric'} K_b, "
-        f"D_b), Gaussian kernel of {result.width_s:.3g} s standard deviation "
-        f"({result.window} samples); {'ab' if 'vb_1' in result.noise_std else 'vb, ab'} and ddq are its derivatives"
-    )
-    lines.append("  noise std estimated per column: " + ", ".join(f"{c} {v:.2g}" for c, v in result.noise_std.items()))
-    for kind, value, std in (
-        ("stiffness", result.stiffness, result.stiffness_std),
-        ("damping", result.damping, result.damping_std),
-    ):
-        lines.append(f"{kind} (estimate +- standard error; rows in {', '.join(units[kind])}):")
-        for i in range(robot.k):
-            lines.append("  " + "  ".join(f"{value[i, j]:12.6g} +- {std[i, j]:<9.2g}" for j in range(robot.k)))
-    if result.platform:
-        pl = result.platform
-        if pl["platform_mass"] is not None:
-            lines.append(f"platform mass {pl['platform_mass']:.6g} +- {pl['platform_mass_std']:.2g} kg")
-        for (_, i, j) in (param for param in PLATFORM_PARAMS if param[0] == "platform_inertia"):
-            if pl["platform_inertia"][i][j] is not None:
-                lines.append(f"platform inertia[{i + 1}][{j + 1}] {pl['platform_inertia'][i][j]:.6g} +- "
-                             f"{pl['platform_inertia_std'][i][j]:.2g} kg m^2 (about the platform origin)")
-        if pl["platform_not_seen"]:
-            lines.append("not seen by the base rows of this mount (the model's values kept): "
-                         + ", ".join(pl["platform_not_seen"]))
-    lines.append(
-        f"residual rms {result.residual_rms:.3g} (N or N m): its variance is {result.noise_ratio:.2f} times what "
-        f"the measurement noise explains{' (standard errors scaled up to match)' if result.noise_ratio > 1 else ''}; "
-        f"condition number {result.condition_number:.3g}"
-    )
-    return "\n".join(lines)
-
-
-def write_identified(robot: Robot, result, out, command: str = "flexbase identify") -> Path:
-    """Write a robot TOML: ``robot`` with the identified K_b and D_b (an :class:`Identification` or :class:`FreeDecay`).
-
-    A preset becomes ``preset = NAME`` with one ``[[base]]`` table per direction; a robot TOML is copied with its
-    ``[[base]]`` rows replaced (its ``urdf`` path made to work from the new file's folder).  The file is written
-    whole or not at all.
-
-    Returns
-    -------
-    Path
-        The file written.
-    """
-    from ..files import read_toml
-
-    out = Path(out)
-    if out.suffix != ".toml":
-        raise FlexbaseError(f"--out: {out} must be a .toml file (a robot TOML)")
-    if not out.parent.is_dir():
-        raise FlexbaseError(f"--out: the folder {out.parent} does not exist")
-    rows = [{"stiffness": result.stiffness[i].tolist(), "damping": result.damping[i].tolist()} for i in range(robot.k)]
-    data = {"preset": robot.name}
-    if robot.name not in PRESETS:
-        source = Path(robot.name)
-        data = read_toml(source, "robot")
-    if "preset" in data:
-        data = {"preset": data["preset"], "base": rows}
-    else:
-        urdf = str(data["urdf"])
-        if not Path(urdf).is_absolute() and ":" not in urdf:
-            data["urdf"] = os.path.relpath((source.parent / urdf).resolve(), out.resolve().parent)
-        if "mount" in data:  # SPEC section 7: the mount's k x k matrices
-            data["mount"].update(stiffness=result.stiffness.tolist(), damping=result.damping.tolist())
-            platform = getattr(result, "platform", None)
-            if platform:  # the identified entries over the model's
-                if platform["platform_mass"] is not None:
-                    data["mount"]["mass"] = platform["platform_mass"]
-                inertia = robot.mount.inertia.copy()
-                fitted = np.array(platform["platform_inertia"], dtype=float)
-                inertia[np.isfinite(fitted)] = fitted[np.isfinite(fitted)]
-                data["mount"]["inertia"] = inertia.tolist()
-        else:
-            data["base"] = [{**old, **new} for old, new in zip(data["base"], rows)]
-    platform = getattr(result, "platform", None)
-    header = (
-        f"# {Path(robot.name).name} with the mount identified by {command} from {result.source}\n"
-        + (f"# platform: {platform}\n" if platform else "") +
-        f"# stiffness std: {np.asarray(result.stiffness_std).tolist()}\n# damping std: "
-        f"{np.asarray(result.damping_std).tolist()}\n"
-    )
-    tmp = out.with_name(out.name + ".partial")
-    tmp.write_text(header + _toml(data))
-    os.replace(tmp, out)
-    return out
-
-
-def _toml(data: dict, prefix: str = "") -> str:
-    """TOML text of a robot file's dict: scalars, strings, lists, tables and arrays of tables."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        return repr(float(v)) if isinstance(v, float) else str(v)
-
-    plain = [
-        f"{k} = {value(v)}"
-        for k, v in data.items()
-        if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))
-    ]
-    parts = ["\n".join(plain) + "\n"]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            parts.append(f"\n[{prefix}{k}]\n" + _toml(v, f"{prefix}{k}."))
-        elif isinstance(v, list) and v and isinstance(v[0], dict):
-            parts.extend(f"\n[[{prefix}{k}]]\n" + _toml(item, f"{prefix}{k}.") for item in v)
-    return "".join(parts)

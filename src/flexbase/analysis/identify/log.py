@@ -1,0 +1,145 @@
+"""The measured log ``flexbase identify`` reads: a CSV with the ``timeseries.csv`` names, checked for a robot.
+
+The columns it reads are declared once, in :func:`_columns`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import FlexbaseError
+from ...robots.model import Robot
+
+#: Measured columns: prefix -> (size attribute of the robot, required).
+MEASURED = {"xi": ("k", True), "vb": ("k", False), "ab": ("k", False), "q": ("n", True), "dq": ("n", True),
+            "tau": ("n", False)}
+#: timeseries.csv columns that a log may carry but identification does not use (computed, not measured).
+IGNORED = re.compile(
+    r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$"
+)
+
+
+@dataclass(frozen=True, eq=False)
+class MeasuredLog:
+    """The measured columns of a log.  Time-first arrays, SI units.
+
+    Attributes
+    ----------
+    t : (N,) time [s], evenly spaced
+    xi : (N, k) base deflection [m or rad]
+    q, dq : (N, n) joint angles [rad] and velocities [rad/s]
+    vb, ab : (N, k) or None
+        Measured base velocity and acceleration, when logged (``ab`` is not used: module docstring).
+    tau : (N, n) or None
+        Joint torques [N m] (read, not needed by the base rows).
+    source : str
+        Where the log came from (for messages and the written robot file).
+    """
+
+    t: np.ndarray
+    xi: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    vb: np.ndarray | None = None
+    ab: np.ndarray | None = None
+    tau: np.ndarray | None = None
+    source: str = "log"
+
+    @property
+    def dt(self) -> float:
+        """Sample interval [s]."""
+        return float(self.t[1] - self.t[0])
+
+
+def read_log(path, robot: Robot) -> MeasuredLog:
+    """Read and check a CSV log (header row; the timeseries.csv names) for ``robot``.
+
+    Raises
+    ------
+    FlexbaseError
+        For a missing or unreadable file, unknown or missing columns, columns
+        that do not match the robot's k and n, text or NaN values, and time
+        that does not increase evenly.
+    """
+    import pandas as pd
+
+    path = Path(path)
+    try:
+        frame = pd.read_csv(path)
+    except FileNotFoundError:
+        raise FlexbaseError(f"LOG: file not found: {path}") from None
+    except (IsADirectoryError, PermissionError) as exc:
+        raise FlexbaseError(f"LOG: cannot read {path}: {exc.strerror}; allowed: a readable CSV file") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise FlexbaseError(f"LOG: {path} is not a CSV table: {str(exc).splitlines()[0]}") from None
+    return log_from_columns({str(c).strip(): frame[c].to_numpy() for c in frame.columns}, robot, str(path))
+
+
+def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> MeasuredLog:
+    """A :class:`MeasuredLog` from named columns (name -> (N,) array), checked as :func:`read_log` says."""
+    groups = {p: {} for p in MEASURED}
+    if "t" not in columns:
+        raise FlexbaseError(f"LOG: required column 't' is missing in {source}")
+    for name in columns:
+        m = re.match(r"^(xi|vb|ab|q|dq|tau)_([1-9][0-9]*)$", name)
+        if m:
+            groups[m.group(1)][int(m.group(2))] = name
+        elif name != "t" and not IGNORED.match(name):
+            raise FlexbaseError(
+                f"LOG: unknown column {name!r}; allowed: t, xi_i, vb_i, ab_i (i = 1..k), q_j, dq_j, tau_j "
+                "(j = 1..n) and the other timeseries.csv columns"
+            )
+    arrays = {}
+    for prefix, (size, required) in MEASURED.items():
+        want = getattr(robot, size)
+        got = sorted(groups[prefix])
+        if not got and not required:
+            continue
+        if got != list(range(1, want + 1)):
+            have = ", ".join(groups[prefix][i] for i in got) or "none"
+            raise FlexbaseError(f"LOG: columns {prefix}_*: the robot {Path(robot.name).name} has {size} = {want} "
+                                f"({prefix}_1..{prefix}_{want}), the log has {have}")
+        arrays[prefix] = np.column_stack([_numbers(columns[groups[prefix][i]], groups[prefix][i]) for i in got])
+    t = _numbers(columns["t"], "t")
+    if t.size < 2:
+        raise FlexbaseError(f"LOG: {source} has {t.size} rows; allowed: at least 2")
+    step = np.diff(t)
+    if np.any(step <= 0):
+        i = int(np.argmax(step <= 0)) + 1
+        raise FlexbaseError(
+            f"t: must increase from row to row; row {i + 1} has t = {t[i]:.9g} s after t = {t[i - 1]:.9g} s"
+        )
+    if np.max(np.abs(step - step.mean())) > 1e-6 * step.mean():
+        raise FlexbaseError(
+            f"t: the samples must be evenly spaced (the filter assumes it); steps from {step.min():.6g} "
+            f"to {step.max():.6g} s"
+        )
+    return MeasuredLog(t=t, source=source, **arrays)
+
+
+def _numbers(values, name: str) -> np.ndarray:
+    """A column as finite floats, or a one-line error naming the first bad row (row 1 = first data row)."""
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        bad = next(i for i, v in enumerate(values) if not _is_number(v))
+        raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {values[bad]!r} is not a number") from None
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argmax(~np.isfinite(arr)))
+        raise FlexbaseError(
+            f"LOG: column {name}, data row {bad + 1}: {arr[bad]} (empty or not finite); allowed: finite numbers"
+        )
+    return arr
+
+
+def _is_number(value) -> bool:
+    try:
+        float(value)
+        return True
+    except (TypeError, ValueError):
+        return False
+
