@@ -216,9 +216,11 @@ def _robustness(args) -> int:
 
 
 def _identify(args) -> int:
-    from .analysis.identify import free_decay, identify, read_log, report, write_identified
+    from .analysis.identify import check_out, free_decay, identify, read_log, report, write_identified
     from .robots.model import load_robot
 
+    if args.out:
+        check_out(args.out)
     robot = load_robot(args.robot)
     log = read_log(args.log, robot)
     if args.free_decay:
@@ -232,7 +234,7 @@ def _identify(args) -> int:
     else:
         result = identify(log, robot, diagonal=args.diagonal, width_s=args.width, platform=args.platform)
     written = write_identified(robot, result, args.out) if args.out else None
-    print(json.dumps(result.as_json()) if args.json else report(result, robot))
+    print(json.dumps(result.as_json(), allow_nan=False) if args.json else report(result, robot))
     if written and not args.json:
         print(f"wrote {written}")
     return 0

@@ -11,7 +11,7 @@ Three steps, one module each:
 from .decay import FreeDecay, free_decay
 from .fit import Identification, identify
 from .log import MeasuredLog, log_from_columns, read_log
-from .write import report, write_identified
+from .write import check_out, report, write_identified
 
-__all__ = ["FreeDecay", "Identification", "MeasuredLog", "free_decay", "identify", "log_from_columns", "read_log",
-           "report", "write_identified"]
+__all__ = ["FreeDecay", "Identification", "MeasuredLog", "check_out", "free_decay", "identify", "log_from_columns",
+           "read_log", "report", "write_identified"]

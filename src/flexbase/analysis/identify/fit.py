@@ -118,11 +118,22 @@ class _Filter:
     def __init__(self, dt: float, rows: int, width_s: float):
         from scipy.signal import savgol_coeffs
 
+        if rows < 9:
+            raise FlexbaseError(f"LOG: {rows} rows are too few for any filter window; allowed: at least 9 rows (a "
+                                "third of them for the shortest window, 3 samples)")
+        widest = (rows // 3 - 1) // 2 * dt / KERNEL_CUT  # a window of at most a third of the rows
+        if not (math.isfinite(width_s) and width_s >= dt / 2):
+            raise FlexbaseError(f"--width: must be a finite number of seconds >= {dt / 2:.4g} (half the log's sample "
+                                f"interval: the kernel must reach the neighbouring samples), got {width_s:g}")
+        if KERNEL_CUT * width_s / dt > rows:  # before rounding it to samples: 1e308 s is no whole number
+            raise FlexbaseError(f"--width: {width_s:g} s is a filter window longer than the log ({rows} rows of "
+                                f"{dt:.4g} s); allowed: at most {widest:.4g} s (a window of a third of the rows)")
         self.h = max(1, math.ceil(KERNEL_CUT * width_s / dt))
         self.w = 2 * self.h + 1
         if rows < 3 * self.w:
             raise FlexbaseError(f"LOG: {rows} rows are too few for the filter window of {self.w} samples "
-                                f"({self.w * dt:.4g} s); allowed: at least {3 * self.w} rows")
+                                f"({self.w * dt:.4g} s, --width {width_s:g} s); allowed: at least {3 * self.w} rows, "
+                                f"or --width at most {widest:.4g} s")
         tau = (self.h - np.arange(self.w)) * dt  # t - t_s for the samples of a window, oldest first
         kappa = np.exp(-0.5 * (tau / width_s) ** 2)
         kappa /= kappa.sum()
@@ -255,8 +266,6 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
 
     k, N = robot.k, log.t.size
     width_s = (PLATFORM_WIDTH_S if platform else WIDTH_S) if width_s is None else width_s
-    if not width_s > 0:
-        raise FlexbaseError(f"--width: must be > 0 s, got {width_s}")
     filt = _Filter(log.dt, N, width_s)
     # per measured column: [(derivative order, signal)], signals xi, vb, ab, q, dq, ddq
     raw = {"xi": log.xi, "q": log.q, "dq": log.dq}

@@ -1,11 +1,12 @@
 """The measured log ``flexbase identify`` reads: a CSV with the ``timeseries.csv`` names, checked for a robot.
 
-The columns it reads are declared once, in :func:`_columns`.
+The columns it reads are declared once, in :func:`log_columns`.
 """
 
 from __future__ import annotations
 
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,13 +15,29 @@ import numpy as np
 from ...errors import FlexbaseError
 from ...robots.model import Robot
 
-#: Measured columns: prefix -> (size attribute of the robot, required).
-MEASURED = {"xi": ("k", True), "vb": ("k", False), "ab": ("k", False), "q": ("n", True), "dq": ("n", True),
-            "tau": ("n", False)}
-#: timeseries.csv columns that a log may carry but identification does not use (computed, not measured).
-IGNORED = re.compile(
-    r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$"
-)
+#: Largest magnitude of a logged value (SI units): far beyond any measurement, and small enough that the fit's
+#: products of up to four values (its covariance), with the filter's 1 / dt^2 and summed over the rows, stay finite in
+#: double precision.
+MAX_ABS = 1e30
+
+
+def log_columns(robot: Robot) -> tuple[dict[str, tuple[str, int, bool]], re.Pattern]:
+    """The columns of a log of ``robot`` (the ``timeseries.csv`` names, SPEC section 5): the one place that knows them.
+
+    Returns
+    -------
+    measured : dict
+        Prefix -> (size name, size, required): the columns ``PREFIX_1..PREFIX_size`` identification reads.
+    ignored : re.Pattern
+        The other ``timeseries.csv`` columns (computed, not measured): accepted and not used.
+    """
+    k, n = ("k", robot.k), ("n", robot.n)
+    measured = {"xi": (*k, True), "vb": (*k, False), "ab": (*k, False), "q": (*n, True), "dq": (*n, True),
+                "tau": (*n, False)}
+    ignored = re.compile(
+        r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$"
+    )
+    return measured, ignored
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,7 +78,7 @@ def read_log(path, robot: Robot) -> MeasuredLog:
     Raises
     ------
     FlexbaseError
-        For a missing or unreadable file, unknown or missing columns, columns
+        For a missing, unreadable or not regular file, unknown or missing columns, columns
         that do not match the robot's k and n, text or NaN values, and time
         that does not increase evenly.
     """
@@ -69,10 +86,16 @@ def read_log(path, robot: Robot) -> MeasuredLog:
 
     path = Path(path)
     try:
-        frame = pd.read_csv(path)
+        mode = path.stat().st_mode
     except FileNotFoundError:
         raise FlexbaseError(f"LOG: file not found: {path}") from None
-    except (IsADirectoryError, PermissionError) as exc:
+    except OSError as exc:  # a symlink loop, a name too long, a folder that cannot be searched
+        raise FlexbaseError(f"LOG: cannot read {path}: {exc.strerror}; allowed: a readable CSV file") from None
+    if not stat.S_ISREG(mode):  # a folder, a FIFO (would wait for a writer), a device (/dev/zero never ends)
+        raise FlexbaseError(f"LOG: {path} is not a regular file; allowed: a readable CSV file")
+    try:
+        frame = pd.read_csv(path)
+    except OSError as exc:
         raise FlexbaseError(f"LOG: cannot read {path}: {exc.strerror}; allowed: a readable CSV file") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise FlexbaseError(f"LOG: {path} is not a CSV table: {str(exc).splitlines()[0]}") from None
@@ -81,21 +104,21 @@ def read_log(path, robot: Robot) -> MeasuredLog:
 
 def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> MeasuredLog:
     """A :class:`MeasuredLog` from named columns (name -> (N,) array), checked as :func:`read_log` says."""
-    groups = {p: {} for p in MEASURED}
+    measured, ignored = log_columns(robot)
+    groups = {p: {} for p in measured}
     if "t" not in columns:
         raise FlexbaseError(f"LOG: required column 't' is missing in {source}")
     for name in columns:
-        m = re.match(r"^(xi|vb|ab|q|dq|tau)_([1-9][0-9]*)$", name)
+        m = re.match(rf"^({'|'.join(measured)})_([1-9][0-9]*)$", name)
         if m:
             groups[m.group(1)][int(m.group(2))] = name
-        elif name != "t" and not IGNORED.match(name):
+        elif name != "t" and not ignored.match(name):
             raise FlexbaseError(
                 f"LOG: unknown column {name!r}; allowed: t, xi_i, vb_i, ab_i (i = 1..k), q_j, dq_j, tau_j "
                 "(j = 1..n) and the other timeseries.csv columns"
             )
     arrays = {}
-    for prefix, (size, required) in MEASURED.items():
-        want = getattr(robot, size)
+    for prefix, (size, want, required) in measured.items():
         got = sorted(groups[prefix])
         if not got and not required:
             continue
@@ -122,7 +145,8 @@ def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> Measur
 
 
 def _numbers(values, name: str) -> np.ndarray:
-    """A column as finite floats, or a one-line error naming the first bad row (row 1 = first data row)."""
+    """A column as finite floats of magnitude at most :data:`MAX_ABS`, or a one-line error naming the first bad row
+    (row 1 = first data row)."""
     try:
         arr = np.asarray(values, dtype=float)
     except (TypeError, ValueError):
@@ -133,6 +157,10 @@ def _numbers(values, name: str) -> np.ndarray:
         raise FlexbaseError(
             f"LOG: column {name}, data row {bad + 1}: {arr[bad]} (empty or not finite); allowed: finite numbers"
         )
+    if np.any(np.abs(arr) > MAX_ABS):
+        bad = int(np.argmax(np.abs(arr) > MAX_ABS))
+        raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {arr[bad]:.6g} is out of range; allowed: finite "
+                            f"numbers of magnitude at most {MAX_ABS:g} (SI units)")
     return arr
 
 

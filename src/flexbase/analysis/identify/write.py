@@ -67,25 +67,36 @@ def report(result, robot: Robot) -> str:
     return "\n".join(lines)
 
 
+def check_out(out) -> Path:
+    """``--out`` checked before anything is fitted: a ``.toml`` file name (not a folder) in an existing folder."""
+    out = Path(out)
+    if out.suffix != ".toml":
+        raise FlexbaseError(f"--out: {out} must be a .toml file (a robot TOML)")
+    if out.is_dir():
+        raise FlexbaseError(f"--out: {out} is a folder; allowed: the name of a .toml file (a robot TOML)")
+    if not out.parent.is_dir():
+        raise FlexbaseError(f"--out: the folder {out.parent} does not exist")
+    return out
+
+
 def write_identified(robot: Robot, result, out, command: str = "flexbase identify") -> Path:
     """Write a robot TOML: ``robot`` with the identified K_b and D_b (an :class:`Identification` or :class:`FreeDecay`).
 
     A preset becomes ``preset = NAME`` with one ``[[base]]`` table per direction; a robot TOML is copied with its
     ``[[base]]`` rows replaced (its ``urdf`` path made to work from the new file's folder).  The file is written
-    whole or not at all.
+    whole or not at all (:func:`flexbase.results.io.atomic`: a full disk leaves no partial file).
 
     Returns
     -------
     Path
         The file written.
     """
-    from ...files import read_toml
+    import tomli_w
 
-    out = Path(out)
-    if out.suffix != ".toml":
-        raise FlexbaseError(f"--out: {out} must be a .toml file (a robot TOML)")
-    if not out.parent.is_dir():
-        raise FlexbaseError(f"--out: the folder {out.parent} does not exist")
+    from ...files import read_toml
+    from ...results.io import atomic
+
+    out = check_out(out)
     rows = [{"stiffness": result.stiffness[i].tolist(), "damping": result.damping[i].tolist()} for i in range(robot.k)]
     data = {"preset": robot.name}
     if robot.name not in PRESETS:
@@ -116,32 +127,9 @@ def write_identified(robot: Robot, result, out, command: str = "flexbase identif
         f"# stiffness std: {np.asarray(result.stiffness_std).tolist()}\n# damping std: "
         f"{np.asarray(result.damping_std).tolist()}\n"
     )
-    tmp = out.with_name(out.name + ".partial")
-    tmp.write_text(header + _toml(data))
-    os.replace(tmp, out)
+    try:
+        with atomic(out) as tmp:
+            tmp.write_text(header + tomli_w.dumps(data))
+    except OSError as exc:
+        raise FlexbaseError(f"--out: cannot write {out}: {exc.strerror}; nothing written") from None
     return out
-
-
-def _toml(data: dict, prefix: str = "") -> str:
-    """TOML text of a robot file's dict: scalars, strings, lists, tables and arrays of tables."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        return repr(float(v)) if isinstance(v, float) else str(v)
-
-    plain = [
-        f"{k} = {value(v)}"
-        for k, v in data.items()
-        if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))
-    ]
-    parts = ["\n".join(plain) + "\n"]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            parts.append(f"\n[{prefix}{k}]\n" + _toml(v, f"{prefix}{k}."))
-        elif isinstance(v, list) and v and isinstance(v[0], dict):
-            parts.extend(f"\n[[{prefix}{k}]]\n" + _toml(item, f"{prefix}{k}.") for item in v)
-    return "".join(parts)
