@@ -72,7 +72,11 @@ BROKEN_CSV = (
     "t,xi_1,vb_1,ab_1,q_1,q_2,q_3,tip_x,tip_y,tip_des_x,tip_des_y\n0,0,0,0,0,0.5,0.5,0.7,0.3,0.7,0.3\n0.001,0,0,0"
 )
 
-#: (id, files to write: name -> text or bytes, arguments ({tmp} is the folder), message pattern)
+#: A paper-3r log for flexbase identify: the arm and the base at rest (100 rows, 1 ms apart).
+STILL_LOG = "t,xi_1,q_1,q_2,q_3,dq_1,dq_2,dq_3\n" + "".join(f"{i * 1e-3:.3f},0,0,0.5,0.5,0,0,0\n" for i in range(100))
+
+#: (id, files to write: name -> text, bytes or a Path (a symbolic link to it), arguments ({tmp} is the folder), message
+#: pattern)
 ROWS = [
     (
         "scenario-not-utf8",
@@ -231,6 +235,42 @@ ROWS = [
         ["run", "{tmp}/old"],
         r"scenario: .*old/summary\.json has no settings",
     ),
+    (
+        "identify-width-inf",
+        {"log.csv": STILL_LOG},
+        ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--width", "inf"],
+        r"--width: must be a finite number of seconds >= 0\.0005 \(half the log's sample interval.*got inf",
+    ),
+    (
+        "identify-width-1e308",
+        {"log.csv": STILL_LOG},
+        ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--width", "1e308"],
+        r"--width: 1e\+308 s is a filter window longer than the log \(100 rows of 0\.001 s\); allowed: at most",
+    ),
+    (
+        "identify-width-1e-300",
+        {"log.csv": STILL_LOG},
+        ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--width", "1e-300"],
+        r"--width: must be a finite number of seconds >= 0\.0005 .*got 1e-300",
+    ),
+    (
+        "identify-log-value-1e308",
+        {"log.csv": STILL_LOG.replace("0.006,0,", "0.006,1e308,")},
+        ["identify", "{tmp}/log.csv", "--robot", "paper-3r"],
+        r"LOG: column xi_1, data row 7: 1e\+308 is out of range; allowed: finite numbers of magnitude at most 1e\+30",
+    ),
+    (
+        "identify-log-symlink-loop",
+        {"loop-a.csv": Path("loop-b.csv"), "loop-b.csv": Path("loop-a.csv")},
+        ["identify", "{tmp}/loop-a.csv", "--robot", "paper-3r"],
+        r"LOG: cannot read .*loop-a\.csv: Too many levels of symbolic links",
+    ),
+    (
+        "identify-out-folder",
+        {"log.csv": STILL_LOG, "ident.toml/keep": ""},
+        ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--out", "{tmp}/ident.toml"],
+        r"--out: .*ident\.toml is a folder; allowed: the name of a \.toml file",
+    ),
 ]
 
 
@@ -240,7 +280,10 @@ def test_bad_input_is_one_line_exit_2_naming_the_field(tmp_path, capfd, monkeypa
     for name, content in files.items():
         path = tmp_path / name
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(content) if isinstance(content, bytes) else path.write_text(content)
+        if isinstance(content, Path):
+            path.symlink_to(content)
+        else:
+            path.write_bytes(content) if isinstance(content, bytes) else path.write_text(content)
     before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
     assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
     out, err = capfd.readouterr()

@@ -74,7 +74,7 @@ more than 1 / MAX_RELATIVE_STD standard errors above zero.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +128,7 @@ class _Filter:
         if KERNEL_CUT * width_s / dt > rows:  # before rounding it to samples: 1e308 s is no whole number
             raise FlexbaseError(f"--width: {width_s:g} s is a filter window longer than the log ({rows} rows of "
                                 f"{dt:.4g} s); allowed: at most {widest:.4g} s (a window of a third of the rows)")
+        self.dt, self.width_s = dt, width_s
         self.h = max(1, math.ceil(KERNEL_CUT * width_s / dt))
         self.w = 2 * self.h + 1
         if rows < 3 * self.w:
@@ -200,8 +201,8 @@ class Identification:
         Their standard errors (0 for entries not fitted, with ``diagonal``).
     residual_rms : float
         RMS of the base-row residual of the fit [N or N m].
-    condition_number : float
-        Of the regressor's signal part, unit-norm columns (module docstring).
+    condition_number : float or None
+        Of the regressor's signal part, unit-norm columns (module docstring); None when that is not positive definite.
     noise_std : dict
         Estimated noise standard deviation of each measured column, SI.
     noise_ratio : float
@@ -212,6 +213,9 @@ class Identification:
     platform : dict or None
         With ``--platform``: ``platform_mass`` [kg], ``platform_inertia`` (3 x 3 about the platform origin [kg m^2],
         None where not seen), their ``*_std`` and ``platform_not_seen`` (names); see :func:`_platform_result`.
+    not_determined : list of str
+        The parameter combinations the log does not determine (the model's values kept along them), least determined
+        first; see :func:`_determined`.
     """
 
     stiffness: np.ndarray
@@ -229,12 +233,15 @@ class Identification:
     diagonal: bool
     source: str = "log"
     platform: dict | None = None
+    not_determined: list = field(default_factory=list)
 
     def as_json(self) -> dict:
-        """The ``--json`` object (SPEC section 7), with the ``platform`` keys when the platform was fitted."""
+        """The ``--json`` object (SPEC section 7), with the ``platform`` keys when the platform was fitted and
+        ``not_determined`` when the log leaves some combination to the model."""
         return {"stiffness": self.stiffness.tolist(), "damping": self.damping.tolist(),
                 "stiffness_std": self.stiffness_std.tolist(), "damping_std": self.damping_std.tolist(),
-                "residual_rms": self.residual_rms, "condition_number": self.condition_number, **(self.platform or {})}
+                "residual_rms": self.residual_rms, "condition_number": self.condition_number, **(self.platform or {}),
+                **({"not_determined": self.not_determined} if self.not_determined else {})}
 
 
 def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: float | None = None,
@@ -245,7 +252,7 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     ----------
     log : MeasuredLog
     robot : Robot
-        The arm's model (its K_b and D_b are not used).
+        The arm's model; its K_b and D_b (and platform) are kept along the directions the log does not determine.
     diagonal : bool
         Fit diagonal K_b and D_b only.
     width_s : float, optional
@@ -257,11 +264,9 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     Raises
     ------
     FlexbaseError
-        When the log does not excite some parameter combination enough to determine it, or ``platform`` is asked of
-        a robot without a ``[mount]``.
+        When the log determines no parameter combination at all, or ``platform`` is asked of a robot without a
+        ``[mount]``.
     """
-    import pinocchio as pin
-
     from ...dynamics.pinocchio import build_pinocchio
 
     k, N = robot.k, log.t.size
@@ -273,33 +278,124 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
             "dq": [(0, "dq")]}
     if log.vb is not None:
         raw["vb"], uses["vb"] = log.vb, [(0, "vb")]
-    sig = {s: filt.apply(raw[c], d) for c, ds in uses.items() for d, s in ds}
-    T = N - 2 * filt.h
     pm = build_pinocchio(robot)
     seen = _platform_seen(pm, robot) if platform else {}
-    y, Y, dq_, dv_, M_ = _base_terms(pm, sig, k, [10 * (seen.platform_joint - 1) + c for c in seen.values()])
+    columns = [10 * (seen.platform_joint - 1) + c for c in seen.values()] if seen else []
+    sig = {s: filt.apply(raw[c], d) for c, ds in uses.items() for d, s in ds}
+    y, Y, dq_, dv_, M_ = _base_terms(pm, sig, k, columns)
+    data = _Data(k=k, N=N, filt=filt, raw=raw, uses=uses, sig=sig, y=y, Y=Y,
+                 dy=_sensitivities(dq_, dv_, M_, k), sigma={c: filt.noise_std(raw[c]) for c in uses}, pm=pm, seen=seen,
+                 dY=_regressor_sensitivities(pm, sig, k, columns) if seen else None)
     params = _parameters(k, diagonal) + list(seen)
-    p = len(params)
+    fit = _fit(data, params)
+    theta, A = fit["theta"], fit["A"]
+    # the derivative filter's error: the equation of smoothed signals against the smoothed equation (module docstring)
+    error = _filter_error(data, theta[len(params) - len(seen):], width_s)
+    filter_error = fit["B"] @ np.einsum("tip,ti->p", A, error)
+    resid = y - np.einsum("tip,p->ti", A, theta)
+    ratio = float(np.sum(resid**2) / max(np.sum(fit["predicted"] + error**2), 1e-300))
+    cov = fit["cov_noise"] * max(1.0, ratio) + np.outer(filter_error, filter_error)
+    if diagonal:  # the error of the diagonal model: the full fit's diagonal entries (module docstring)
+        full = _parameters(k, False) + list(seen)
+        nested = [full.index(param) for param in params]
+        wide = _fit(data, full)
+        cov = cov + _systematic(theta - wide["theta"][nested], wide["cov_noise"][np.ix_(nested, nested)]
+                                - fit["cov_noise"])
+    theta, cov, not_determined = _determined(theta, cov, params, robot, fit["condition"], fit["swamped"])
+    offset = np.array([_model_value(robot, param) if param in seen else 0.0 for param in params])
+    estimate = {param: value for param, value in zip(params, theta + offset)}  # the platform's as totals
+    K, D = _matrices(theta, params, k)
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    K_std, D_std = _matrices(std, params, k)
+    resid = y - np.einsum("tip,p->ti", A, theta)
+    return Identification(
+        stiffness=K,
+        damping=D,
+        stiffness_std=K_std,
+        damping_std=D_std,
+        residual_rms=float(np.sqrt(np.mean(resid**2))),
+        condition_number=fit["condition"],
+        noise_std={f"{c}_{j + 1}": float(s[j]) for c, s in data.sigma.items() for j in range(s.size)},
+        noise_ratio=ratio,
+        width_s=width_s,
+        window=filt.w,
+        dt=log.dt,
+        rows=N - 2 * filt.h,
+        diagonal=diagonal,
+        source=log.source,
+        platform=_platform_result(seen, estimate, std, params) if seen else None,
+        not_determined=not_determined,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class _Data:
+    """What every fit of one log shares: the filter, the measured columns (``raw``) and which filtered signals each
+    gives (``uses``: column -> [(derivative order, signal)]), the filtered signals (``sig``, (T, width) each), the
+    base rows' left-hand side ``y`` (T, k) and platform regressor ``Y`` (T, k, platform columns), the sensitivities of
+    ``y`` to each signal (``dy``: signal -> (T, k, width)), the noise std of each column (``sigma``), the Pinocchio
+    model, the platform parameters seen and the sensitivities of ``Y`` (:func:`_regressor_sensitivities`)."""
+
+    k: int
+    N: int
+    filt: _Filter
+    raw: dict
+    uses: dict
+    sig: dict
+    y: np.ndarray
+    Y: np.ndarray
+    dy: dict
+    sigma: dict
+    pm: object
+    seen: dict
+    dY: dict | None
+
+
+def _sensitivities(dq_, dv_, M_, k: int) -> dict:
+    """The sensitivities of ``y = -rnea_b`` to each filtered signal (T, k, width), from rnea's derivatives."""
+    return {"xi": -dq_[:, :, :k], "q": -dq_[:, :, k:], "vb": -dv_[:, :, :k], "dq": -dv_[:, :, k:], "ab": -M_[:, :, :k],
+            "ddq": -M_[:, :, k:]}
+
+
+def _regressor(data: _Data, params) -> np.ndarray:
+    """The regressor A (T, k, p) of ``params`` over the base rows: ``y = A theta``."""
+    T, k, p, n_seen = data.y.shape[0], data.k, len(params), len(data.seen)
     A = np.zeros((T, k, p))
     for col, (kind, i, j) in enumerate(params):
         if kind in PLATFORM_KINDS:
-            A[:, :, col] = Y[:, :, col - p + len(seen)]
+            A[:, :, col] = data.Y[:, :, col - p + n_seen]
             continue
-        z = sig["xi"] if kind == "stiffness" else sig["vb"]
+        z = data.sig["xi"] if kind == "stiffness" else data.sig["vb"]
         A[:, i, col] += z[:, j]
         if i != j:
             A[:, j, col] += z[:, i]
-    A2, y2 = A.reshape(T * k, p), y.reshape(T * k)
+    return A
+
+
+def _fit(data: _Data, params) -> dict:
+    """Least squares of ``params`` with the noise compensation and the noise's covariance (module docstring).
+
+    Returns
+    -------
+    dict
+        ``theta`` (p,) the estimate; ``A`` (T, k, p) the regressor; ``B`` (p, p) the inverse of its signal Gram;
+        ``cov_noise`` (p, p) the covariance the measurement noise gives; ``predicted`` (T, k) the variance of the
+        residual it gives; ``condition`` the signal Gram's condition number (unit-norm columns; None when it is not
+        positive definite); ``swamped`` (p, m) the parameter directions without signal above the noise.
+    """
+    import pinocchio as pin
+
+    k, N, filt, uses, sigma, seen = data.k, data.N, data.filt, data.uses, data.sigma, data.seen
+    p, T = len(params), data.y.shape[0]
+    A = _regressor(data, params)
+    A2, y2 = A.reshape(T * k, p), data.y.reshape(T * k)
     norms = np.linalg.norm(A2, axis=0)
     if np.any(norms == 0):
         raise FlexbaseError(
             f"LOG: not enough excitation: {_label(params[int(np.argmin(norms))])} has an all-zero regressor "
             "(the base does not move in that direction); nothing identified"
         )
-    # sensitivities of y = -rnea_b to each filtered signal, (T, k, width)
-    dy = {"xi": -dq_[:, :, :k], "q": -dq_[:, :, k:], "vb": -dv_[:, :, :k], "dq": -dv_[:, :, k:], "ab": -M_[:, :, :k],
-          "ddq": -M_[:, :, k:]}
-    sigma = {c: filt.noise_std(raw[c]) for c in uses}
+    dy = data.dy
     # noise on the regressor: its expected Gram E[dA^T dA] and its correlation with the noise of y, E[dA^T dy]
     vb_from = ("vb", 0) if "vb" in uses else ("xi", 1)
     # the regressor's entries that carry noise: (column, row, raw column, its index, derivative, d entry / d signal)
@@ -309,10 +405,9 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
             c, dz = ("xi", 0) if kind == "stiffness" else vb_from
             entries += [(col, row, c, other, dz, np.ones(T)) for row, other in {(i, j), (j, i)}]
     if seen:
-        dY = _regressor_sensitivities(pm, sig, k, [10 * (seen.platform_joint - 1) + c for c in seen.values()])
         for s, (c, dz) in {"xi": ("xi", 0), "vb": vb_from, "ab": ("xi", 2)}.items():
             for pc, row, other in np.ndindex(len(seen), k, k):
-                g = dY[s][:, row, pc, other]
+                g = data.dY[s][:, row, pc, other]
                 if np.any(g):
                     entries.append((p - len(seen) + pc, row, c, other, dz, g))
     E_AA, E_Ay = np.zeros((p, p)), np.zeros(p)
@@ -323,64 +418,133 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
             if row2 == row and (c2, l2) == (c, other):
                 E_AA[col, col2] += var * filt.gram[dz, dz2] * (g @ g2)
     gram = A2.T @ A2 - E_AA  # what the signal, not the noise, contributes
-    scaled = gram / np.outer(norms, norms)
-    vals, vecs = np.linalg.eigh(scaled)
-    if vals[0] <= 0 or vals[0] < vals[-1] / MAX_CONDITION**2:
-        raise FlexbaseError(
-            f"LOG: not enough excitation: the log does not move the base along {_combination(vecs[:, 0], params)} "
-            f"above the measurement noise (columns scaled to unit norm; condition number "
-            f"{math.sqrt(vals[-1] / vals[0]) if vals[0] > 0 else math.inf:.3g}); nothing identified"
-        )
-    condition = float(math.sqrt(vals[-1] / vals[0]))
-    B = np.linalg.inv(gram)
+    vals, vecs = np.linalg.eigh(gram / np.outer(norms, norms))
+    condition = float(math.sqrt(vals[-1] / vals[0])) if vals[0] > 0 else None
+    # its inverse without the directions the noise swamps (no signal above it, or beyond MAX_CONDITION): those are
+    # not determined, and the estimate has no component along them
+    swamped = vals <= max(vals[-1], 0.0) / MAX_CONDITION**2
+    B = (vecs[:, ~swamped] / vals[~swamped]) @ vecs[:, ~swamped].T / np.outer(norms, norms)
     theta = B @ (A2.T @ y2 - E_Ay)
-    K, D = _matrices(theta, params, k)
-    estimate = {param: value for param, value in zip(params, theta)}
     if seen:  # the model with the identified platform: the sensitivities below are those of the true equation
-        dyn = pm.model.inertias[seen.platform_joint].toDynamicParameters()
-        for param, column in seen.items():  # the body also carries the links fixed to the platform
-            dyn[column] += estimate[param]
-            kind, i, j = param
-            estimate[param] += seen.model_mass if kind == "platform_mass" else seen.model_inertia[i, j]
-        pm.model.inertias[seen.platform_joint] = pin.Inertia.FromDynamicParameters(dyn)
-        _, _, dq_, dv_, M_ = _base_terms(pm, sig, k, [])
-        dy = {"xi": -dq_[:, :, :k], "q": -dq_[:, :, k:], "vb": -dv_[:, :, :k], "dq": -dv_[:, :, k:],
-              "ab": -M_[:, :, :k], "ddq": -M_[:, :, k:]}
-    sens = {**{s: -v for s, v in dy.items()}, "xi": K - dy["xi"], "vb": D - dy["vb"]}  # of r = A theta - y
-    resid = y - np.einsum("tip,p->ti", A, theta)
-    info = np.zeros((p, p))
-    predicted = np.zeros((T, k))
-    noise = {}
+        model = data.pm.model.copy()
+        joint = seen.platform_joint
+        dyn = model.inertias[joint].toDynamicParameters()
+        for column, value in zip(seen.values(), theta[p - len(seen):]):  # the body also carries the links fixed to
+            dyn[column] += value                                          # the platform
+        model.inertias[joint] = pin.Inertia.FromDynamicParameters(dyn)
+        dy = _sensitivities(*_base_terms(replace(data.pm, model=model, data=model.createData()), data.sig, k, [])[2:],
+                            k)
+    sens = {**{s: -v for s, v in dy.items()}, "xi": None, "vb": None}  # of r = A theta - y
+    K, D = _matrices(theta, params, k)
+    sens["xi"], sens["vb"] = K - dy["xi"], D - dy["vb"]
+    info, predicted = np.zeros((p, p)), np.zeros((T, k))
     for c, ds in uses.items():
-        for j in range(raw[c].shape[1]):
-            noise[f"{c}_{j + 1}"] = float(sigma[c][j])
+        for j in range(data.raw[c].shape[1]):
             h = sum(filt.transpose(np.einsum("tip,ti->tp", A, sens[s][:, :, j]), d, N) for d, s in ds)
             info += sigma[c][j] ** 2 * h.T @ h
             S = np.stack([sens[s][:, :, j] for _, s in ds], axis=-1)  # (T, k, len(ds))
             G = filt.gram[np.ix_([d for d, _ in ds], [d for d, _ in ds])]
             predicted += sigma[c][j] ** 2 * np.einsum("tia,ab,tib->ti", S, G, S)
-    ratio = float(np.sum(resid**2) / max(np.sum(predicted), 1e-300))
-    cov = B @ info @ B * max(1.0, ratio)
-    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    K_std, D_std = _matrices(std, params, k)
-    _check_identified(cov, params, estimate, seen.model_inertia if seen else None, condition)
-    return Identification(
-        stiffness=K,
-        damping=D,
-        stiffness_std=K_std,
-        damping_std=D_std,
-        residual_rms=float(np.sqrt(np.mean(resid**2))),
-        condition_number=condition,
-        noise_std=noise,
-        noise_ratio=ratio,
-        width_s=width_s,
-        window=filt.w,
-        dt=log.dt,
-        rows=T,
-        diagonal=diagonal,
-        source=log.source,
-        platform=_platform_result(seen, estimate, std, params) if seen else None,
-    )
+    return {"theta": theta, "A": A, "B": B, "cov_noise": B @ info @ B, "predicted": predicted, "condition": condition,
+            "swamped": vecs[:, swamped] / norms[:, None]}
+
+
+def _filter_error(data: _Data, platform: np.ndarray, width_s: float) -> np.ndarray:
+    """The derivative filter's error in the base rows (T, k): the equation of the smoothed signals less the smoothed
+    equation, 0 on the rows at each end that the estimate does not reach.
+
+    The smoothed equation is taken as that of a kernel a quarter as wide, smoothed by the kernel that makes up the
+    difference (Gaussians compose): its own error is 1/16 of the one estimated, and the measurement noise, which both
+    pass alike (the linear terms), cancels.  Only the nonlinear terms enter: the arm's and the fitted platform's
+    (``platform``: its parameters' differences from the model); K_b xi and D_b vb commute with the filter.
+    """
+    k, N, filt, dt = data.k, data.N, data.filt, data.filt.dt
+    narrow = _Filter(dt, N, max(filt.width_s / 4, dt / 2))
+    smooth = _Filter(dt, N - 2 * narrow.h, math.sqrt(filt.width_s**2 - narrow.width_s**2))
+    sig = {s: narrow.apply(data.raw[c], d) for c, ds in data.uses.items() for d, s in ds}
+    columns = [10 * (data.seen.platform_joint - 1) + c for c in data.seen.values()] if data.seen else []
+    y, Y = _base_terms(data.pm, sig, k, columns, derivatives=False)
+    smoothed = smooth.apply(y - Y @ platform, 0)
+    edge = narrow.h + smooth.h - filt.h  # the fit's row of smoothed[0]
+    T = data.y.shape[0]
+    error = np.zeros((T, k))
+    error[edge : T - edge] = (data.y - data.Y @ platform)[edge : T - edge] - smoothed
+    return error
+
+
+def _systematic(difference: np.ndarray, noise_cov: np.ndarray) -> np.ndarray:
+    """The covariance (p, p) of a systematic error estimated by ``difference`` (p,), less what its own noise
+    (``noise_cov``, (p, p)) explains: per parameter ``max(0, d^2 - var)``, along the difference's direction."""
+    share = np.sqrt(np.maximum(0.0, 1.0 - np.diag(noise_cov) / np.maximum(difference**2, 1e-300)))
+    shrunk = difference * share
+    return np.outer(shrunk, shrunk)
+
+
+def _model_value(robot: Robot, param) -> float:
+    """The model's value of a parameter: its K_b, D_b entry, platform mass [kg] or inertia entry [kg m^2]."""
+    kind, i, j = param
+    if kind == "platform_mass":
+        return float(robot.mount.mass)
+    return float({"stiffness": robot.K_b, "damping": robot.D_b, "platform_inertia": getattr(robot.mount, "inertia",
+                                                                                                 None)}[kind][i, j])
+
+
+def _determined(theta: np.ndarray, cov: np.ndarray, params, robot: Robot, condition, swamped: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, list]:
+    """What the log determines: the estimate and its covariance there, the model's values along the directions it
+    does not determine, and those directions.
+
+    Not determined are the directions without signal above the noise (``swamped``, (p, m)) and, of the others, each
+    eigenvector of the covariance relative to the parameters' scale whose standard error exceeds
+    :data:`MAX_RELATIVE_STD` of it.  A parameter's scale is ``sqrt(s_i s_j)`` with ``s_i`` the larger of the model's
+    magnitude of its kind's diagonal entry ``(i, i)`` and the estimate's, when that is more than 3 standard errors.
+    Along the directions not determined the estimate is replaced by the model's values (its K_b, D_b; the platform's
+    ``theta``, a difference from the model, by 0); the others are independent of those (eigenvectors of the relative
+    covariance), so what the log determines keeps its estimate and covariance; the model's values come with no
+    error of their own (the log does not check them).
+
+    Returns
+    -------
+    theta : (p,)
+    cov : (p, p)
+        The covariance of what the log determines.
+    not_determined : list of str
+        The directions not determined, as combinations of the parameters (:func:`_combination`): those without
+        signal first, then the others, least determined first.
+
+    Raises
+    ------
+    FlexbaseError
+        When the log determines no direction at all.
+    """
+    platform = [kind in PLATFORM_KINDS for kind, _, _ in params]
+    prior = np.array([0.0 if p else _model_value(robot, param) for p, param in zip(platform, params)])
+    offset = np.array([_model_value(robot, param) if p else 0.0 for p, param in zip(platform, params)])
+    values = dict(zip(params, theta + offset))
+    significant = {param: abs(v) if abs(v) > 3 * math.sqrt(max(cov[c, c], 0.0)) else 0.0
+                   for c, (param, v) in enumerate(values.items())}
+
+    def diagonal(kind, i):
+        return max(significant.get((kind, i, i), 0.0), abs(_model_value(robot, (kind, i, i))), 1e-300)
+
+    scale = np.array([math.sqrt(diagonal(kind, i) * diagonal(kind, j)) for kind, i, j in params])
+    # an orthonormal basis (relative units) of the swamped directions and one of the rest
+    basis = np.linalg.svd(swamped / scale[:, None], full_matrices=True)[0] if swamped.size else np.eye(len(params))
+    W, Q = basis[:, : swamped.shape[1]], basis[:, swamped.shape[1]:]
+    vals, vecs = np.linalg.eigh(Q.T @ (cov / np.outer(scale, scale)) @ Q)
+    loose = np.sqrt(np.maximum(vals, 0.0)) > MAX_RELATIVE_STD
+    U = np.column_stack([W, Q @ vecs[:, loose][:, ::-1]])
+    not_determined = [_combination(U[:, c], params) for c in range(U.shape[1])]
+    if np.all(loose):
+        raise FlexbaseError(
+            f"LOG: not enough excitation: the log determines no combination of the parameters above the measurement "
+            f"noise (condition number {condition if condition is not None else math.inf:.3g}): not "
+            f"{'; '.join(not_determined)}; nothing identified"
+        )
+    kept = Q @ vecs[:, ~loose]
+    z = (theta - prior) / scale
+    theta = prior + scale * (z - U @ (U.T @ z))
+    return theta, np.outer(scale, scale) * ((kept * vals[~loose]) @ kept.T), not_determined
 
 
 def _combination(u: np.ndarray, params) -> str:
@@ -390,39 +554,6 @@ def _combination(u: np.ndarray, params) -> str:
     top = sorted(np.argsort(-np.abs(u))[:4])
     text = " ".join(f"{'+' if u[i] > 0 else '-'} {abs(u[i]):.2f} {_label(params[i])}" for i in top if abs(u[i]) > 0.05)
     return text.lstrip("+ ") + (" + ..." if np.sum(np.abs(u) > 0.05) > 4 else "")
-
-
-def _check_identified(cov, params, estimate, model_inertia, condition) -> None:
-    """Refuse (one line, naming the combination) what the log does not determine (module docstring).
-
-    ``estimate`` maps each parameter to its estimate; ``model_inertia`` (3, 3) is the model's platform inertia, the
-    scale of an inertia entry whose diagonal entries are not fitted.
-    """
-    for col, (kind, i, j) in enumerate(params):
-        std = math.sqrt(cov[col, col])
-        if i == j and estimate[kind, i, i] <= MAX_RELATIVE_STD**-1 * std:
-            what = (f"base direction {i + 1} is not excited enough" if kind in ("stiffness", "damping")
-                    else "the platform's motion does not show it")
-            raise FlexbaseError(
-                f"LOG: not enough excitation: {_label(params[col])} = {estimate[kind, i, i]:.4g} +- {std:.3g} "
-                f"is not determined by this log ({what} above the measurement noise; "
-                f"condition number {condition:.3g}); nothing identified"
-            )
-
-    def diagonal(kind, i):
-        if (kind, i, i) in estimate:
-            return estimate[kind, i, i]
-        return model_inertia[i, i]
-
-    scale = np.array([math.sqrt(diagonal(kind, i) * diagonal(kind, j)) for kind, i, j in params])
-    rel = cov / np.outer(scale, scale)
-    vals, vecs = np.linalg.eigh(rel)
-    if math.sqrt(max(vals[-1], 0.0)) > MAX_RELATIVE_STD:
-        raise FlexbaseError(
-            f"LOG: not enough excitation: the combination {_combination(vecs[:, -1], params)} has a standard error of "
-            f"{100 * math.sqrt(vals[-1]):.0f}% of the parameters' scale (condition number {condition:.3g}); "
-            "nothing identified"
-        )
 
 
 class _Platform(dict):
@@ -466,7 +597,7 @@ def _platform_seen(pm, robot: Robot) -> _Platform:
                      [_label(param) for param in PLATFORM_PARAMS if param not in visible])
 
 
-def _base_terms(pm, sig: dict, k: int, columns: list):
+def _base_terms(pm, sig: dict, k: int, columns: list, derivatives: bool = True):
     """Pinocchio's terms of the base rows at every filtered sample.
 
     Returns
@@ -476,24 +607,26 @@ def _base_terms(pm, sig: dict, k: int, columns: list):
     Y : (T, k, len(columns))
         The joint torque regressor's base rows, its ``columns`` (the dynamic parameters of the platform's body).
     dq_, dv_, M_ : (T, k, k + n)
-        The base rows of rnea's derivatives with respect to positions, velocities and accelerations.
+        The base rows of rnea's derivatives with respect to positions, velocities and accelerations (not computed nor
+        returned without ``derivatives``).
     """
     import pinocchio as pin
 
     model, data = pm.model, pm.data
     T, nv = sig["xi"].shape[0], model.nv
     y, Y = np.empty((T, k)), np.empty((T, k, len(columns)))
-    dq_, dv_, M_ = np.empty((T, k, nv)), np.empty((T, k, nv)), np.empty((T, k, nv))
+    dq_, dv_, M_ = (np.empty((T, k, nv)) for _ in range(3)) if derivatives else (None, None, None)
     for t in range(T):
         x = np.concatenate([sig["xi"][t], sig["q"][t]])
         v = np.concatenate([sig["vb"][t], sig["dq"][t]])
         a = np.concatenate([sig["ab"][t], sig["ddq"][t]])
         y[t] = -pin.rnea(model, data, x, v, a)[:k]
-        dtq, dtv, M = pin.computeRNEADerivatives(model, data, x, v, a)
-        dq_[t], dv_[t], M_[t] = dtq[:k], dtv[:k], M[:k]
+        if derivatives:
+            dtq, dtv, M = pin.computeRNEADerivatives(model, data, x, v, a)
+            dq_[t], dv_[t], M_[t] = dtq[:k], dtv[:k], M[:k]
         if columns:
             Y[t] = pin.computeJointTorqueRegressor(model, data, x, v, a)[:k, columns]
-    return y, Y, dq_, dv_, M_
+    return (y, Y, dq_, dv_, M_) if derivatives else (y, Y)
 
 
 def _regressor_sensitivities(pm, sig: dict, k: int, columns: list, step: float = 1e-6) -> dict:

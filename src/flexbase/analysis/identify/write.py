@@ -59,10 +59,13 @@ def report(result, robot: Robot) -> str:
         if pl["platform_not_seen"]:
             lines.append("not seen by the base rows of this mount (the model's values kept): "
                          + ", ".join(pl["platform_not_seen"]))
+    for combination in result.not_determined:
+        lines.append(f"not determined by this log (the model's values kept along it): {combination}")
+    condition = "not positive definite" if result.condition_number is None else f"{result.condition_number:.3g}"
     lines.append(
         f"residual rms {result.residual_rms:.3g} (N or N m): its variance is {result.noise_ratio:.2f} times what "
-        f"the measurement noise explains{' (standard errors scaled up to match)' if result.noise_ratio > 1 else ''}; "
-        f"condition number {result.condition_number:.3g}"
+        f"the measurement noise and the filter's error explain"
+        f"{' (standard errors scaled up to match)' if result.noise_ratio > 1 else ''}; condition number {condition}"
     )
     return "\n".join(lines)
 
