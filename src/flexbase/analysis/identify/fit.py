@@ -27,7 +27,7 @@ noise compensation, standard errors and excitation checks.  The platform's
 regressor depends on the base signals (xi, vb, ab), so its noise terms use
 its derivatives with respect to them (central differences).  What the
 smoothing itself does to the nonlinear terms (the equation of smoothed
-signals is not the smoothed equation) is not in the standard errors: it is
+signals is not the smoothed equation) is in the standard errors (below); it is
 O(width^2), hence the smaller default kernel :data:`PLATFORM_WIDTH_S`.  The
 platform mass is seen through the arm, the one known mass: a log where the
 arm accelerates well (a fast path) determines it best.
@@ -56,19 +56,26 @@ residual-variance formula for white residuals would not be.  The same noise
 model gives the bias that noise on the regressor (xi, vb) causes, by itself (``E[dA^T dA]``)
 and correlated with the noise of the left-hand side (``E[dA^T dy]``: ab
 from the same xi); the estimate solves the compensated normal equations
-``(A^T A - E[dA^T dA]) theta = A^T y - E[dA^T dy]``.  When the fit's
-residual is larger than the propagated noise explains (an arm model that does
-not match, or signals the filter distorts), the covariance is scaled by the
-ratio of the two, and the report says so.
+``(A^T A - E[dA^T dA]) theta = A^T y - E[dA^T dy]``.
 
-Excitation.  The estimate is refused, naming the parameter combination, when
-the log cannot determine it: when the regressor's signal part (``A^T A`` less
-its expected noise part ``E[dA^T dA]``, columns scaled to unit norm) is not
-positive definite or its condition number (the square root of the Gram's,
-reported as ``condition_number``) exceeds :data:`MAX_CONDITION`; when a
-combination's standard error exceeds :data:`MAX_RELATIVE_STD` of the
-estimates' own scale (the diagonal entries); or when a diagonal entry is not
-more than 1 / MAX_RELATIVE_STD standard errors above zero.
+Two systematic errors are added to that covariance (as outer products of
+their effect on theta).  The derivative filter's: the equation of smoothed
+signals is not the smoothed equation for the arm's nonlinear terms; the
+difference is estimated against the equation of a kernel a quarter as wide,
+smoothed by the kernel that makes up the width (:func:`_filter_error`), and
+carried through the least squares.  The model's, for a diagonal fit: the
+difference to the full fit's diagonal entries, less what the noise of that
+difference explains (:func:`_systematic`).  When the residual is larger than
+the propagated noise and the filter's error explain (an arm model that does
+not match), the noise part is scaled by the ratio, and the report says so.
+
+Excitation.  What the log does not determine is left to the model, named
+(``not_determined``), not refused (:func:`_determined`): the directions of
+the regressor's signal part (``A^T A`` less its expected noise part
+``E[dA^T dA]``, columns scaled to unit norm) whose eigenvalue is not above
+1 / :data:`MAX_CONDITION`^2 of the largest, and the directions whose standard
+error exceeds :data:`MAX_RELATIVE_STD` of the parameters' scale.  A log that
+determines nothing is refused.
 """
 
 from __future__ import annotations
