@@ -362,13 +362,15 @@ def test_the_truth_lies_within_3_std_in_90_percent_of_draws(released_runs, case,
 
 
 def test_the_error_of_a_diagonal_model_is_in_its_standard_errors(released_runs):
-    """A diagonal fit of the coupled mount (150 N/m off the diagonal): its stiffness is biased (the off-diagonal
-    force is taken for the diagonal's) by more than the noise explains; the standard errors include that error
-    (from the full fit of the same log), so the truth's diagonal lies within 3 of them."""
+    """A diagonal fit of the coupled mount (150 N/m off the diagonal): the diagonal model is wrong by far more than
+    the noise (its stiffness taken alone is biased by tens of N/m, against ~0.05 N/m of noise error in the full fit);
+    that error, from the full fit of the same log, is in the covariance, so the combination it spoils is named as not
+    determined (before: reported as determined to +- 0.2 N/m, 140 std from the truth) and the truth lies within 3
+    standard errors of what is reported."""
     for seed, (robot, result) in enumerate(released_runs["coupled"][:3]):
         r = identify(log_from_columns(noisy_log(result, seed), robot), robot, diagonal=True)
+        assert r.not_determined, seed
         error = np.abs(np.diag(r.stiffness - robot.K_b))
-        assert np.all(error > 10 * 0.05)  # far more than the noise's error alone (~0.05 N/m, the full fits')
         assert np.all(error < 3 * np.diag(r.stiffness_std)), (error, np.diag(r.stiffness_std))
 
 
