@@ -169,7 +169,8 @@ def test_one_direction_excited_names_the_other(tmp_path, capsys):
     assert main(["identify", str(log), "--robot", "planar-4r-xy", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert any("stiffness[2][2]" in c for c in data["not_determined"])
-    assert data["stiffness"][1][1] == pytest.approx(robot.K_b[1, 1], rel=1e-6)  # the model's value kept
+    # the model's value kept (up to what its direction shares with the determined ones; noise alone: thousands off)
+    assert data["stiffness"][1][1] == pytest.approx(robot.K_b[1, 1], rel=1e-3)
 
 
 def _bad(cols, tmp_path, capsys, robot="paper-3r"):

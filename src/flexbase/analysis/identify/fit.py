@@ -95,6 +95,9 @@ WIDTH_S = 0.01
 #: The kernel's default with ``platform`` [s]: the smoothing's own error (module docstring) is O(width^2).
 PLATFORM_WIDTH_S = 0.005
 KERNEL_CUT = 8.0
+#: Where the two kernels of the filter's error estimate are cut [kernel widths] (weight e^-21 there): their reach
+#: (a quarter width and the rest) is then within the fit's, so the estimate covers every fitted row.
+ERROR_CUT = 6.5
 #: Savitzky-Golay window [samples] and polynomial order of the noise estimate.
 NOISE_WINDOW = 15
 POLYORDER = 4
@@ -122,21 +125,21 @@ class _Filter:
     base vibrates: every term is smoothed alike.
     """
 
-    def __init__(self, dt: float, rows: int, width_s: float):
+    def __init__(self, dt: float, rows: int, width_s: float, cut: float = KERNEL_CUT):
         from scipy.signal import savgol_coeffs
 
         if rows < 9:
             raise FlexbaseError(f"LOG: {rows} rows are too few for any filter window; allowed: at least 9 rows (a "
                                 "third of them for the shortest window, 3 samples)")
-        widest = (rows // 3 - 1) // 2 * dt / KERNEL_CUT  # a window of at most a third of the rows
+        widest = (rows // 3 - 1) // 2 * dt / cut  # a window of at most a third of the rows
         if not (math.isfinite(width_s) and width_s >= dt / 2):
             raise FlexbaseError(f"--width: must be a finite number of seconds >= {dt / 2:.4g} (half the log's sample "
                                 f"interval: the kernel must reach the neighbouring samples), got {width_s:g}")
-        if KERNEL_CUT * width_s / dt > rows:  # before rounding it to samples: 1e308 s is no whole number
+        if cut * width_s / dt > rows:  # before rounding it to samples: 1e308 s is no whole number
             raise FlexbaseError(f"--width: {width_s:g} s is a filter window longer than the log ({rows} rows of "
                                 f"{dt:.4g} s); allowed: at most {widest:.4g} s (a window of a third of the rows)")
         self.dt, self.width_s = dt, width_s
-        self.h = max(1, math.ceil(KERNEL_CUT * width_s / dt))
+        self.h = max(1, math.ceil(cut * width_s / dt))
         self.w = 2 * self.h + 1
         if rows < 3 * self.w:
             raise FlexbaseError(f"LOG: {rows} rows are too few for the filter window of {self.w} samples "
@@ -458,7 +461,7 @@ def _fit(data: _Data, params) -> dict:
 
 def _filter_error(data: _Data, platform: np.ndarray, width_s: float) -> np.ndarray:
     """The derivative filter's error in the base rows (T, k): the equation of the smoothed signals less the smoothed
-    equation, 0 on the rows at each end that the estimate does not reach.
+    equation (0 on any row at the ends that the estimate's kernels, cut at :data:`ERROR_CUT`, do not reach).
 
     The smoothed equation is taken as that of a kernel a quarter as wide, smoothed by the kernel that makes up the
     difference (Gaussians compose): its own error is 1/16 of the one estimated, and the measurement noise, which both
@@ -466,16 +469,17 @@ def _filter_error(data: _Data, platform: np.ndarray, width_s: float) -> np.ndarr
     (``platform``: its parameters' differences from the model); K_b xi and D_b vb commute with the filter.
     """
     k, N, filt, dt = data.k, data.N, data.filt, data.filt.dt
-    narrow = _Filter(dt, N, max(filt.width_s / 4, dt / 2))
-    smooth = _Filter(dt, N - 2 * narrow.h, math.sqrt(filt.width_s**2 - narrow.width_s**2))
+    narrow = _Filter(dt, N, max(filt.width_s / 4, dt / 2), ERROR_CUT)
+    smooth = _Filter(dt, N - 2 * narrow.h, math.sqrt(filt.width_s**2 - narrow.width_s**2), ERROR_CUT)
     sig = {s: narrow.apply(data.raw[c], d) for c, ds in data.uses.items() for d, s in ds}
     columns = [10 * (data.seen.platform_joint - 1) + c for c in data.seen.values()] if data.seen else []
     y, Y = _base_terms(data.pm, sig, k, columns, derivatives=False)
     smoothed = smooth.apply(y - Y @ platform, 0)
-    edge = narrow.h + smooth.h - filt.h  # the fit's row of smoothed[0]
+    edge = narrow.h + smooth.h - filt.h  # the fit's row of smoothed[0] (<= 0 but for rounding)
     T = data.y.shape[0]
+    lo, hi = max(edge, 0), min(T, edge + smoothed.shape[0])
     error = np.zeros((T, k))
-    error[edge : T - edge] = (data.y - data.Y @ platform)[edge : T - edge] - smoothed
+    error[lo:hi] = (data.y - data.Y @ platform)[lo:hi] - smoothed[lo - edge : hi - edge]
     return error
 
 
@@ -507,14 +511,15 @@ def _determined(theta: np.ndarray, cov: np.ndarray, params, robot: Robot, condit
     magnitude of its kind's diagonal entry ``(i, i)`` and the estimate's, when that is more than 3 standard errors.
     Along the directions not determined the estimate is replaced by the model's values (its K_b, D_b; the platform's
     ``theta``, a difference from the model, by 0); the others are independent of those (eigenvectors of the relative
-    covariance), so what the log determines keeps its estimate and covariance; the model's values come with no
-    error of their own (the log does not check them).
+    covariance), so what the log determines keeps its estimate and covariance.
 
     Returns
     -------
     theta : (p,)
     cov : (p, p)
-        The covariance of what the log determines.
+        The covariance without the swamped directions: along those the model's values come with no error (the log
+        has nothing to say about them); along the other directions not determined it is the log's (more than
+        :data:`MAX_RELATIVE_STD` of the scale, which is why the model's values are kept).
     not_determined : list of str
         The directions not determined, as combinations of the parameters (:func:`_combination`): those without
         signal first, then the others, least determined first.
@@ -538,7 +543,8 @@ def _determined(theta: np.ndarray, cov: np.ndarray, params, robot: Robot, condit
     # an orthonormal basis (relative units) of the swamped directions and one of the rest
     basis = np.linalg.svd(swamped / scale[:, None], full_matrices=True)[0] if swamped.size else np.eye(len(params))
     W, Q = basis[:, : swamped.shape[1]], basis[:, swamped.shape[1]:]
-    vals, vecs = np.linalg.eigh(Q.T @ (cov / np.outer(scale, scale)) @ Q)
+    relative = Q.T @ (cov / np.outer(scale, scale)) @ Q
+    vals, vecs = np.linalg.eigh(relative)
     loose = np.sqrt(np.maximum(vals, 0.0)) > MAX_RELATIVE_STD
     U = np.column_stack([W, Q @ vecs[:, loose][:, ::-1]])
     not_determined = [_combination(U[:, c], params) for c in range(U.shape[1])]
@@ -548,10 +554,9 @@ def _determined(theta: np.ndarray, cov: np.ndarray, params, robot: Robot, condit
             f"noise (condition number {condition if condition is not None else math.inf:.3g}): not "
             f"{'; '.join(not_determined)}; nothing identified"
         )
-    kept = Q @ vecs[:, ~loose]
     z = (theta - prior) / scale
     theta = prior + scale * (z - U @ (U.T @ z))
-    return theta, np.outer(scale, scale) * ((kept * vals[~loose]) @ kept.T), not_determined
+    return theta, np.outer(scale, scale) * (Q @ relative @ Q.T), not_determined
 
 
 def _combination(u: np.ndarray, params) -> str:
