@@ -314,3 +314,117 @@ def test_platform_unseen_combination_named(tmp_path, capsys):
     _write(log, still_log(load_robot("paper-3r")))
     assert main(["identify", str(log), "--robot", "paper-3r", "--platform"]) == 2
     assert "--platform" in capsys.readouterr().err
+
+
+#: Draws per case of the honest-error test: at least 90 % of them (9 of 10) must hold the truth within 3 std.
+DRAWS = 10
+
+
+@pytest.fixture(scope="module")
+def released_runs():
+    """Short identification runs (2.5 s), each released from a seeded random deflection: ``case -> [(robot, result)]``.
+
+    paper-3r (k = 1), the coupled planar 4R mount (full 2 x 2 K_b, D_b) and the diagonal planar 4R mount (fitted
+    with ``diagonal``), all with ``pinv`` (no damping of the base by the arm).
+    """
+    coupled = replace(planar_4r_xy(), K_b=[[500.0, 150.0], [150.0, 800.0]], D_b=[[1.0, 0.2], [0.2, 1.5]])
+    bases = {"paper-3r": load_scenario("paper-fast").replace(controller="pinv", duration=2.0, settle=0.5),
+             "coupled": load_scenario("planar-4r-xy").replace(robot=coupled, controller="pinv", duration=2.0,
+                                                              settle=0.5),
+             "diagonal": load_scenario("planar-4r-xy").replace(controller="pinv", duration=2.0, settle=0.5)}
+    out = {}
+    for case, base in bases.items():
+        rng = np.random.default_rng(7)
+        out[case] = []
+        for _ in range(DRAWS):
+            scenario = base.replace(xi0=list(rng.uniform(0.004, 0.012, base.robot.k) * rng.choice([-1, 1],
+                                                                                                  base.robot.k)))
+            result = simulate(scenario)
+            assert result.completed, result.message
+            out[case].append((scenario.robot, result))
+    return out
+
+
+@pytest.mark.parametrize("case", ["paper-3r", "coupled", "diagonal"])
+@pytest.mark.parametrize("noisy", [False, True], ids=["clean", "noisy"])
+def test_the_truth_lies_within_3_std_in_90_percent_of_draws(released_runs, case, noisy):
+    """Clean logs (no noise: the error is the derivative filter's) and noisy ones (:data:`NOISE`), full fits (paper-3r,
+    the coupled mount) and a diagonal fit (the diagonal mount): in >= 90 % of the seeded draws every entry of K_b and
+    D_b lies within 3 reported standard errors of the plant's.  The model given to identify is 20 % off (its values
+    are used only along directions the log does not determine: none here)."""
+    held = 0
+    for seed, (robot, result) in enumerate(released_runs[case]):
+        cols = noisy_log(result, seed) if noisy else {c: v for c, v in result.columns().items()
+                                                      if c == "t" or c.split("_")[0] in ("xi", "q", "dq")}
+        model = replace(robot, K_b=1.2 * robot.K_b, D_b=1.2 * robot.D_b)
+        r = identify(log_from_columns(cols, model), model, diagonal=case == "diagonal")
+        assert r.not_determined == [], (case, seed, r.not_determined)
+        fitted = np.ones((robot.k, robot.k), bool) if case != "diagonal" else np.eye(robot.k, dtype=bool)
+        ok = all(np.all(np.abs(est - truth)[fitted] < 3 * std[fitted]) for est, std, truth in
+                 ((r.stiffness, r.stiffness_std, robot.K_b), (r.damping, r.damping_std, robot.D_b)))
+        held += ok
+    assert held >= 0.9 * DRAWS, (case, noisy, held)
+
+
+def test_the_error_of_a_diagonal_model_is_in_its_standard_errors(released_runs):
+    """A diagonal fit of the coupled mount (150 N/m off the diagonal): the diagonal model is wrong by far more than
+    the noise (its stiffness taken alone is biased by tens of N/m, against ~0.05 N/m of noise error in the full fit);
+    that error, from the full fit of the same log, is in the covariance, so the combination it spoils is named as not
+    determined (before: reported as determined to +- 0.2 N/m, 140 std from the truth) and the truth lies within 3
+    standard errors of what is reported."""
+    for seed, (robot, result) in enumerate(released_runs["coupled"][:3]):
+        r = identify(log_from_columns(noisy_log(result, seed), robot), robot, diagonal=True)
+        assert r.not_determined, seed
+        error = np.abs(np.diag(r.stiffness - robot.K_b))
+        assert np.all(error < 3 * np.diag(r.stiffness_std)), (error, np.diag(r.stiffness_std))
+
+
+@pytest.fixture(scope="module")
+def ordinary_planar():
+    """An ordinary run (planar-4r-xy with its pinv-vs, which damps the base: no release, little base motion)."""
+    scenario = load_scenario("planar-4r-xy")
+    result = simulate(scenario)
+    assert result.completed, result.message
+    return scenario.robot, result
+
+
+def test_a_noisy_ordinary_run_reports_what_it_determines_and_names_the_rest(ordinary_planar, tmp_path, capsys):
+    """The full fit of a noisy log of an ordinary run: the base barely moves, so D_b (1 N s/m, a damping ratio of
+    0.1 %) is not determined; K_b is reported within 3 % and 3 std of the truth, the damping directions are named
+    and keep the model's values (here 2 N s/m, the model given), and the exit status is 0."""
+    robot, result = ordinary_planar
+    log, model = tmp_path / "ordinary.csv", tmp_path / "model.toml"
+    _write(log, noisy_log(result, 0))
+    model.write_text('preset = "planar-4r-xy"\n[[base]]\nstiffness = [500.0, 0.0]\ndamping = [2.0, 0.0]\n'
+                     '[[base]]\nstiffness = [0.0, 800.0]\ndamping = [0.0, 2.0]\n')
+    capsys.readouterr()
+    assert main(["identify", str(log), "--robot", str(model), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    K, K_std = np.array(data["stiffness"]), np.array(data["stiffness_std"])
+    assert np.all(np.abs(K - robot.K_b) < 3 * K_std) and np.allclose(K, robot.K_b, rtol=0.03, atol=0.03 * 500)
+    named = " ".join(data["not_determined"])
+    assert "damping[1][1]" in named and "damping[2][2]" in named and "stiffness" not in named
+    assert np.allclose(data["damping"], [[2.0, 0.0], [0.0, 2.0]], atol=0.05)
+    assert main(["identify", str(log), "--robot", str(model)]) == 0
+    assert "not determined by this log (the model's values kept along it): " in capsys.readouterr().out
+
+
+def test_a_full_disk_leaves_no_partial_file(runs, tmp_path, capsys, monkeypatch):
+    """--out on a full disk (the write fails with ENOSPC after the file was created): one line naming --out, exit 2,
+    and no file left beside the log (written through results.io.atomic)."""
+    import errno
+
+    _, result = runs["paper-3r"]
+    log = tmp_path / "log.csv"
+    _write(log, noisy_log(result, 0))
+
+    def full(self, text, *args, **kwargs):
+        self.touch()
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", full)
+    capsys.readouterr()
+    assert main(["identify", str(log), "--robot", "paper-3r", "--out", str(tmp_path / "ident.toml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--out: cannot write" in err and "No space left on device" in err
+    assert [p.name for p in tmp_path.iterdir()] == ["log.csv"]
