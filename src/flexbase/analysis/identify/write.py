@@ -129,6 +129,8 @@ def write_identified(robot: Robot, result, out, command: str = "flexbase identif
         + (f"# platform: {platform}\n" if platform else "") +
         f"# stiffness std: {np.asarray(result.stiffness_std).tolist()}\n# damping std: "
         f"{np.asarray(result.damping_std).tolist()}\n"
+        + "".join(f"# not determined by the log (the model's values kept): {c}\n"
+                  for c in getattr(result, "not_determined", []))
     )
     try:
         with atomic(out) as tmp:
