@@ -239,7 +239,7 @@ ROWS = [
         "identify-width-inf",
         {"log.csv": STILL_LOG},
         ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--width", "inf"],
-        r"--width: must be a finite number of seconds >= 0\.0005 \(half the log's sample interval.*got inf",
+        r"--width: must be a finite number of seconds >= 0\.001 \(the log's sample interval.*got inf",
     ),
     (
         "identify-width-1e308",
@@ -251,7 +251,7 @@ ROWS = [
         "identify-width-1e-300",
         {"log.csv": STILL_LOG},
         ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--width", "1e-300"],
-        r"--width: must be a finite number of seconds >= 0\.0005 .*got 1e-300",
+        r"--width: must be a finite number of seconds >= 0\.001 .*got 1e-300",
     ),
     (
         "identify-log-value-1e308",

@@ -132,9 +132,6 @@ class _Filter:
             raise FlexbaseError(f"LOG: {rows} rows are too few for any filter window; allowed: at least 9 rows (a "
                                 "third of them for the shortest window, 3 samples)")
         widest = (rows // 3 - 1) // 2 * dt / cut  # a window of at most a third of the rows
-        if not (math.isfinite(width_s) and width_s >= dt / 2):
-            raise FlexbaseError(f"--width: must be a finite number of seconds >= {dt / 2:.4g} (half the log's sample "
-                                f"interval: the kernel must reach the neighbouring samples), got {width_s:g}")
         if cut * width_s / dt > rows:  # before rounding it to samples: 1e308 s is no whole number
             raise FlexbaseError(f"--width: {width_s:g} s is a filter window longer than the log ({rows} rows of "
                                 f"{dt:.4g} s); allowed: at most {widest:.4g} s (a window of a third of the rows)")
@@ -281,6 +278,9 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
 
     k, N = robot.k, log.t.size
     width_s = (PLATFORM_WIDTH_S if platform else WIDTH_S) if width_s is None else width_s
+    if not (math.isfinite(width_s) and width_s >= log.dt):  # the filter error's kernels go down to half of it
+        raise FlexbaseError(f"--width: must be a finite number of seconds >= {log.dt:.4g} (the log's sample "
+                            f"interval: the kernel must reach the neighbouring samples), got {width_s:g}")
     filt = _Filter(log.dt, N, width_s)
     # per measured column: [(derivative order, signal)], signals xi, vb, ab, q, dq, ddq
     raw = {"xi": log.xi, "q": log.q, "dq": log.dq}
@@ -300,7 +300,7 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
     fit = _fit(data, params)
     theta, A = fit["theta"], fit["A"]
     # the derivative filter's error: the equation of smoothed signals against the smoothed equation (module docstring)
-    error = _filter_error(data, theta[len(params) - len(seen):], width_s)
+    error = _filter_error(data, theta[len(params) - len(seen):])
     filter_error = fit["B"] @ np.einsum("tip,ti->p", A, error)
     resid = y - np.einsum("tip,p->ti", A, theta)
     ratio = float(np.sum(resid**2) / max(np.sum(fit["predicted"] + error**2), 1e-300))
@@ -459,7 +459,7 @@ def _fit(data: _Data, params) -> dict:
             "swamped": vecs[:, swamped] / norms[:, None]}
 
 
-def _filter_error(data: _Data, platform: np.ndarray, width_s: float) -> np.ndarray:
+def _filter_error(data: _Data, platform: np.ndarray) -> np.ndarray:
     """The derivative filter's error in the base rows (T, k): the equation of the smoothed signals less the smoothed
     equation (0 on any row at the ends that the estimate's kernels, cut at :data:`ERROR_CUT`, do not reach).
 
