@@ -312,8 +312,7 @@ def identify(log: MeasuredLog, robot: Robot, diagonal: bool = False, width_s: fl
         cov = cov + _systematic(theta - wide["theta"][nested], wide["cov_noise"][np.ix_(nested, nested)]
                                 - fit["cov_noise"])
     theta, cov, not_determined = _determined(theta, cov, params, robot, fit["condition"], fit["swamped"])
-    offset = np.array([_model_value(robot, param) if param in seen else 0.0 for param in params])
-    estimate = {param: value for param, value in zip(params, theta + offset)}  # the platform's as totals
+    estimate = {param: value for param, value in zip(params, theta + _prior(params, robot)[1])}  # platform: totals
     K, D = _matrices(theta, params, k)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     K_std, D_std = _matrices(std, params, k)
@@ -500,6 +499,14 @@ def _model_value(robot: Robot, param) -> float:
                                                                                                  None)}[kind][i, j])
 
 
+def _prior(params, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The model's ``theta`` (p,): its K_b, D_b entries, and 0 for the platform's parameters (``theta`` holds their
+    differences from the model); and the offset (p,) from ``theta`` to the values (the model's platform values)."""
+    model = np.array([_model_value(robot, param) for param in params])
+    platform = np.array([kind in PLATFORM_KINDS for kind, _, _ in params], dtype=bool)
+    return np.where(platform, 0.0, model), np.where(platform, model, 0.0)
+
+
 def _determined(theta: np.ndarray, cov: np.ndarray, params, robot: Robot, condition, swamped: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, list]:
     """What the log determines: the estimate and its covariance there, the model's values along the directions it
@@ -529,9 +536,7 @@ def _determined(theta: np.ndarray, cov: np.ndarray, params, robot: Robot, condit
     FlexbaseError
         When the log determines no direction at all.
     """
-    platform = [kind in PLATFORM_KINDS for kind, _, _ in params]
-    prior = np.array([0.0 if p else _model_value(robot, param) for p, param in zip(platform, params)])
-    offset = np.array([_model_value(robot, param) if p else 0.0 for p, param in zip(platform, params)])
+    prior, offset = _prior(params, robot)
     values = dict(zip(params, theta + offset))
     significant = {param: abs(v) if abs(v) > 3 * math.sqrt(max(cov[c, c], 0.0)) else 0.0
                    for c, (param, v) in enumerate(values.items())}
