@@ -5,8 +5,9 @@ import os
 
 import pytest
 
-from flexbase.analysis.execute import Progress, run_tasks
+from flexbase.analysis.execute import run_tasks
 from flexbase.errors import FlexbaseError
+from flexbase.progress import Progress
 
 
 def _square(x):
@@ -93,6 +94,16 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
     while not all(_gone(w) for w in workers) and time.time() < deadline:
         time.sleep(0.1)
     assert all(_gone(w) for w in workers), "orphaned workers: " + ", ".join(str(w) for w in workers if not _gone(w))
+
+
+def test_workers_are_at_most_four_per_core():
+    from flexbase.analysis.execute import check_workers, max_workers
+
+    assert max_workers() == 4 * (os.cpu_count() or 1)
+    check_workers(max_workers())
+    with pytest.raises(FlexbaseError, match=f"^--workers: {max_workers() + 1} local processes; allowed: at most "
+                                            f"{max_workers()} "):
+        check_workers(max_workers() + 1)
 
 
 def test_workers_must_be_a_whole_number():

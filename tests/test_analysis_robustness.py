@@ -19,7 +19,7 @@ def _short():
 
 def test_same_seed_same_table_other_seed_other_draws(tmp_path):
     kwargs = dict(controllers=["pinv-vs", "pinv"], samples=3, model_error_pct=20.0, control_rates=[1000.0, 500.0],
-                  base_acceleration="measured", accel_noise=0.05, velocity_noise=1e-4, torque_limit=20.0, workers=2,
+                  base_acceleration="measured", accel_noise=0.05, velocity_noise=1e-4, torque_limit=20.0, workers=1,
                   progress=False)
     a = robustness(_short(), tmp_path / "a", seed=7, **kwargs)
     b = robustness(_short(), tmp_path / "b", seed=7, plots=False, **kwargs)
@@ -73,9 +73,14 @@ def test_lower_control_rates_keep_the_plant_at_1_ms():
     (["--samples", "0"], "--samples"),
     (["--model-error", "150"], "--model-error"),
     (["--accel-noise", "0.1"], "--accel-noise"),
-    (["--control-rates", "0"], "control_rate"),
-    (["--velocity-noise", "-1"], "simulation.velocity_noise"),
-    (["--torque-limit", "-5"], "simulation.torque_limit"),
+    (["--control-rates", "0"], "--control-rates"),
+    (["--control-rates", "0.5"], "--control-rates"),
+    (["--control-rates", "1000", "1.7"], "--control-rates"),  # no whole number of steps in T + settle
+    (["--velocity-noise", "-1"], "--velocity-noise"),
+    (["--accel-noise", "-1", "--base-acceleration", "measured"], "--accel-noise"),
+    (["--torque-limit", "-5"], "--torque-limit"),
+    (["--torque-limit", "nan"], "--torque-limit"),
+    (["--samples", "10001"], "--samples"),
 ])
 def test_bad_options_are_one_line_errors(tmp_path, capsys, argv, field):
     assert main(["robustness", "paper-slow", "--out", str(tmp_path / "r"), *argv]) == 2

@@ -1,5 +1,9 @@
 """Workspace sweeps: validation before anything runs, outside points, no lost or duplicated work
-(interrupted and resumed, a killed Dask worker), and the same table locally and on a Dask LocalCluster."""
+(interrupted and resumed, a killed Dask worker), and the same table locally and on a Dask LocalCluster.
+
+The orchestration tests run the cases with :func:`sweep_cases.fake_case` (a record made from the case's id, no
+simulation): what they check is which cases run, where, how often and what is stored, not the physics.  The sweep
+of real closed-loop runs is the module fixture ``real`` (one worker process)."""
 
 import json
 import os
@@ -14,11 +18,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import sweep_cases
+from sweep_cases import fake_case
 
 from flexbase._jit import source_hash
 from flexbase.analysis.sweep import builtin_sweeps, load_sweep, plan, reachable, run_case, run_sweep, sweep_from_dict
 from flexbase.cli import main
 from flexbase.errors import FlexbaseError
+from flexbase.results.metrics import is_summary
 
 #: A tiny sweep: 3 x 2 start points near the paper's, a 0.3 m path in -x, T = 1 s, settle 0.5 s.
 TINY = """# tiny test sweep
@@ -51,11 +58,26 @@ def _comparable(frame: pd.DataFrame) -> pd.DataFrame:
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The tiny sweep run once, uninterrupted, on the local executor."""
+    """The tiny sweep run once, uninterrupted, on the local executor, its cases made by ``fake_case``."""
     root = tmp_path_factory.mktemp("reference")
     spec = _write(root, TINY)
-    summary = run_sweep(load_sweep(spec), root / "out", workers=2, progress=False)
+    summary = run_sweep(load_sweep(spec), root / "out", workers=2, progress=False, run=fake_case)
     return spec, summary, pd.read_parquet(root / "out" / "table.parquet")
+
+
+#: A coarse grid over the start points of the paper's 1 m path (T = 9 s, short settle), real closed-loop runs.
+COARSE = {"robot": "paper-3r", "controllers": ["pinv-vs", "extended-jacobian"], "settle": 0.5,
+          "start": {"x": [0.15, 0.85, 6], "y": [-0.4, 0.4, 6]},
+          "path": {"directions": [[-1.0, 0.0]], "lengths": [1.0], "durations": [9.0]},
+          "success": {"max_tip_error_m": 1.0e-3, "peak_base_deflection_m": 0.02}}
+
+
+@pytest.fixture(scope="module")
+def real(tmp_path_factory):
+    """The coarse sweep of real closed-loop runs (:func:`run_case`), on one worker process."""
+    out = tmp_path_factory.mktemp("real")
+    summary = run_sweep(sweep_from_dict(COARSE, "coarse"), out, workers=1, progress=False)
+    return out, summary, pd.read_parquet(out / "table.parquet")
 
 
 @pytest.mark.parametrize("edit, field", [
@@ -121,7 +143,7 @@ def test_explicit_start_points_are_drawn_as_markers_of_one_size(tmp_path, monkey
         "completed": True, "peak_base_deflection_m": 0.01 * (j + 1), "max_tip_error_m": 1e-4,
         "residual_base_deflection_m": 1e-4}} for j, k in enumerate(cases)}
     frame = sweeps.table(cases, records, sweep.criteria)
-    sweeps._map_figures(sweep, frame, inside, sweeps.shares(sweep, frame, inside), tmp_path)
+    sweeps.map_figures(sweep, frame, inside, sweeps.shares(sweep, frame, inside), tmp_path)
     assert len(figures) == 2 and (tmp_path / "success.png").exists() and (tmp_path / "peak_deflection.png").exists()
     for fig in figures:
         fig.canvas.draw()
@@ -142,13 +164,29 @@ def test_case_ids_are_stable_and_unique(reference):
     assert list(frame.case_id) == ids
 
 
-def test_the_reference_sweep_measures_what_the_runs_did(reference):
+def test_the_real_sweep_measures_what_the_runs_did(real):
+    out, summary, frame = real
+    for name in ("success.png", "peak_deflection.png", "table.csv", "summary.json"):
+        assert (out / name).stat().st_size > 0
+    assert (frame.error == "").all()
+    ok = frame.completed & (frame.max_tip_error_m <= 1e-3) & (frame.peak_base_deflection_m <= 0.02)
+    np.testing.assert_array_equal(frame.success, ok)
+    for s in summary["shares"]:
+        rows = frame[frame.controller == s["controller"]]
+        assert s["reachable_start_points"] == len(rows) and s["succeeded"] == rows.success.sum()
+    for case_id in frame.case_id:  # each record made by run_case: the code's source, a whole SPEC summary
+        record = json.loads((out / "cases" / f"{case_id}.json").read_text())
+        assert record["source"] == source_hash() and record["summary"]["controller"] in COARSE["controllers"]
+        assert is_summary(record["summary"])  # summarize's keys and kinds are SUMMARY_KINDS: a stored case is read
+
+
+def test_the_tiny_sweep_draws_its_maps_and_counts_its_successes(reference):
     spec, summary, frame = reference
     for name in ("success.png", "peak_deflection.png", "table.csv", "summary.json"):
         assert (Path(spec).parent / "out" / name).stat().st_size > 0
-    assert (frame.error == "").all() and frame.completed.all()
     ok = frame.completed & (frame.max_tip_error_m <= 1e-3) & (frame.residual_base_deflection_m <= 1e-3)
     np.testing.assert_array_equal(frame.success, ok)
+    assert 0 < ok.sum() < len(frame)  # the fake cases' numbers meet the criteria in some cases only
     for s in summary["shares"]:
         rows = frame[frame.controller == s["controller"]]
         assert s["reachable_start_points"] == 6 and s["succeeded"] == rows.success.sum()
@@ -178,7 +216,7 @@ def test_a_case_that_raises_is_recorded_and_retried(reference, tmp_path):
     first = _copy_cases(reference, out)[0]
     (out / "cases" / f"{first}.json").write_text(json.dumps({"case_id": first, "summary": None, "error": "boom",
                                                              "source": source_hash()}))
-    summary = run_sweep(sweep, out, workers=1, progress=False, plots=False)
+    summary = run_sweep(sweep, out, workers=1, progress=False, plots=False, run=fake_case)
     assert summary["run_now"] == 1 and summary["skipped_already_stored"] == 11
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
 
@@ -195,7 +233,7 @@ def test_cases_stored_by_other_code_are_run_again(reference, tmp_path):
     older = json.loads((out / "cases" / f"{ids[1]}.json").read_text())
     del older["source"]
     (out / "cases" / f"{ids[1]}.json").write_text(json.dumps(older))  # a record from before versions were stored
-    summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)
+    summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False, run=fake_case)
     assert summary["rerun_stored_by_other_source"] == 2 and summary["run_now"] == 2
     assert summary["skipped_already_stored"] == len(ids) - 2 and summary["source"] == source_hash()
     assert all(json.loads((out / "cases" / f"{i}.json").read_text())["source"] == source_hash() for i in ids[:2])
@@ -203,35 +241,50 @@ def test_cases_stored_by_other_code_are_run_again(reference, tmp_path):
 
 
 def test_results_from_workers_running_other_code_are_not_mixed_in(reference, tmp_path, monkeypatch):
-    import flexbase.analysis.sweep as sweep_module
+    import flexbase.analysis.sweep.run as sweep_run
 
     spec, _, frame = reference
     out = tmp_path / "out"
     _copy_cases(reference, out)
     # this process now has "other" code; the spawned workers still run the files on disk
-    monkeypatch.setattr(sweep_module, "source_hash", lambda: "ffffffffffffffff")
-    summary = run_sweep(load_sweep(spec), out, workers=2, progress=False, plots=True)
+    monkeypatch.setattr(sweep_run, "source_hash", lambda: "ffffffffffffffff")
+    summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=True, run=fake_case)
     assert summary["rerun_stored_by_other_source"] == summary["run_now"] == len(frame) == summary["errors"]
     table = pd.read_parquet(out / "table.parquet")
     assert (~table.success).all() and table.completed.isna().all()
     assert (table.error == f"the worker ran flexbase source {source_hash()}, this machine has ffffffffffffffff").all()
 
 
+INTERRUPTED = """
+import sys
+from flexbase.analysis.sweep import load_sweep, run_sweep
+from sweep_cases import fake_case
+try:
+    run_sweep(load_sweep(sys.argv[1]), sys.argv[2], workers=1, progress=False, plots=False, run=fake_case)
+except KeyboardInterrupt:
+    sys.exit("interrupted")
+"""
+
+
 def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
+    """Ctrl-C (SIGINT) of a sweep process once 3 cases are stored (each takes 0.3 s), then a second sweep: the
+    stored cases are kept as they were, the rest run, and the table is the uninterrupted one."""
     spec, _, frame = reference
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "flexbase.cli", "sweep", str(spec), "--out", str(out), "--workers", "1", "--no-plots"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "SWEEP_CASES_SECONDS": "0.3"}
+    proc = subprocess.Popen([sys.executable, "-c", INTERRUPTED, str(spec), str(out)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while len(list((out / "cases").glob("*.json"))) < 3 and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
+        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)  # Ctrl-C
     _, err = proc.communicate(timeout=120)
     stored = sorted((out / "cases").glob("*.json"))
-    assert proc.returncode == 130 and "interrupted" in err
+    assert proc.returncode == 1 and "interrupted" in err.splitlines(), (proc.returncode, err)
     assert 3 <= len(stored) < len(frame)
+    assert not list((out / "cases").glob(".flexbase-tmp-*"))  # no half-written record left
     before = {p.name: p.read_text() for p in stored}
-    summary = run_sweep(load_sweep(spec), out, workers=2, progress=False, plots=False)
+    summary = run_sweep(load_sweep(spec), out, workers=2, progress=False, plots=False, run=fake_case)
     assert summary["skipped_already_stored"] == len(stored) and summary["run_now"] == len(frame) - len(stored)
     assert all((out / "cases" / name).read_text() == text for name, text in before.items())  # not run again
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
@@ -242,14 +295,23 @@ def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
 
 
 def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path):
-    """Four kinds of unreadable file, one in each of four case files, all found and run again by one sweep."""
+    """Six kinds of unreadable file, one in each of six case files, all found and run again by one sweep: not
+    JSON, not a record, and well-formed records of this code whose summary is not one (a key missing, a metric as a
+    string)."""
     spec, _, frame = reference
     out = tmp_path / "out"
-    contents = [b"[]", b"\xff\xfe not utf-8", b'{"case_id": "x", "source": "y"}', b"{half"]
-    spoiled = _copy_cases(reference, out)[: len(contents)]
+    ids = _copy_cases(reference, out)
+    record = json.loads((out / "cases" / f"{ids[0]}.json").read_text())
+    wrong = [{**record, "case_id": case_id, "summary": summary} for case_id, summary in (
+        (ids[4], {"completed": True}),
+        (ids[5], {**record["summary"], "max_tip_error_m": "0.001"}),
+    )]
+    contents = [b"[]", b"\xff\xfe not utf-8", b'{"case_id": "x", "source": "y"}', b"{half",
+                *(json.dumps(r).encode() for r in wrong)]
+    spoiled = ids[: len(contents)]
     for case_id, content in zip(spoiled, contents):
         (out / "cases" / f"{case_id}.json").write_bytes(content)
-    summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)
+    summary = run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False, run=fake_case)
     assert (
         summary["rerun_unreadable"] == len(contents)
         and summary["run_now"] == len(contents)
@@ -260,38 +322,36 @@ def test_an_unreadable_case_file_is_run_again_and_reported(reference, tmp_path):
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
 
 
-def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path):
-    """Two sweeps started together into one folder (threads of this process: flock locks conflict between them too)."""
-    _two_sweeps_into_one_folder(tmp_path, workers=1)
-
-
-def _two_sweeps_into_one_folder(tmp_path, duration=20.0, **where):
-    """Run two sweeps into one folder at once (``where``: workers or scheduler); every case is stored once.
-
-    ``duration`` [s]: long enough for the sweeps to overlap (20 s: 6 cases of a few tenths of a second each per
-    worker, longer than the spread of the local workers' start-up)."""
-    spec = _write(tmp_path, TINY.replace("durations = [1.0]", f"durations = [{duration}]"))
+def test_two_sweeps_into_one_folder_run_each_case_once(tmp_path, monkeypatch):
+    """Two sweeps started together into one folder (threads of this process: flock locks conflict between them
+    too), each with one worker process; no case runs before both workers have started one (so both sweeps read the
+    folder before anything was stored: they overlap)."""
+    (tmp_path / "barrier").mkdir()
+    monkeypatch.setenv("SWEEP_CASES_BARRIER", str(tmp_path / "barrier"))
+    monkeypatch.setenv("SWEEP_CASES_SECONDS", "0.05")
+    spec = _write(tmp_path, TINY)
     out = tmp_path / "out"
     sweep = load_sweep(spec)
     results = [{}, {}]
     threads = [
-        threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, **where, progress=False, plots=False)))
+        threading.Thread(target=lambda r=r: r.update(run_sweep(sweep, out, workers=1, progress=False, plots=False,
+                                                               run=fake_case)))
         for r in results
     ]
     for t in threads:
         t.start()
     for t in threads:
-        t.join(timeout=600)
-    assert not any(t.is_alive() for t in threads), "a sweep did not finish within 600 s"
+        t.join(timeout=300)
+    assert not any(t.is_alive() for t in threads), "a sweep did not finish within 300 s"
     a, b = results
     cases = a["cases"]
     assert a["run_now"] + b["run_now"] == cases  # every case simulated once, by one of them
+    assert a["run_now"] > 0 and b["run_now"] > 0  # shared
     for r in results:
         assert r["run_now"] + r["run_by_another_process"] + r["skipped_already_stored"] == cases and r["errors"] == 0
     assert a["skipped_already_stored"] == b["skipped_already_stored"] == 0  # they overlapped
     assert a["shares"] == b["shares"]
     assert len(list((out / "cases").glob("*.json"))) == cases
-    return cases
 
 
 @pytest.mark.parametrize("stored", [True, False])
@@ -308,7 +368,8 @@ def test_a_case_held_by_another_process_is_waited_for_then_taken_or_run(referenc
     fcntl.flock(fd, fcntl.LOCK_EX)  # this test is the other process
     result = {}
     runner = threading.Thread(
-        target=lambda: result.update(run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False)),
+        target=lambda: result.update(run_sweep(load_sweep(spec), out, workers=1, progress=False, plots=False,
+                                               run=fake_case)),
         daemon=True,
     )
     runner.start()
@@ -358,16 +419,26 @@ def test_sweep_grids_are_bounded(tmp_path, edit, field):
 
 @pytest.fixture(scope="module")
 def cluster():
+    """Two worker processes, each case taking 0.2 s there (long enough to kill a worker mid-sweep)."""
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
-        yield c
+    before = os.environ.get("SWEEP_CASES_SECONDS")
+    os.environ["SWEEP_CASES_SECONDS"] = "0.2"  # read by the worker processes, which inherit it when they start
+    try:
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+            yield c
+    finally:
+        if before is None:
+            del os.environ["SWEEP_CASES_SECONDS"]
+        else:
+            os.environ["SWEEP_CASES_SECONDS"] = before
 
 
 def test_dask_local_cluster_gives_the_local_table(reference, cluster, tmp_path):
     spec, summary, frame = reference
     got = run_sweep(
-        load_sweep(spec), tmp_path / "out", scheduler=cluster.scheduler_address, progress=False, plots=False
+        load_sweep(spec), tmp_path / "out", scheduler=cluster.scheduler_address, progress=False, plots=False,
+        run=fake_case,
     )
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(tmp_path / "out" / "table.parquet")), _comparable(frame))
     assert got["shares"] == summary["shares"]
@@ -377,16 +448,15 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, clust
     from distributed import Client
 
     _, _, frame = reference
-    spec = _write(
-        tmp_path, TINY.replace("durations = [1.0]", "durations = [1.0, 4.0]")
-    )  # longer cases: killed mid-sweep
+    spec = _write(tmp_path, TINY.replace("durations = [1.0]", "durations = [1.0, 4.0]"))  # twice the cases
     out = tmp_path / "out"
     with Client(cluster.scheduler_address) as client:
         pids = list(client.run(os.getpid).values())
     result = {}
     runner = threading.Thread(
         target=lambda: result.update(
-            run_sweep(load_sweep(spec), out, scheduler=cluster.scheduler_address, progress=False, plots=False)
+            run_sweep(load_sweep(spec), out, scheduler=cluster.scheduler_address, progress=False, plots=False,
+                      run=fake_case)
         )
     )
     runner.start()
@@ -408,7 +478,9 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(reference, clust
 DASK_SWEEP = """
 import json, sys
 from flexbase.analysis.sweep import load_sweep, run_sweep
-print(json.dumps(run_sweep(load_sweep(sys.argv[1]), sys.argv[2], scheduler=sys.argv[3], progress=False, plots=False)))
+from sweep_cases import fake_case
+print(json.dumps(run_sweep(load_sweep(sys.argv[1]), sys.argv[2], scheduler=sys.argv[3], progress=False, plots=False,
+                           run=fake_case)))
 """
 
 
@@ -417,29 +489,25 @@ def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(reference, tmp_pa
     """Two ``run_sweep`` processes on Dask into one folder: each case runs once, both get the whole table.
 
     ``clusters``: both sweeps on one cluster, or each on its own (two clusters sharing a file system; no task of
-    one can stand for the other's).  The clusters' workers are threads of this process, so ``run_case`` there reads
-    the scenario through this module's patched ``scenario_from_dict``: it records every case run (its layout), and
-    holds the cases until both sweeps are connected (so they overlap).  Each sweep is a subprocess with a timeout:
-    the test fails instead of hanging."""
+    one can stand for the other's).  The clusters' workers are threads of this process, so ``fake_case`` there
+    records every case run (``sweep_cases.RAN``) and holds the cases until both sweeps are connected (so they
+    overlap).  Each sweep is a subprocess with a timeout: the test fails instead of hanging."""
     from contextlib import ExitStack
 
     from distributed import LocalCluster
 
-    from flexbase.analysis import sweep as sweeps
-
     spec, _, frame = reference
     sweep = load_sweep(spec)
-    planned = [json.dumps(c["layout"], sort_keys=True) for c in plan(sweep, reachable(sweep)).values()]
-    ran, read = [], sweeps.scenario_from_dict
+    planned = list(plan(sweep, reachable(sweep)))
+    ran = []
 
-    def counted(layout, *args):
+    def both_connected():
         deadline = time.time() + 60
         while sum(len(set(c.scheduler.clients) - {"fire-and-forget"}) for c in started) < 2 and time.time() < deadline:
             time.sleep(0.05)
-        ran.append(json.dumps(layout, sort_keys=True))
-        return read(layout, *args)
 
-    monkeypatch.setattr(sweeps, "scenario_from_dict", counted)
+    monkeypatch.setattr(sweep_cases, "RAN", ran)
+    monkeypatch.setattr(sweep_cases, "WAIT", both_connected)
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     with ExitStack() as stack:
@@ -467,13 +535,9 @@ def test_two_sweeps_on_dask_into_one_folder_run_each_case_once(reference, tmp_pa
     pd.testing.assert_frame_equal(_comparable(pd.read_parquet(out / "table.parquet")), _comparable(frame))
 
 
-def test_pinv_vs_succeeds_on_a_clearly_larger_share_than_extended_jacobian(tmp_path):
+def test_pinv_vs_succeeds_on_a_clearly_larger_share_than_extended_jacobian(real):
     """The issue's claim on a coarse grid over the start points of the paper's 1 m path (T = 9 s, short settle)."""
-    data = {"robot": "paper-3r", "controllers": ["pinv-vs", "extended-jacobian"], "settle": 0.5,
-            "start": {"x": [0.15, 0.85, 6], "y": [-0.4, 0.4, 6]},
-            "path": {"directions": [[-1.0, 0.0]], "lengths": [1.0], "durations": [9.0]},
-            "success": {"max_tip_error_m": 1.0e-3, "peak_base_deflection_m": 0.02}}
-    summary = run_sweep(sweep_from_dict(data, "coarse"), tmp_path, workers=2, progress=False, plots=False)
+    _, summary, _ = real
     share = summary["share_by_controller"]
     assert summary["errors"] == 0 and summary["shares"][0]["reachable_start_points"] >= 20
     assert share["pinv-vs"] >= share["extended-jacobian"] + 0.4
@@ -489,3 +553,42 @@ def test_the_shipped_sweep_covers_the_workspace_at_20_by_20_or_finer():
     assert set(sweep.durations) == {9.0, 3.0}
     np.testing.assert_allclose(sweep.displacements, [[-1.0, 0.0]])
     assert len(sweep.points) * len(sweep.durations) * len(sweep.controllers) >= 2400
+
+
+def test_a_huge_direction_is_the_same_direction(tmp_path):
+    """[-1e308, 0] is the direction [-1, 0] (its norm overflows to inf: without scaling first, a zero-length path)."""
+    sweep = load_sweep(_write(tmp_path, TINY))
+    huge = load_sweep(_write(tmp_path, TINY.replace("[[-1.0, 0.0]]", "[[-1e308, 0.0]]"), "huge.toml"))
+    np.testing.assert_array_equal(huge.displacements, [[-0.3, 0.0]])
+    assert list(plan(huge, reachable(huge))) == list(plan(sweep, reachable(sweep)))
+    tiny = load_sweep(_write(tmp_path, TINY.replace("[[-1.0, 0.0]]", "[[-5e-324, 0.0]]"), "tiny.toml"))  # subnormal
+    np.testing.assert_array_equal(tiny.displacements, [[-0.3, 0.0]])
+
+
+def test_a_large_grid_shows_the_progress_of_its_set_up(tmp_path, capsys):
+    """500 start points (the bound from which the set-up reports): a progress line per stage, its last one whole."""
+    grid = TINY.replace("x = [0.55, 0.75, 3]", "x = [0.55, 0.75, 25]").replace("y = [0.25, 0.35, 2]",
+                                                                                "y = [0.25, 0.35, 20]")
+    load_sweep(_write(tmp_path, grid), progress=True)
+    lines = capsys.readouterr().err.splitlines()
+    for stage in ("paths in the workspace", "start configurations"):
+        last = [line for line in lines if line.startswith(f"sweep tiny: {stage}: ")][-1]
+        assert last.startswith(f"sweep tiny: {stage}: 500/500 done, ")
+    load_sweep(_write(tmp_path, TINY), progress=True)  # 6 points: quiet
+    assert capsys.readouterr().err == ""
+
+
+def test_a_killed_writers_leftovers_in_the_cases_folder_are_removed(reference, tmp_path):
+    """A temporary record of a dead process of this host (a sweep killed while storing) goes at the next sweep into
+    the folder; one of a live process stays."""
+    from flexbase.results import store
+
+    out = tmp_path / "out"
+    _copy_cases(reference, out)
+    dead = subprocess.Popen([sys.executable, "-c", ""])
+    dead.wait()
+    tag = f"{store.TMP}{store._HOST}@"
+    (out / "cases" / f"{tag}{dead.pid}-1-{reference[2].case_id[0]}.json").write_text('{"half')
+    (out / "cases" / f"{tag}{os.getpid()}-1-x.json").write_text("{")
+    run_sweep(load_sweep(reference[0]), out, workers=1, progress=False, plots=False, run=fake_case)
+    assert [p.name for p in (out / "cases").glob(store.TMP + "*")] == [f"{tag}{os.getpid()}-1-x.json"]

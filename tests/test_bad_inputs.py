@@ -68,6 +68,17 @@ def _robot_scenario(urdf: str) -> dict:
             .replace("[-1.0, 0.0]", "[-0.2, 0.0]")}
 
 
+def _first_case(sweep_text: str) -> str:
+    """The case id of the first case the sweep file ``sweep_text`` plans (its record: ``OUT/cases/<id>.json``)."""
+    import tomllib
+
+    from flexbase.analysis.sweep import plan, reachable, sweep_from_dict
+
+    sweep = sweep_from_dict(tomllib.loads(sweep_text), "w")
+    return next(iter(plan(sweep, reachable(sweep))))
+
+
+CASE = _first_case(SWEEP)
 BROKEN_CSV = (
     "t,xi_1,vb_1,ab_1,q_1,q_2,q_3,tip_x,tip_y,tip_des_x,tip_des_y\n0,0,0,0,0,0.5,0.5,0.7,0.3,0.7,0.3\n0.001,0,0,0"
 )
@@ -209,7 +220,98 @@ ROWS = [
         "robustness-control-rate-1e9",
         {},
         ["robustness", "paper-fast", "--control-rates", "1e9", "--out", "{tmp}/out"],
-        r"control_rate: .* is 6e\+09 control steps; allowed: at most 1e\+09",
+        r"--control-rates: .* is 6e\+09 control steps; allowed: at most 1e\+09",
+    ),
+    (
+        "robustness-control-rate-low",
+        {},
+        ["robustness", "paper-fast", "--control-rates", "0.5", "--out", "{tmp}/out"],
+        r"--control-rates: 0\.5 Hz is below 1 Hz, where the plant's 1 ms step takes 1000 substeps per control step; "
+        r"allowed: rates >= 1 Hz",
+    ),
+    (
+        "robustness-accel-noise-negative",
+        {},
+        ["robustness", "paper-fast", "--accel-noise", "-1", "--base-acceleration", "measured", "--out", "{tmp}/out"],
+        r"--accel-noise: must be >= 0, got -1",
+    ),
+    (
+        "robustness-velocity-noise-negative",
+        {},
+        ["robustness", "paper-fast", "--velocity-noise", "-1", "--out", "{tmp}/out"],
+        r"--velocity-noise: must be >= 0, got -1",
+    ),
+    (
+        "robustness-torque-limit-negative",
+        {},
+        ["robustness", "paper-fast", "--torque-limit", "-5", "--out", "{tmp}/out"],
+        r"--torque-limit: must be > 0, got \[-5\.0, -5\.0, -5\.0\]",
+    ),
+    (
+        "robustness-samples-huge",
+        {},
+        ["robustness", "paper-fast", "--samples", "100000000", "--out", "{tmp}/out"],
+        r"--samples: must be a whole number from 1 to 10000, got 100000000",
+    ),
+    (
+        "benchmark-draws-huge",
+        {},
+        ["benchmark", "paper-fast", "--draws", "1000000000", "--out", "{tmp}/out"],
+        r"--draws: must be a whole number from 0 to 1000, got 1000000000",
+    ),
+    (
+        "sweep-workers-huge",
+        {"w.toml": SWEEP},
+        ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out", "--workers", "100000"],
+        r"--workers: 100000 local processes; allowed: at most \d+ \(4 per core of this machine",
+    ),
+    (
+        "sweep-duration-memory",
+        {"w.toml": SWEEP.replace("durations = [1.0]", "durations = [9e5]")},
+        ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"],
+        r"path\.durations: a case of T = 900000 s \(settle 3 s\) needs about [0-9.e+]+ GiB \(900003001 control "
+        r"samples, 900003001 logged\), above a run's budget of",
+    ),
+    (
+        "sweep-case-file-folder",
+        {"w.toml": SWEEP, f"out/cases/{CASE}.json/x": ""},
+        ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"],
+        rf"--out: .*out/cases/{CASE}\.json is not a file; allowed: the case files flexbase writes there",
+    ),
+    (
+        "sweep-case-lock-folder",
+        {"w.toml": SWEEP, f"out/cases/{CASE}.lock/x": ""},
+        ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"],
+        rf"--out: .*out/cases/{CASE}\.lock is not a file",
+    ),
+    (
+        "singularity-map-seed-negative",
+        {},
+        ["singularity-map", "planar-4r-xy", "--seed", "-1", "--out", "{tmp}/out"],
+        r"--seed: must be a whole number >= 0, got -1",
+    ),
+    *(
+        (f"singularity-map-threshold-{name}", {},
+         ["singularity-map", "planar-4r-xy", "--b-b-threshold", value, "--out", "{tmp}/out"], pattern)
+        for name, value, pattern in (
+            ("zero", "0", r"--b-b-threshold: must be a finite number > 0, got 0"),
+            ("negative", "-1", r"--b-b-threshold: must be a finite number > 0, got -1"),
+            ("nan", "nan", r"--b-b-threshold: must be finite \(no NaN or inf\), got nan"),
+            ("inf", "inf", r"--b-b-threshold: must be finite \(no NaN or inf\), got inf"),
+        )
+    ),
+    (
+        "singularity-map-samples-huge",
+        {},
+        ["singularity-map", "planar-4r-xy", "--samples", "1000000000", "--out", "{tmp}/out"],
+        r"--samples: must be a whole number from 10 to 1000000, got 1000000000",
+    ),
+    (
+        "singularity-map-scenario-of-another-robot",
+        {},
+        ["singularity-map", "flex7", "--scenario", "paper-fast", "--out", "{tmp}/out"],
+        r"--scenario: paper-fast is written for robot paper-3r \(k = 1, n = 3\), the map is of .*flex7\.toml "
+        r"\(k = 4, n = 7\)",
     ),
     (
         "animate-truncated-csv",

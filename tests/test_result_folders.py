@@ -20,7 +20,7 @@ from flexbase.cli import main
 from flexbase.files import shipped_files
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.results import io
+from flexbase.results import io, store
 
 #: SPEC section 6's defaults of the keys paper-fast.toml does not give (the scenario file's own layout).
 SPEC_DEFAULTS = {"initial": {"xi": [0.0], "vb": [0.0]},
@@ -29,7 +29,7 @@ SPEC_DEFAULTS = {"initial": {"xi": [0.0], "vb": [0.0]},
 
 
 def _files(folder):
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.name != io.LOCK}
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.name != store.LOCK}
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_settings_say_the_scenario_file_and_rerunning_a_folder_reproduces_it(tmp
     before = (first / "timeseries.csv").read_bytes()
     # re-run the folder into itself, without plots: the same numbers, and the old figure is gone
     assert main(["run", str(first), "--out", str(first), "--no-plots"]) == 0
-    assert sorted(p.name for p in first.iterdir()) == [io.LOCK, "summary.json", "timeseries.csv"]
+    assert sorted(p.name for p in first.iterdir()) == [store.LOCK, "summary.json", "timeseries.csv"]
     assert (first / "timeseries.csv").read_bytes() == before
     again = json.loads((first / "summary.json").read_text())
     assert again["settings"] == settings and again["scenario"] == "paper-fast"
@@ -71,7 +71,7 @@ def test_a_second_writer_is_refused_and_changes_nothing(tmp_path, capsys, fast):
     out = tmp_path / "busy"
     io.write_run(fast[1], out, plots=False)
     before = _files(out)
-    fd = os.open(out / io.LOCK, os.O_RDWR)  # another process's lock: a separate open file description
+    fd = os.open(out / store.LOCK, os.O_RDWR)  # another process's lock: a separate open file description
     fcntl.flock(fd, fcntl.LOCK_EX)
     try:
         assert main(["run", "paper-fast", "--out", str(out)]) == 2
@@ -79,7 +79,7 @@ def test_a_second_writer_is_refused_and_changes_nothing(tmp_path, capsys, fast):
         os.close(fd)
     err = capsys.readouterr().err.strip()
     assert err == (
-        f"flexbase: error: --out: {out} is being written by another flexbase process (it holds {out / io.LOCK}); "
+        f"flexbase: error: --out: {out} is being written by another flexbase process (it holds {out / store.LOCK}); "
         "allowed: wait for it to finish, or another folder"
     )
     assert _files(out) == before
@@ -121,13 +121,26 @@ def test_ctrl_c_during_the_renames_waits_for_the_whole_set(tmp_path, fast, monke
     assert len(pd.read_csv(out / "timeseries.csv")) == len(result.t)
 
 
+def _dead_pid() -> int:
+    """The id of a process that ran and ended (not reused within the test: ids are handed out in turn)."""
+    child = subprocess.Popen([sys.executable, "-c", ""])
+    child.wait()
+    return child.pid
+
+
 def test_leftovers_of_a_killed_writer_are_removed(tmp_path, fast):
-    out = tmp_path / "run"
-    (out / f"{io.TMP}999").mkdir(parents=True)
-    (out / f"{io.TMP}999" / "timeseries.csv").write_text("t\n0\n")
-    (out / f"{io.TMP}999-summary.json").write_text("{")
-    io.write_run(fast[1], out, plots=False)
-    assert sorted(_files(out)) == ["summary.json", "timeseries.csv"]
+    """A killed writer's temporary folder and file (this host, a dead process) are removed by the next run into the
+    folder, and by a run into a sibling folder (the default results/ root); a live process's are kept."""
+    tag = f"{store.TMP}{store._HOST}@"
+    dead, live = f"{tag}{_dead_pid()}", f"{tag}{os.getppid()}"
+    for folder in (tmp_path / "run", tmp_path / "other"):
+        (folder / dead).mkdir(parents=True)
+        (folder / dead / "timeseries.csv").write_text("t\n0\n")
+        (folder / f"{dead}-7-summary.json").write_text("{")
+        (folder / f"{live}-7-summary.json").write_text("{")
+    io.write_run(fast[1], tmp_path / "run", plots=False)
+    assert sorted(_files(tmp_path / "run")) == [f"{live}-7-summary.json", "summary.json", "timeseries.csv"]
+    assert sorted(p.name for p in (tmp_path / "other").iterdir()) == [f"{live}-7-summary.json"]
 
 
 def test_ctrl_c_during_the_run_writes_complete_files_marked_interrupted(tmp_path):
@@ -224,3 +237,62 @@ def test_log_rate_decimates_while_simulating(fast):
     finally:
         tracemalloc.stop()
     assert len(result.t) == scenario.log_rows and peak <= scenario.memory_estimate()
+
+
+def test_a_full_disk_leaves_the_earlier_file_and_says_so_in_one_line(tmp_path, fast, capsys, monkeypatch):
+    """The page of `flexbase view` on a disk that fills up half-way through it: exit 2, one line naming the file, the
+    earlier page unchanged (never an empty or truncated one), no temporary file left."""
+    import errno
+    import pathlib
+
+    out = tmp_path / "run"
+    io.write_run(fast[1], out, plots=False, scenario=fast[0])
+    (out / "view.html").write_text("an earlier page")
+    write = pathlib.Path.write_text
+
+    def full(self, text, *args, **kwargs):
+        write(self, text[: len(text) // 2], *args, **kwargs)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(pathlib.Path, "write_text", full)
+    assert main(["view", str(out)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"flexbase: error: --out: cannot write {out / 'view.html'}: No space left on device"
+    )
+    monkeypatch.undo()
+    assert (out / "view.html").read_text() == "an earlier page"
+    assert not [p for p in out.iterdir() if p.name.startswith(store.TMP)]
+
+
+def test_the_figure_of_a_long_run_draws_a_bounded_envelope_of_every_signal(tmp_path, monkeypatch):
+    """A run of 10^6 samples: every line of figure.png has at most ~MAX_LINE_POINTS points and keeps the series'
+    extremes (its minimum and maximum, the first and last sample); a shorter series is drawn whole."""
+    import types
+
+    import matplotlib.pyplot as plt
+
+    from flexbase.results import plots
+
+    n = 1_000_000
+    t = np.linspace(0.0, 1000.0, n)
+    rng = np.random.default_rng(3)
+    wave = lambda width: np.sin(t[:, None] * (1 + np.arange(width))) + 1e-3 * rng.standard_normal((n, width))  # noqa: E731
+    result = types.SimpleNamespace(
+        t=t, tip=wave(2), tip_des=wave(2), xi=wave(1), arm_com_acc=wave(2), dq=wave(3), det_jvs=wave(1)[:, 0],
+        vs_active=np.ones(n), tip_err=np.abs(wave(1)[:, 0]), params={"duration": 900.0}, scenario="long",
+        controller="pinv-vs", plant="pinocchio", completed=True, message="",
+    )
+    result.xi[123_457, 0] = 5.0  # one spike: an envelope keeps it, plain striding would not
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)
+    plots.run_figure(result, tmp_path / "figure.png")
+    (fig,) = figures
+    lines = [line for ax in fig.axes for line in ax.get_lines() if len(line.get_xdata()) > 2]
+    assert len(lines) == 2 + 1 + 2 + 3 + 1 + 1
+    for line in lines:
+        assert len(line.get_xdata()) <= plots.MAX_LINE_POINTS + 100
+    xi_line = fig.axes[1].get_lines()[0]
+    assert xi_line.get_ydata().max() == 5.0 * 1e3 and xi_line.get_ydata().min() == (result.xi * 1e3).min()
+    assert xi_line.get_xdata()[0] == t[0] and xi_line.get_xdata()[-1] == t[-1]
+    short = np.arange(10.0)
+    np.testing.assert_array_equal(plots.shown(short), np.arange(10))

@@ -17,8 +17,6 @@ from flexbase.analysis.sweep import load_sweep, run_sweep
 from flexbase.cli import main
 from flexbase.dynamics.pinocchio import build_pinocchio
 from flexbase.errors import FlexbaseError
-from flexbase.loop.scenario import scenario_from_dict
-from flexbase.loop.simulate import simulate
 from flexbase.robots.model import load_robot
 
 Q_REF = [0.0, -0.3, 0.0, 0.9, 0.0, 1.2, 0.0]  # xarm7-mount-line's start, rad
@@ -47,8 +45,8 @@ def xarm():
     return robot, TipIK(robot), build_pinocchio(robot)
 
 
-def _tip_at_equilibrium(robot, pm, q):
-    """Tip (3,) [m] with the base at K_b xi + g_b(xi, q) = 0, solved here by scipy from Pinocchio's gravity."""
+def _equilibrium(robot, pm, q):
+    """The base deflection (k,) with K_b xi + g_b(xi, q) = 0, solved here by scipy from Pinocchio's gravity."""
     k = robot.k
 
     def residual(xi):
@@ -58,6 +56,12 @@ def _tip_at_equilibrium(robot, pm, q):
         warnings.simplefilter("ignore", RuntimeWarning)
         xi = fsolve(residual, np.zeros(k), xtol=1e-12)
     assert np.linalg.norm(residual(xi)) < 1e-8
+    return xi
+
+
+def _tip_at_equilibrium(robot, pm, q):
+    """Tip (3,) [m] with the base at its equilibrium (:func:`_equilibrium`)."""
+    xi = _equilibrium(robot, pm, q)
     pin.framesForwardKinematics(pm.model, pm.data, np.concatenate([xi, q]))
     return pm.data.oMf[pm.tip_id].translation.copy()
 
@@ -120,14 +124,13 @@ def test_tiny_3d_sweep_runs_resumes_and_leaves_outside_points_out(tmp_path, xarm
     assert sorted(frame.x0) == [0.25, 0.53] and set(frame.z0) == {0.35} and set(frame.dy) == {0.03}
     for p in ("success.png", "peak_deflection.png"):
         assert (tmp_path / "out" / p).stat().st_size > 0
-    # the case starts with its tip at the point: the scenario's base equilibrium is the IK's
+    # the case starts with its tip at the point: the run's base starts at the equilibrium (its summary's, solved
+    # here independently) at which the IK's configuration puts the tip there
     case = json.loads(next((tmp_path / "out" / "cases").glob("*.json")).read_text())
     row = frame.set_index("case_id").loc[case["case_id"]]
     q0 = row[[f"q0_{j}" for j in range(1, 8)]].to_numpy(dtype=float)
     assert np.linalg.norm(_tip_at_equilibrium(robot, pm, q0) - [row.x0, row.y0, row.z0]) < 1e-6
-    layout = {"robot": "xarm7-mount", "controller": "pinv", "settle": 0.0, "initial": {"q": q0.tolist()},
-              "path": {"type": "line", "displacement": [0.0, 0.03, 0.0], "duration": 0.01}}
-    assert np.linalg.norm(simulate(scenario_from_dict(layout, "start")).tip[0] - [row.x0, row.y0, row.z0]) < 1e-6
+    np.testing.assert_allclose(case["summary"]["base_equilibrium"], _equilibrium(robot, pm, q0), rtol=0, atol=1e-9)
     again = run_sweep(load_sweep(spec), tmp_path / "out", workers=1, progress=False, plots=False)
     assert again["skipped_already_stored"] == 2 and again["run_now"] == 0 and again["shares"] == summary["shares"]
 

@@ -119,10 +119,11 @@ def _reproduce(args) -> int:
 
 
 def _singularity_map(args) -> int:
-    from .analysis.singularity_map import conditioning_statistics, singularity_map
+    from .analysis.singularity_map import check_sampling, conditioning_statistics, singularity_map
     from .loop.scenario import load_scenario
     from .robots.model import load_robot
 
+    check_sampling(args.samples, args.workspace_samples, args.seed, args.b_b_threshold)  # planar 3R too: none ignored
     robot = load_robot(args.robot)
     if not (robot.planar is not None and robot.n == 3 and robot.k == 1):
         summary = conditioning_statistics(
@@ -165,9 +166,11 @@ def _singularity_map(args) -> int:
 
 
 def _sweep(args) -> int:
+    from .analysis.execute import check_workers
     from .analysis.sweep import load_sweep, run_sweep
 
-    sweep = load_sweep(args.sweep)
+    check_workers(args.workers)
+    sweep = load_sweep(args.sweep, progress=True)
     out = args.out or os.path.join("results", f"sweep-{sweep.name}")
     summary = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
     print(

@@ -27,7 +27,6 @@ it still is at the end); max tip error and max distance from the path; peak
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -38,14 +37,16 @@ from ..controllers import CONTROLLERS
 from ..errors import FlexbaseError
 from ..loop.scenario import builtin_scenarios, load_scenario
 from ..loop.simulate import simulate
-from ..results.io import prepare_dir
+from ..progress import Progress
 from ..results.metrics import RESIDUAL_WINDOW_S, translational
-from .execute import Progress, run_tasks
+from ..results.store import RecordStore, atomic, conforms, prepare_dir, write_json, write_text
+from .execute import check_workers, run_stored
 from .robustness import perturb
-from .sweep import _store, stored_records
 
 #: Seeded model-error draws per method and scenario (default), their half-width [%] and seed.
 DRAWS, MODEL_ERROR_PCT, SEED = 5, 10.0, 0
+#: Most draws per method and scenario (each is a closed-loop run).
+MAX_DRAWS = 1000
 #: Settling threshold as a fraction of the peak vibration.
 SETTLE_FRACTION = 0.05
 #: The reference method of the ratios.
@@ -61,6 +62,32 @@ def recommended() -> str:
     if len(names) != 1:
         raise RuntimeError(f"exactly one controller must be recommended, found {names}")
     return names[0]
+
+
+#: The kind of each metric of :func:`case_metrics` (:data:`flexbase.results.store.KINDS`); a run without samples
+#: has only the first three (a stored case's check).
+METRIC_KINDS = {
+    "completed": "bool",
+    "status": "string",
+    "message": "string",
+    "t_end": "number",
+    "peak_vibration_m": "number",
+    "residual_vibration_m": "number",
+    "settling_time_s": "number or null",
+    "max_tip_error_m": "number",
+    "max_path_error_m": "number",
+    "path_end_time_s": "number or null",
+    "peak_torque_Nm": "number",
+    "energy_J": "number",
+    "wall_time_s": "number",
+    "g_b": "matrix or null",
+}
+
+
+def is_case_metrics(metrics) -> bool:
+    """Whether ``metrics`` is what :func:`case_metrics` makes (:data:`METRIC_KINDS`)."""
+    short = dict(list(METRIC_KINDS.items())[:3])
+    return conforms(metrics, METRIC_KINDS) or conforms(metrics, short) and metrics["completed"] is False
 
 
 def case_metrics(result) -> dict:
@@ -188,24 +215,24 @@ def benchmark(
         ratios to pinv and the robustness median), ``targets`` (the
         recommended controller's checks), ``cases``, ``skipped_already_stored``, ``errors``.
     """
-    scenarios, methods = resolve_inputs(names, methods)
     draws = DRAWS if draws is None else draws
-    if not isinstance(draws, int) or draws < 0:
-        raise FlexbaseError(f"--draws: must be a whole number >= 0, got {draws!r}")
-    root = prepare_dir(out)
-    folder = prepare_dir(root / "cases")
+    if isinstance(draws, bool) or not isinstance(draws, int) or not 0 <= draws <= MAX_DRAWS:
+        raise FlexbaseError(f"--draws: must be a whole number from 0 to {MAX_DRAWS}, got {draws!r}")
+    check_workers(workers)
+    scenarios, methods = resolve_inputs(names, methods)
     cases = plan(scenarios, methods, draws)
-    records, _ = stored_records(folder, cases)
+    root = prepare_dir(out)
+    store = RecordStore(root / "cases", source_hash(), is_case_metrics)
+    records, _ = store.scan(cases)
     done = set(records)
     todo = {k: c for k, c in cases.items() if k not in done}
     bar = Progress("benchmark", len(todo)) if progress and todo else None
-    for key, record, lost in run_tasks(run_case, todo, workers, scheduler):
-        if lost is not None:
-            record = {"case_id": key, "summary": None, "error": lost, "source": source_hash()}
-        _store(folder, record)
-        records[key] = record
+
+    def counted(record):
         if bar:
             bar.update(record["error"] is not None or not (record["summary"] or {}).get("completed"))
+
+    run_stored(run_case, store, todo, records, workers, scheduler, on_record=counted)
     rows = table(cases, records, methods)
     checks = targets(rows, methods)
     result = {
@@ -219,8 +246,8 @@ def benchmark(
         "model_error_pct": MODEL_ERROR_PCT,
         "seed": SEED,
     }
-    (root / "benchmark.json").write_text(json.dumps(result, indent=1) + "\n")
-    (root / "benchmark.md").write_text(markdown(result))
+    write_json(root / "benchmark.json", result, indent=1)
+    write_text(root / "benchmark.md", markdown(result))
     if plots:
         figure(rows, methods, root / "benchmark.png")
     return result
@@ -394,5 +421,6 @@ def figure(rows: list[dict], methods: list, path: Path) -> None:
         ax.set(title=label, ylabel=f"/ {REFERENCE}")
         ax.grid(alpha=0.3, axis="y")
     axes[0, 0].legend(fontsize=8)
-    fig.savefig(path, dpi=110)
+    with atomic(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)

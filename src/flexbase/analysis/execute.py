@@ -9,6 +9,10 @@ is restarted and the unfinished tasks are resubmitted, up to
 :data:`ATTEMPTS` times; Dask reschedules by itself and reports
 ``KilledWorker`` when it gives up).  Local workers end when their parent
 process dies, also by ``kill -9`` (:func:`_end_with_parent`).
+
+:func:`run_stored` runs cases whose records go to a
+:class:`flexbase.results.store.RecordStore`, each case once across every
+process filling that store (the sweep's and the benchmark's cases).
 """
 
 from __future__ import annotations
@@ -26,11 +30,14 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
 from ..errors import FlexbaseError
+from ..results.store import RecordStore
 
 #: Local pools a task is started in before it is reported lost (a dead worker process breaks its pool).
 ATTEMPTS = 3
 #: Tasks in flight per worker process or Dask thread: one running, one waiting (no worker waits for this process).
 IN_FLIGHT_PER_WORKER = 2
+#: Most local worker processes per core (each is a Python process with numba and the compiled code loaded).
+MAX_WORKERS_PER_CORE = 4
 #: Most tasks in flight at once, whatever the workers (a caller may hold an open file per task, see run_tasks).
 MAX_IN_FLIGHT = 256
 #: prctl option: the signal a process gets when its parent dies (linux/prctl.h).
@@ -46,7 +53,7 @@ def run_tasks(fn, tasks, workers: int | None = None, scheduler: str | None = Non
     most :func:`in_flight` of them are submitted and not yet yielded, and
     the next one is drawn only after a finished one was yielded.  A caller
     may therefore hold something per task drawn (a sweep holds its case's
-    lock, :func:`flexbase.analysis.sweep.run_sweep`) and know that it holds
+    lock, :func:`run_stored`) and know that it holds
     at most that many at once.
 
     Parameters
@@ -79,10 +86,20 @@ def in_flight(workers: int) -> int:
     return min(IN_FLIGHT_PER_WORKER * max(workers, 1), MAX_IN_FLIGHT)
 
 
+def max_workers() -> int:
+    """Most local worker processes: :data:`MAX_WORKERS_PER_CORE` per core of this machine."""
+    return MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+
+
 def check_workers(workers) -> None:
-    """Raise a one-line error unless ``workers`` is None or a whole number >= 1 (checked before anything is created)."""
+    """Raise a one-line error unless ``workers`` is None or a whole number from 1 to :func:`max_workers` (checked
+    before anything is created)."""
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise FlexbaseError(f"--workers: must be a whole number >= 1, got {workers!r}")
+    if workers is not None and workers > max_workers():
+        raise FlexbaseError(f"--workers: {workers} local processes; allowed: at most {max_workers()} "
+                            f"({MAX_WORKERS_PER_CORE} per core of this machine: more only add memory), or --scheduler "
+                            "for a cluster")
 
 
 def _end_with_parent(parent: int) -> None:
@@ -201,32 +218,97 @@ def _dask(fn, pairs, scheduler):
         client.close()
 
 
-class Progress:
-    """A progress line on stderr: tasks done of total, failures, and the estimated time left.
+def run_stored(fn, store: RecordStore, todo: dict, records: dict, workers: int | None = None,
+               scheduler: str | None = None, on_record=None) -> int:
+    """Run each case of ``todo`` once across every process filling ``store``, storing each record as it finishes.
 
-    On a terminal it is rewritten in place; elsewhere a line is written at
-    every tenth of the work and at the end, so logs stay short.
+    The process holds a case's lock (:meth:`RecordStore.lock
+    <flexbase.results.store.RecordStore.lock>`) from before the case is
+    submitted (to a local worker or a Dask cluster alike, :func:`run_tasks`)
+    until its record is stored, and takes a lock only without waiting: at most
+    :func:`in_flight` cases are held at once.  So two processes filling one
+    store share the work: each skips the cases the other holds, and once its
+    own are stored (holding no lock) waits for each skipped case's lock in turn
+    and takes the stored record, or runs the case itself if none was stored
+    (the other process died).  A case the machinery lost (a dead worker) is
+    stored as an error, and so is a result from a worker that ran other code
+    (another :attr:`~flexbase.results.store.RecordStore.source`).
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(case) -> record`` (module-level, picklable), a record of
+        ``store``'s kind (``case_id``, ``summary``, ``error``, ``source``).
+    store : RecordStore
+    todo : dict
+        case_id -> case: the cases to run (not changed).
+    records : dict
+        case_id -> record read from ``store`` before; every record stored or taken is put in it.
+    workers, scheduler
+        As for :func:`run_tasks`.
+    on_record : callable, optional
+        Called with each record as it is stored or taken (a progress line).
+
+    Returns
+    -------
+    int
+        How many cases of ``todo`` another process ran (their records taken from the store).
     """
+    by_another = 0
+    while todo:
+        locks, held = {}, {}
+        try:
+            for case_id, record, lost in run_tasks(fn, _claimed(store, todo, records, locks, held), workers,
+                                                   scheduler):
+                if lost is not None:
+                    record = {"case_id": case_id, "summary": None, "error": lost, "source": store.source}
+                elif record["source"] != store.source:
+                    record = {"case_id": case_id, "summary": None, "source": store.source,
+                              "error": f"the worker ran flexbase source {record['source']}, this machine has "
+                                       f"{store.source}"}
+                store.write(record)
+                os.close(locks.pop(case_id))
+                records[case_id] = record
+                if on_record:
+                    on_record(record)
+        finally:
+            for fd in locks.values():
+                os.close(fd)
+        todo = {}
+        for case_id, case in held.items():  # this process holds no lock now: wait for each other one's, one at a time
+            fd = store.lock(case_id, wait=True)
+            try:
+                record = store.fresh(case_id, records.get(case_id))
+            finally:
+                os.close(fd)
+            if record is None:  # that process failed or died before storing it: run it here
+                todo[case_id] = case
+                continue
+            records[case_id] = record
+            by_another += 1
+            if on_record:
+                on_record(record)
+    return by_another
 
-    def __init__(self, label: str, total: int, stream=None):
-        self.label, self.total, self.done, self.failed = label, total, 0, 0
-        self.stream = stream or sys.stderr
-        self.live = self.stream.isatty()
-        self.start = time.perf_counter()
-        self._tenth = 0
 
-    def update(self, failed: bool) -> None:
-        """Count one finished task (``failed``: it did not succeed)."""
-        self.done += 1
-        self.failed += int(failed)
-        tenth = 10 * self.done // max(self.total, 1)
-        final = self.done >= self.total
-        if not (self.live or final or tenth > self._tenth):
-            return
-        self._tenth = tenth
-        elapsed = time.perf_counter() - self.start
-        eta = elapsed / self.done * (self.total - self.done)
-        line = (f"{self.label}: {self.done}/{self.total} done, {self.failed} failed, "
-                f"{elapsed:.0f} s elapsed, ETA {eta:.0f} s")
-        self.stream.write(("\r" + line if self.live else line) + ("\n" if final or not self.live else ""))
-        self.stream.flush()
+def _claimed(store: RecordStore, todo: dict, records: dict, locks: dict, held: dict):
+    """Yield ``(case_id, case)`` for each case of ``todo`` this process takes, holding its lock.
+
+    Each case's lock is tried without waiting when the case is drawn
+    (:func:`run_tasks` draws the next case as a worker frees up).  A case whose
+    lock this process gets and that no other process stored meanwhile
+    (:meth:`RecordStore.fresh <flexbase.results.store.RecordStore.fresh>`;
+    ``records``: the records read before) is yielded, its open lock file put
+    in ``locks`` (case_id -> file descriptor) for the caller to close once the
+    case's record is stored.  Every other case (another process holds or
+    stored it) goes to ``held`` (case_id -> case), its lock released at once.
+    """
+    for case_id, case in todo.items():
+        fd = store.lock(case_id, wait=False)
+        if fd is not None and store.fresh(case_id, records.get(case_id)) is None:
+            locks[case_id] = fd
+            yield case_id, case
+            continue
+        if fd is not None:
+            os.close(fd)
+        held[case_id] = case

@@ -6,8 +6,9 @@ from pathlib import Path
 
 from ..loop.scenario import load_scenario
 from ..loop.simulate import print_progress, simulate
-from ..results.io import check_out, prepare_dir, write_run
+from ..results.io import check_out, write_run
 from ..results.plots import comparison_figure
+from ..results.store import prepare_dir, write_text
 
 SCENARIOS = ("paper-slow", "paper-fast")
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
@@ -152,5 +153,5 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
                       f"[{', '.join(f'{v:.6g}' for v in scenario.xi_eq)}] (m or rad); locked joints: {locked}.", "",
                       table(summaries, REAL_TABLE), "", f"![base vibration]({name}/vibration.png)", ""]
     report = root / "report.md"
-    report.write_text("\n".join(lines))
+    write_text(report, "\n".join(lines))
     return report

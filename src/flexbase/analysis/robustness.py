@@ -34,11 +34,12 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
-from ..loop.scenario import Scenario
+from ..loop.scenario import MAX_SUBSTEPS, Scenario
 from ..loop.simulate import simulate
-from ..results.io import atomic, prepare_dir, write_summary
-from ..robots.model import Robot, scalar
-from .execute import Progress, check_workers, run_tasks
+from ..progress import Progress
+from ..results.store import atomic, prepare_dir, write_json
+from ..robots.model import Robot, check_finite_positive, per_axis, scalar
+from .execute import check_workers, run_tasks
 
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
 #: Metrics drawn in the figure and summarised in summary.json: (key, label, scale).
@@ -50,6 +51,8 @@ METRICS = (
 )
 #: Plant step bound kept at lower control rates [Hz].
 PLANT_RATE = 1000.0
+#: Most Monte Carlo samples of one study (each runs every controller; the tasks are planned in memory).
+MAX_SAMPLES = 10_000
 
 
 def perturb(robot: Robot, fraction: float, rng: np.random.Generator) -> tuple[Robot, dict]:
@@ -87,8 +90,8 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
          accel_noise: float, velocity_noise: float, base_acceleration: str | None, torque_limit,
          identified: Robot | None = None) -> tuple[dict, dict]:
     """The tasks (key -> task) and each sample's draws (sample -> dict), all validated before anything runs."""
-    if not isinstance(samples, int) or samples < 1:
-        raise FlexbaseError(f"--samples: must be a whole number >= 1, got {samples!r}")
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
+        raise FlexbaseError(f"--samples: must be a whole number from 1 to {MAX_SAMPLES}, got {samples!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise FlexbaseError(f"--seed: must be a whole number >= 0, got {seed!r}")
     model_error_pct = scalar("--model-error", model_error_pct)
@@ -102,18 +105,28 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
         raise FlexbaseError(f"--identified: {identified.name} must be a planar robot with the scenario robot's k = "
                             f"{scenario.robot.k}, n = {scenario.robot.n} and task {scenario.robot.task}")
     base_acceleration = base_acceleration or scenario.base_acceleration
+    accel_noise, velocity_noise = (_noise(flag, value) for flag, value in (("--accel-noise", accel_noise),
+                                                                          ("--velocity-noise", velocity_noise)))
     if accel_noise > 0 and base_acceleration != "measured":
         raise FlexbaseError(
             "--accel-noise: acts only on a measured base acceleration; add --base-acceleration measured"
         )
-    rates = list(control_rates or [scenario.control_rate])
+    if torque_limit is not None:
+        torque_limit = check_finite_positive("--torque-limit", per_axis("--torque-limit", torque_limit,
+                                                                        scenario.robot.n))
+    rates = [_rate(r) for r in control_rates] if control_rates else [scenario.control_rate]
     settings = {"base_acceleration": base_acceleration, "accel_noise": accel_noise, "velocity_noise": velocity_noise,
                 "torque_limit": torque_limit if torque_limit is not None else scenario.torque_limit}
     variants = {}
     for c in controllers:
         for rate in rates:
-            substeps = max(scenario.substeps, math.ceil(PLANT_RATE / float(rate) - 1e-9)) if rate > 0 else 1
-            variants[c, rate] = scenario.replace(controller=c, control_rate=rate, substeps=substeps, **settings)
+            substeps = max(scenario.substeps, math.ceil(PLANT_RATE / rate - 1e-9))
+            try:
+                variants[c, rate] = scenario.replace(controller=c, control_rate=rate, substeps=substeps, **settings)
+            except FlexbaseError as exc:  # the rate gives no whole number of steps, or too many
+                if not str(exc).startswith("control_rate: "):
+                    raise
+                raise FlexbaseError(f"--control-rates: {str(exc).removeprefix('control_rate: ')}") from None
     rng = np.random.default_rng(seed)
     tasks, draws = {}, {}
     for i in range(samples):
@@ -125,6 +138,26 @@ def plan(scenario: Scenario, controllers, samples: int, seed: int, model_error_p
             tasks[f"{i:06d}-{c}"] = {"scenario": variants[c, rate].replace(seed=noise_seed), "controller_robot": robot,
                                      "sample": i, "controller": c}
     return tasks, draws
+
+
+def _noise(flag: str, value) -> float:
+    """A noise standard deviation given by ``flag``: a finite number >= 0."""
+    value = scalar(flag, value)
+    if value < 0:
+        raise FlexbaseError(f"{flag}: must be >= 0, got {value:g}")
+    return value
+
+
+def _rate(value) -> float:
+    """A control rate of ``--control-rates`` [Hz]: high enough that the plant keeps its 1 ms step
+    (:data:`PLANT_RATE`) within :data:`flexbase.loop.scenario.MAX_SUBSTEPS` substeps."""
+    rate = scalar("--control-rates", value)
+    least = PLANT_RATE / MAX_SUBSTEPS
+    if not rate >= least:
+        raise FlexbaseError(f"--control-rates: {rate:g} Hz is below {least:g} Hz, where the plant's "
+                            f"{1e3 / PLANT_RATE:g} ms step takes {MAX_SUBSTEPS} substeps per control step; allowed: "
+                            f"rates >= {least:g} Hz")
+    return rate
 
 
 def robustness(
@@ -224,7 +257,7 @@ def robustness(
             write(tmp, index=False)
     summary = _summary(scenario, frame, controllers, seed, samples, model_error_pct)
     summary["controller_model"] = scenario.robot.name if identified is None else identified.name
-    write_summary(summary, root / "summary.json")
+    write_json(root / "summary.json", summary)
     if plots:
         _figure(scenario, frame, controllers, root / "distributions.png")
     return frame

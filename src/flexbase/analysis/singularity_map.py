@@ -64,9 +64,9 @@ import pandas as pd
 from ..errors import FlexbaseError
 from ..loop.scenario import Scenario
 from ..loop.simulate import simulate
-from ..results.io import atomic, prepare_dir, write_summary
 from ..results.metrics import sign_changes
-from ..robots.model import Robot
+from ..results.store import atomic, prepare_dir, write_json
+from ..robots.model import Robot, scalar
 from ..robots.urdf import joint_limits, reach_of
 from .ik import TipIK, sampling_ranges
 from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
@@ -188,6 +188,17 @@ def _grid_count(name: str, value, most: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 2 <= value <= most:
         raise FlexbaseError(f"{name}: must be a whole number of grid points per axis from 2 to {most}, got {value!r}")
     return int(value)
+
+
+def _on(robot: Robot, scenario: Scenario) -> Scenario:
+    """``scenario`` run on ``robot``; a one-line error unless its own robot has the same k, n and task."""
+    if (scenario.robot.k, scenario.robot.n, scenario.robot.task) != (robot.k, robot.n, robot.task):
+        raise FlexbaseError(
+            f"--scenario: {scenario.name} is written for robot {scenario.robot.name} (k = {scenario.robot.k}, "
+            f"n = {scenario.robot.n}), the map is of {robot.name} (k = {robot.k}, n = {robot.n}); "
+            "allowed: a scenario for a robot with the same k, n and task"
+        )
+    return scenario if scenario.robot is robot else scenario.replace(robot=robot)
 
 
 def _write_csv(frame: pd.DataFrame, path: Path) -> None:
@@ -341,14 +352,7 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
     require_planar(robot, "the singularity map", n=3)
     resolution = _grid_count("--resolution", resolution, MAX_RESOLUTION)
     workspace_resolution = _grid_count("--workspace-resolution", workspace_resolution, MAX_WORKSPACE_RESOLUTION)
-    if (scenario.robot.k, scenario.robot.n, scenario.robot.task) != (robot.k, robot.n, robot.task):
-        raise FlexbaseError(
-            f"--scenario: {scenario.name} is written for robot {scenario.robot.name} (k = {scenario.robot.k}, "
-            f"n = {scenario.robot.n}), the map is of {robot.name} (k = {robot.k}, n = {robot.n}); "
-            "allowed: a scenario for a robot with the same k, n and task"
-        )
-    if scenario.robot is not robot:
-        scenario = scenario.replace(robot=robot)
+    scenario = _on(robot, scenario)
     say = (
         (lambda text: print(f"singularity-map: {text}", file=sys.stderr, flush=True))
         if progress
@@ -390,7 +394,7 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
         ],
         "regular_share_range": [float(v) for v in ws.loc[inside, "regular_share"].agg(["min", "max"])],
     }
-    write_summary(summary, root / "summary.json")
+    write_json(root / "summary.json", summary)
     return summary
 
 
@@ -418,16 +422,30 @@ def conditioning(robot: Robot, Q) -> tuple[np.ndarray, np.ndarray]:
 
 #: Tip points drawn in the workspace by default (each needs an IK solve: a few ms, up to ~0.1 s outside).
 WORKSPACE_SAMPLES = 300
+#: Most joint-space samples (each is a Pinocchio evaluation and an SVD) and most workspace samples (an IK solve each).
+MAX_SAMPLES, MAX_WORKSPACE_SAMPLES = 1_000_000, 100_000
 
 
 def _quantiles(values: np.ndarray) -> dict:
     return {f"p{round(100 * q)}": float(np.quantile(values, q)) for q in (0.01, 0.05, 0.5, 0.95)}
 
 
-def _count(name: str, value, least: int) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or value < least:
-        raise FlexbaseError(f"{name}: must be a whole number >= {least}, got {value!r}")
+def _count(name: str, value, least: int, most: int | None = None) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or value < least or (most is not None and value > most):
+        allowed = f">= {least}" if most is None else f"from {least} to {most}"
+        raise FlexbaseError(f"{name}: must be a whole number {allowed}, got {value!r}")
     return value
+
+
+def check_sampling(samples, workspace, seed, b_b_threshold) -> float:
+    """Check the options of :func:`conditioning_statistics` (one-line errors naming the flag); the threshold."""
+    _count("--samples", samples, 10, MAX_SAMPLES)
+    _count("--workspace-samples", workspace, 10, MAX_WORKSPACE_SAMPLES)
+    _count("--seed", seed, 0)
+    threshold = scalar("--b-b-threshold", b_b_threshold)
+    if not threshold > 0:
+        raise FlexbaseError(f"--b-b-threshold: must be a finite number > 0, got {threshold:g}")
+    return threshold
 
 
 def workspace_samples(robot: Robot, q_ref, samples: int, rng: np.random.Generator) -> pd.DataFrame:
@@ -487,8 +505,8 @@ def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 
         What ``summary.json`` holds: the joint-space statistics at the top level, the workspace ones under
         ``workspace``, the run's under ``path``.
     """
-    _count("--samples", samples, 10)
-    _count("--workspace-samples", workspace, 10)
+    b_b_threshold = check_sampling(samples, workspace, seed, b_b_threshold)
+    scenario = None if scenario is None else _on(robot, scenario)
     root = prepare_dir(out)
     ranges = sampling_ranges(joint_limits(robot))
     rng = np.random.default_rng(seed)
@@ -524,13 +542,13 @@ def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 
     }
     path = None
     if scenario is not None:
-        result = simulate(scenario if scenario.robot is robot else scenario.replace(robot=robot))
+        result = simulate(scenario)
         path = np.abs(result.det_jvs)
         summary["path"] = {"scenario": scenario.name, "controller": scenario.controller, "status": result.status,
                            "share_in_switched_off_band": float(np.mean(path < 1.0 / threshold)),
                            "min_abs_det_jvs": float(path.min()),
                            "sign_changes_s": sign_changes(result.t, result.det_jvs)}
-    write_summary(summary, root / "summary.json")
+    write_json(root / "summary.json", summary)
     _distribution_figure(robot, det, smin, ws, threshold, path, root / "distribution.png")
     _workspace_samples_figure(robot, ws, threshold, root / "workspace.png")
     return summary

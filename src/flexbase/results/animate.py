@@ -23,9 +23,9 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 from matplotlib import animation  # noqa: E402
 
-from ..analysis.execute import Progress  # noqa: E402
 from ..dynamics.pinocchio import build_pinocchio  # noqa: E402
 from ..errors import FlexbaseError  # noqa: E402
+from ..progress import Progress  # noqa: E402
 from ..robots.model import load_robot  # noqa: E402
 from ..robots.urdf import prismatic_mask, reach_of  # noqa: E402
 from .io import atomic, read_summary  # noqa: E402
@@ -269,7 +269,7 @@ def animate(
 ) -> tuple[Path, int]:
     """A GIF (Pillow) or MP4 (ffmpeg) of the run, one frame per 1/fps s of simulated time, at most ``max_frames``.
 
-    ``progress`` writes the frames drawn to stderr (:class:`flexbase.analysis.execute.Progress`).
+    ``progress`` writes the frames drawn to stderr (:class:`flexbase.progress.Progress`).
 
     Returns
     -------

@@ -90,3 +90,38 @@ def summarize(result) -> dict:
         "wall_time_s": float(result.wall_time_s),
         "compile_time_s": float(result.compile_time_s),
     }
+
+
+#: The kind of each value :func:`summarize` writes, in its order (kinds: :data:`flexbase.results.store.KINDS`).
+SUMMARY_KINDS = {
+    "scenario": "string",
+    "controller": "string",
+    "plant": "string",
+    "completed": "bool",
+    "status": "string",
+    "message": "string",
+    "t_end": "number",
+    "peak_base_deflection_m": "number",
+    "residual_base_deflection_m": "number",
+    "base_equilibrium": "numbers",
+    "peak_base_vibration_m": "number",
+    "residual_base_vibration_m": "number",
+    "locked_joints": "named numbers",
+    "max_tip_error_m": "number",
+    "rms_tip_error_m": "number",
+    "max_path_error_m": "number",
+    "path_end_time_s": "number or null",
+    "max_joint_speed_rad_s": "number",
+    "singularity_crossings_s": "numbers",
+    "vs_off_intervals_s": "intervals",
+    "wall_time_s": "number",
+    "compile_time_s": "number",
+}
+
+
+def is_summary(summary) -> bool:
+    """Whether ``summary`` is one that :func:`summarize` makes: its keys, each value of its kind
+    (:data:`SUMMARY_KINDS`); a stored case's check (:class:`flexbase.results.store.RecordStore`)."""
+    from .store import conforms
+
+    return conforms(summary, SUMMARY_KINDS)

@@ -11,6 +11,32 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .metrics import off_intervals, translational  # noqa: E402
+from .store import atomic  # noqa: E402
+
+#: Most points a line of :func:`run_figure` draws: a longer series is drawn as the minimum and maximum of each of
+#: MAX_LINE_POINTS / 2 equal spans (a pixel spans many samples, so the figure looks the same, and drawing it takes
+#: little memory beside the run's own arrays, :meth:`flexbase.loop.scenario.Scenario.memory_estimate`).
+MAX_LINE_POINTS = 100_000
+
+
+def shown(y: np.ndarray) -> np.ndarray:
+    """Indices of the samples of ``y`` (N,) a line draws, in time order: all of them up to :data:`MAX_LINE_POINTS`,
+    else the first and last sample and each span's minimum and maximum."""
+    n = len(y)
+    if n <= MAX_LINE_POINTS:
+        return np.arange(n)
+    span = -(-n // (MAX_LINE_POINTS // 2))
+    cut = n // span * span
+    blocks = y[:cut].reshape(-1, span)
+    starts = np.arange(0, cut, span)
+    return np.unique(np.concatenate([starts + blocks.argmin(axis=1), starts + blocks.argmax(axis=1),
+                                     np.arange(cut, n), [0, n - 1]]))
+
+
+def _line(ax, t, y, *args, **kwargs) -> None:
+    """``ax.plot(t, y, ...)`` of at most about :data:`MAX_LINE_POINTS` points (:func:`shown`)."""
+    i = shown(y)
+    ax.plot(t[i], y[i], *args, **kwargs)
 
 
 def _shade_off(ax, result) -> None:
@@ -31,8 +57,9 @@ def run_figure(result, path: Path) -> None:
         title += f"  [{result.message}]"
     fig.suptitle(title)
     ax = axes[0, 0]
-    ax.plot(result.tip_des[:, 0], result.tip_des[:, 1], "k--", lw=1.5, label="desired")
-    ax.plot(result.tip[:, 0], result.tip[:, 1], "tab:blue", lw=1, label="actual")
+    drawn = np.unique(np.r_[0 : len(t) : -(-len(t) // MAX_LINE_POINTS), len(t) - 1]) if len(t) else slice(None)
+    ax.plot(result.tip_des[drawn, 0], result.tip_des[drawn, 1], "k--", lw=1.5, label="desired")
+    ax.plot(result.tip[drawn, 0], result.tip[drawn, 1], "tab:blue", lw=1, label="actual")
     ax.set(xlabel="x [m]", ylabel="y [m]", title="(a) tip path")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend()
@@ -60,13 +87,14 @@ def run_figure(result, path: Path) -> None:
     for ax, series, ylabel, name in panels:
         for data, labels in series:
             for j, label in enumerate(labels):
-                ax.plot(t, data[:, j], lw=1, label=label)
+                _line(ax, t, data[:, j], lw=1, label=label)
         ax.set(xlabel="t [s]", ylabel=ylabel, title=name)
         ax.legend(fontsize=8)
         _shade_off(ax, result)
     axes[2, 0].axhline(0.0, color="k", lw=0.5)
     ax = axes[2, 1]
-    ax.semilogy(t, np.maximum(result.tip_err, 1e-12) * 1e3, lw=1)
+    ax.set_yscale("log")  # as semilogy: the scale, then the line
+    _line(ax, t, np.maximum(result.tip_err, 1e-12) * 1e3, lw=1)
     ax.set(xlabel="t [s]", ylabel="[mm]", title="(f) tip error")
     _shade_off(ax, result)
     for ax in axes.flat[1:]:
@@ -101,5 +129,6 @@ def comparison_figure(results, path: Path, title: str, vibration: bool = False) 
     )
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.savefig(path, dpi=110)
+    with atomic(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)

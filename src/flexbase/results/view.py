@@ -46,6 +46,7 @@ from ..errors import FlexbaseError
 from ..robots.model import as_float_array
 from ..robots.urdf import reach_of
 from .animate import Scene, exaggeration, load_run, sample_indices
+from .store import write_text
 
 #: Default exaggeration: the peak base translation is shown as this share of the arm's reach.
 SHOWN_SHARE = 0.1
@@ -355,8 +356,5 @@ def write_view(folder: str | Path, out: str | Path | None = None, exaggerate: fl
     page = page.replace("FLEXBASE_TITLE", data["title"].replace("&", "&amp;").replace("<", "&lt;"))
     page = page.replace("/*FLEXBASE_THREE*/", (viewer / "three.min.js").read_text())
     page = page.replace("/*FLEXBASE_DATA*/", json.dumps(data).replace("</", "<\\/"))
-    try:
-        out.write_text(page)
-    except OSError as exc:
-        raise FlexbaseError(f"--out: cannot write {out}: {exc.strerror or exc}") from None
+    write_text(out, page)
     return out, data
