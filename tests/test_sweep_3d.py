@@ -118,7 +118,8 @@ def test_tiny_3d_sweep_runs_resumes_and_leaves_outside_points_out(tmp_path, xarm
     assert sweep.points.shape == (3, 3) and np.isnan(sweep.starts[2]).all()  # (0.81, 0, 0.35) m: out of reach
     summary = run_sweep(sweep, tmp_path / "out", workers=1, progress=False)
     frame = pd.read_parquet(tmp_path / "out" / "table.parquet")
-    assert summary["cases"] == summary["run_now"] == 2 and summary["errors"] == 0
+    errors = [json.loads(p.read_text()).get("error") for p in (tmp_path / "out" / "cases").glob("*.json")]
+    assert summary["cases"] == summary["run_now"] == 2 and summary["errors"] == 0, errors  # (seen once under load)
     (share,) = summary["shares"]
     assert share["reachable_start_points"] == 2 and share["share"] == share["succeeded"] / 2
     assert sorted(frame.x0) == [0.25, 0.53] and set(frame.z0) == {0.35} and set(frame.dy) == {0.03}
