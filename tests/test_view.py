@@ -6,6 +6,7 @@ mesh files against the URDF; plus no console errors, no network request, slider 
 and one-line errors for bad input.
 """
 
+import base64
 import json
 import os
 import shutil
@@ -30,6 +31,7 @@ from flexbase.results.view import (
     SHOWN_FPS,
     SHOWN_SHARE,
     inertia_box,
+    load_mesh,
     resolve_mesh,
     robot_geometry,
     write_view,
@@ -305,8 +307,240 @@ def test_real_robot_meshes_from_example_robot_data(browser, tmp_path_factory, tm
     assert grey.mean() > 0.01  # the grey meshes cover a part of the picture
 
 
+#: A UR5 (example-robot-data, unmodified; its DAE meshes put several parts in one file node) on a generated mount.
+UR5_TOML = """urdf = "example-robot-data:ur5"
+tip_frame = "tool0"
+task = "position-3d"
+gravity = [0.0, 0.0, -9.81]
+[mount]
+axes = ["x", "y", "ry"]
+mass = 12.0
+inertia = [0.3, 0.3, 0.5]
+stiffness = [8000.0, 8000.0, 1500.0]
+damping = [5.0, 5.0, 1.0]
+"""
+UR5_SCENARIO = """robot = "ur5.toml"
+controller = "pinv"
+settle = 0.05
+[initial]
+q = [0.0, -1.2, 1.5, -1.8, -1.57, 0.0]
+[path]
+type = "line"
+displacement = [0.02, 0.02, 0.0]
+duration = 0.1
+"""
+#: The page's objects drawn alone into a render target without antialiasing, each pixel the distance along the
+#: camera's view axis [m] in 24 bits over [0, range] (alpha 0: background); then the page restored.
+DEPTH_JS = """
+const v = window.flexbaseView, g = arguments[0], range = arguments[1], r = v.renderer;
+const size = r.getDrawingBufferSize(new THREE.Vector2()), W = size.x, H = size.y;
+const target = new THREE.WebGLRenderTarget(W, H);
+v.scene.overrideMaterial = new THREE.ShaderMaterial({
+  side: THREE.DoubleSide, uniforms: {range: {value: range}},
+  vertexShader: "varying float vDepth; void main() { vec4 p = modelViewMatrix * vec4(position, 1.0); " +
+    "vDepth = -p.z; gl_Position = projectionMatrix * p; }",
+  fragmentShader: "varying float vDepth; uniform float range; void main() { " +
+    "float d = floor(clamp(vDepth / range, 0.0, 1.0) * 16777215.0 + 0.5); float a = floor(d / 65536.0); " +
+    "d -= a * 65536.0; float b = floor(d / 256.0); gl_FragColor = vec4(a, b, d - b * 256.0, 255.0) / 255.0; }",
+});
+const background = v.scene.background, shown = v.scene.children.map(function (o) { return o.visible; });
+v.scene.background = null;
+v.scene.children.forEach(function (o) { o.visible = o === v.objects[g]; });
+const alpha = r.getClearAlpha();
+r.setClearAlpha(0);
+r.setRenderTarget(target);
+r.render(v.scene, v.camera);
+r.setRenderTarget(null);
+r.setClearAlpha(alpha);
+v.scene.overrideMaterial = null;
+v.scene.background = background;
+v.scene.children.forEach(function (o, i) { o.visible = shown[i]; });
+const buf = new Uint8Array(W * H * 4);
+r.readRenderTargetPixels(target, 0, 0, W, H, buf);
+target.dispose();
+let text = "";
+for (let i = 0; i < buf.length; i += 8192) text += String.fromCharCode.apply(null, buf.subarray(i, i + 8192));
+return [btoa(text), W, H, v.camera.projectionMatrix.elements, v.camera.matrixWorldInverse.elements];
+"""
+DEPTH_RANGE = 20.0  # m, beyond anything the page's camera frames here
+
+
+def _depth_image(driver, g: int):
+    """Depth [m] (H, W) of the page's object ``g`` drawn alone (inf: background) and its camera: (4, 4) projection
+    and view matrices."""
+    text, W, H, projection, view = driver.execute_script(DEPTH_JS, g, DEPTH_RANGE)
+    rgba = np.frombuffer(base64.b64decode(text), np.uint8).reshape(H, W, 4)[::-1].astype(float)  # GL rows: bottom up
+    depth = (rgba[..., 0] * 65536 + rgba[..., 1] * 256 + rgba[..., 2]) / 16777215 * DEPTH_RANGE
+    return np.where(rgba[..., 3] > 0, depth, np.inf), np.reshape(projection, (4, 4)).T, np.reshape(view, (4, 4)).T
+
+
+@pytest.fixture(scope="module")
+def ur5_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ur5")
+    (folder / "ur5.toml").write_text(UR5_TOML)
+    (folder / "s.toml").write_text(UR5_SCENARIO)
+    return _run(tmp_path_factory, load_scenario(str(folder / "s.toml")), "ur5-run")
+
+
+def test_ur5_meshes_are_drawn_where_pinocchio_puts_their_vertices(ur5_run, browser, tmp_path):
+    """Each visual of the UR5 drawn alone by the page vs Pinocchio's visual model of the URDF (its mesh vertices, read
+    by coal, at the frame's placements) projected with the page's camera.
+
+    A vertex lies on its mesh's surface, so where the page draws the mesh right, some drawn surface within a pixel of
+    the vertex's image is at most the depth change across that pixel behind the vertex (the surfaces around a vertex
+    meet in it).  A part the page leaves out (wrong triangles: coal 3.0.3's own
+    triangles for these files; a wrong scale, placement or index layout) leaves its vertices in front of what is
+    drawn or over the background.  Allowed: 2 mm (about one pixel's footprint at the camera's distance, 2.1 mm here)
+    for at most 1 vertex in 2,000 (pixel-thin slivers); coal's triangles hide 0.2 % (shoulder) to 2.3 % (base) of
+    the vertices of 4 of the 7 links, the page's none.
+    """
+    from scipy import ndimage
+
+    page, data = write_view(ur5_run, tmp_path / "ur5.html", exaggerate=1.0)
+    view = _open(browser, page)
+    assert view["meshFileCount"] == 7 and view["unresolved"] == []
+    robot, cols, _ = load_run(ur5_run)
+    pm = build_pinocchio(robot)
+    share = robot.urdf.parents[4]  # SHARE/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf
+    visual = pin.buildGeomFromUrdf(pm.model, str(robot.urdf), pin.GeometryType.VISUAL, package_dirs=[str(share)])
+    placements = visual.createData()
+    _set(browser, 0)
+    x = np.array([cols[f"xi_{j + 1}"][0] for j in range(robot.k)] + [cols[f"q_{j + 1}"][0] for j in range(robot.n)])
+    pin.framesForwardKinematics(pm.model, pm.data, x)
+    pin.updateGeometryPlacements(pm.model, pm.data, visual, placements)
+    assert len(visual.geometryObjects) == 7
+    for obj, placement in zip(visual.geometryObjects, placements.oMg):
+        depth, projection, camera = _depth_image(browser, view["names"].index(obj.name))
+        points = obj.geometry.vertices() @ placement.rotation.T + placement.translation
+        seen = np.c_[points, np.ones(len(points))] @ camera.T  # camera frame: looking along -z
+        ndc = seen @ projection.T
+        ndc = ndc[:, :2] / ndc[:, 3:]
+        H, W = depth.shape
+        col, row = ((ndc[:, 0] + 1) / 2 * W).astype(int), ((1 - ndc[:, 1]) / 2 * H).astype(int)
+        assert (col >= 1).all() and (col < W - 1).all() and (row >= 1).all() and (row < H - 1).all()  # all in view
+        nearest = ndimage.minimum_filter(depth, size=3, mode="constant", cval=np.inf)[row, col]
+        hidden = -seen[:, 2] < nearest - 2e-3
+        assert hidden.mean() <= 1 / 2000, (obj.name, int(hidden.sum()), len(points))
+
+
+def test_platform_is_drawn_under_the_robot(ur5_run, browser, tmp_path):
+    """The generated mount's platform: the box of its 12 kg and [0.3, 0.3, 0.5] kg m^2 (0.5 x 0.5 x 0.224 m), drawn
+    with its top face at the URDF's root link (the frame the UR5 stands on), not through the robot's base."""
+    from flexbase.robots.urdf import PLATFORM
+
+    page, data = write_view(ur5_run, tmp_path / "ur5.html", exaggerate=1.0)
+    view = _open(browser, page)
+    robot, cols, _ = load_run(ur5_run)
+    g = view["names"].index(f"{robot.mount.joints[-1]}_body")
+    _set(browser, view["frameCount"] - 1)
+    world, size = browser.execute_script(
+        f"const o = flexbaseView.objects[{g}], p = o.geometry.parameters; o.updateMatrixWorld(true); "
+        "return [o.matrixWorld.elements, [p.width, p.height, p.depth]];"
+    )
+    assert np.allclose(sorted(size), sorted([0.5, 0.5, np.sqrt(6 * (0.3 + 0.3 - 0.5) / 12)]), atol=1e-6)
+    corners = np.array(np.meshgrid(*[[-s / 2, s / 2] for s in size])).reshape(3, -1).T
+    in_world = corners @ np.reshape(world, (4, 4)).T[:3, :3].T + np.reshape(world, (4, 4)).T[:3, 3]
+    pm = build_pinocchio(robot)
+    row = _row(cols, browser.execute_script("return flexbaseView.time()"))
+    x = np.array([cols[f"xi_{j + 1}"][row] for j in range(robot.k)] + [cols[f"q_{j + 1}"][row] for j in range(robot.n)])
+    pin.framesForwardKinematics(pm.model, pm.data, x)
+    root = pm.data.oMf[pm.model.getFrameId(PLATFORM)]  # the frame of the URDF's root link
+    z = ((in_world - root.translation) @ root.rotation)[:, 2]
+    assert abs(z.max()) < 1e-6 and z.min() == pytest.approx(-np.sqrt(0.05), abs=1e-6)
+
+
+def _dae_triangles(path: Path) -> np.ndarray:
+    """(T, 3, 3) vertex positions of the <triangles> of a COLLADA file, node <matrix> transforms applied: a reading
+    of the file independent of trimesh/pycollada and of coal/assimp (the subset the UR5's files use)."""
+    ns = {"c": "http://www.collada.org/2005/11/COLLADASchema"}
+    root = ET.parse(path).getroot()
+    by_id = {el.get("id"): el for el in root.iter() if el.get("id")}
+    out = []
+
+    def positions(mesh):
+        vertices = mesh.find("c:vertices", ns)
+        source = by_id[vertices.find("c:input[@semantic='POSITION']", ns).get("source")[1:]]
+        return np.array(source.find("c:float_array", ns).text.split(), float).reshape(-1, 3)
+
+    def visit(node, transform):
+        matrix = node.find("c:matrix", ns)
+        if matrix is not None:
+            transform = transform @ np.array(matrix.text.split(), float).reshape(4, 4)
+        assert not [c for c in node if c.tag.split("}")[1] in ("translate", "rotate", "scale", "instance_node")]
+        for instance in node.findall("c:instance_geometry", ns):
+            mesh = by_id[instance.get("url")[1:]].find("c:mesh", ns)
+            xyz = positions(mesh) @ transform[:3, :3].T + transform[:3, 3]
+            assert not mesh.findall("c:polylist", ns) + mesh.findall("c:polygons", ns)
+            for tris in mesh.findall("c:triangles", ns):
+                inputs = tris.findall("c:input", ns)
+                stride = 1 + max(int(i.get("offset")) for i in inputs)
+                offset = int(next(i for i in inputs if i.get("semantic") == "VERTEX").get("offset"))
+                index = np.array(tris.find("c:p", ns).text.split(), int).reshape(-1, stride)[:, offset]
+                out.append(xyz[index.reshape(-1, 3)])
+        for child in node.findall("c:node", ns):
+            visit(child, transform)
+
+    for node in root.find("c:library_visual_scenes/c:visual_scene", ns).findall("c:node", ns):
+        visit(node, np.eye(4))
+    return np.concatenate(out)
+
+
+def _obj_triangles(path: Path) -> np.ndarray:
+    """(T, 3, 3) positions of a Wavefront OBJ's faces (fan-triangulated; ``v`` lines and 1-based ``f`` indices)."""
+    v, faces = [], []
+    for line in path.read_text().splitlines():
+        word, *rest = line.split() or [""]
+        if word == "v":
+            v.append([float(a) for a in rest[:3]])
+        elif word == "f":
+            corners = [int(a.split("/")[0]) - 1 for a in rest]
+            faces += [(corners[0], corners[i], corners[i + 1]) for i in range(1, len(corners) - 1)]
+    return np.array(v)[np.array(faces)]
+
+
+def _stl_triangles(path: Path) -> np.ndarray:
+    """(T, 3, 3) positions of a binary STL's facets."""
+    raw = path.read_bytes()
+    count = struct.unpack("<I", raw[80:84])[0]
+    facet = np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
+    return np.frombuffer(raw, facet, count, 84)["corners"].astype(float)
+
+
+def _same_triangles(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    """Whether the triangles a and b (T, 3, 3) [m] are the same set, each matched in the other to ``tol`` [m] by a
+    description that does not depend on the order of the corners: centroid and sorted edge lengths."""
+    from scipy.spatial import cKDTree
+
+    def key(t):
+        edges = np.linalg.norm(t - np.roll(t, 1, axis=1), axis=2)
+        return np.c_[t.mean(axis=1), np.sort(edges, axis=1)]
+
+    ka, kb = key(a), key(b)
+    return len(a) == len(b) and max(cKDTree(kb).query(ka)[0].max(), cKDTree(ka).query(kb)[0].max()) < tol
+
+
+@pytest.mark.parametrize(
+    "robot, reader", [("ur5", _dae_triangles), ("laikago", _obj_triangles), ("xarm7", _stl_triangles)]
+)
+def test_mesh_triangles_are_the_files(robot, reader):
+    """The triangles the page embeds (load_mesh) are the file's, read independently: every UR5 DAE (several parts
+    per file node, which coal 3.0.3's loader misindexes), laikago's multi-material OBJ trunk, xarm7's binary STLs."""
+    from flexbase.robots.urdf import example_robot_data_urdf
+
+    urdf = example_robot_data_urdf(robot)
+    files = sorted({resolve_mesh(m.get("filename"), urdf) for m in ET.parse(urdf).getroot().findall(
+        "link/visual/geometry/mesh")})
+    suffix = {_dae_triangles: ".dae", _obj_triangles: ".obj", _stl_triangles: ".stl"}[reader]
+    files = [f for f in files if f.suffix.lower() == suffix]
+    assert files
+    for path in files:
+        vertices, triangles = load_mesh(path)
+        assert _same_triangles(vertices[triangles], reader(path), tol=1e-7), path.name  # files hold float32 values
+
+
 def test_mass_beyond_the_urdf_file_is_drawn():
-    """A body the model has and the URDF file has not (as a generated mount's platform) gets its inertia box."""
+    """A body the model has and the URDF file has not (as a generated mount's platform) gets its inertia box, under
+    the joint's origin."""
     robot = load_robot(str(FLEX7))
     pm = build_pinocchio(robot)
     plain = {o.name for o in robot_geometry(robot, pm, 1.2)[0].geometryObjects}
@@ -316,7 +550,8 @@ def test_mass_beyond_the_urdf_file_is_drawn():
     added = [o for o in robot_geometry(robot, pm, 1.2)[0].geometryObjects if o.name not in plain]
     assert [o.name for o in added] == ["mount_ry_body"]
     assert np.allclose(sorted(2 * added[0].geometry.halfSide), [0.05, 0.4, 0.6], atol=1e-9)
-    assert np.allclose(added[0].placement.translation, [0.1, 0.0, 0.05], atol=1e-12)
+    # at its centre of mass in x and y, its top face (0.05 m high) at the joint's origin: under what stands on it
+    assert np.allclose(added[0].placement.translation, [0.1, 0.0, -0.025], atol=1e-12)
 
 
 def test_inertia_box_has_the_links_inertia():

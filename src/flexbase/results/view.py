@@ -6,15 +6,19 @@ three.js (bundled in ``flexbase/data/viewer/three.min.js``, inlined into the
 page, so it opens offline):
 
 * URDF robots: each link's ``<visual>`` geometry (boxes, cylinders, spheres,
-  and STL, DAE or OBJ meshes loaded by Pinocchio/coal, embedded as vertex
-  arrays).  A mesh path may be ``package://PKG/...`` (looked up in the URDF's
+  and STL, DAE or OBJ meshes), placed and scaled by Pinocchio's visual model;
+  the meshes' triangles are read by trimesh (:func:`load_mesh`, not coal 3.0's
+  loader: it indexes every sub-mesh of a file node after the first into the
+  first one's vertices, which breaks the UR arms' DAE meshes) and embedded as
+  vertex arrays.  A mesh path may be ``package://PKG/...`` (looked up in the URDF's
   folder and the folders above it, then in the share folder of the
   ``example-robot-data`` package), ``file://``, absolute, or relative to the
   URDF's folder.  A link whose visuals do not resolve (or that has none) is
   drawn as its equivalent-inertia box: the box of the link's mass with the
   same principal moments, at its centre of mass.  Mass that the model has
   beyond the URDF file's links (a generated mount's platform) is drawn the
-  same way, one box per joint.
+  same way, one box per joint, but under the joint's origin (the platform's
+  top face at the URDF's root link), not through the robot standing on it.
 * Planar chains: one box per link along its length, and the base body.
 
 Link poses come from Pinocchio per shown frame (at most :data:`SHOWN_FPS`
@@ -28,12 +32,14 @@ simulated (not exaggerated).
 
 The page sets ``window.flexbaseView`` (``meshCount``, ``meshFileCount``,
 ``frameCount``, ``factor``, ``setFrame(i)``, ``frame()``, ``worldPosition(j)``,
-``tipPosition()``) for scripted checks.
+``tipPosition()``, and the three.js ``scene``, ``camera``, ``objects`` (one per
+shape) and ``render()``) for scripted checks.
 """
 
 from __future__ import annotations
 
 import base64
+import io
 import json
 import xml.etree.ElementTree as ET
 from importlib import metadata, resources
@@ -63,6 +69,56 @@ PLANAR_BASE_SHARE = 0.25
 VISUAL_COLOUR = (0.82, 0.82, 0.85, 1.0)
 ARM_BOX_COLOUR = (0.93, 0.55, 0.2, 1.0)
 BASE_COLOUR = (0.3, 0.65, 0.35, 1.0)
+
+
+#: COLLADA elements that only carry materials (the URDF gives the colour); a broken reference among them makes
+#: pycollada drop the geometry that names it.
+_DAE_MATERIALS = ("library_images", "library_effects", "library_materials", "bind_material")
+
+
+def load_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The triangles of the mesh file ``path`` (STL, OBJ or COLLADA .dae), read by trimesh, unscaled.
+
+    A DAE file's node transforms are applied (its ``up_axis`` and ``unit`` are
+    not, as in coal and ROS's RViz); its materials are ignored.  Vertices at
+    the same position are merged.
+
+    Returns
+    -------
+    vertices : ndarray, shape (V, 3)
+        In the mesh file's units (URDF: metres).
+    triangles : ndarray, shape (T, 3)
+        Vertex indices.
+
+    Raises
+    ------
+    FlexbaseError
+        When the file cannot be read or holds no triangles.
+    """
+    import trimesh
+
+    kind = path.suffix.lower()[1:]
+    try:
+        if kind == "dae":
+            root = ET.parse(path).getroot()
+            for parent in list(root.iter()):
+                for child in list(parent):
+                    if child.tag.rpartition("}")[2] in _DAE_MATERIALS:
+                        parent.remove(child)
+            source = io.BytesIO(ET.tostring(root))
+        else:
+            source = str(path)
+        mesh = trimesh.load_mesh(source, file_type=kind, process=False)
+    except Exception as exc:  # whatever a reader raises becomes one line naming the file
+        why = str(exc).splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise FlexbaseError(
+            f"urdf: mesh {path} cannot be read: {why}; allowed: {', '.join(MESH_SUFFIXES)} files with triangles"
+        ) from None
+    if len(mesh.faces) == 0:
+        raise FlexbaseError(f"urdf: mesh {path} holds no triangles; allowed: {', '.join(MESH_SUFFIXES)} files with "
+                            "triangles")
+    vertices, inverse = np.unique(np.asarray(mesh.vertices, dtype=float), axis=0, return_inverse=True)
+    return vertices, inverse.reshape(-1)[np.asarray(mesh.faces)]
 
 
 def _erd_share() -> Path | None:
@@ -220,11 +276,15 @@ def robot_geometry(robot, pm, reach: float) -> tuple[pin.GeometryModel, list[str
     frames = {f.name: f for f in model.frames if f.type == pin.FrameType.BODY}
     in_file = [pin.Inertia.Zero() for _ in range(model.njoints)]  # per joint: its links that the URDF file holds
 
-    def box(name: str, joint: int, inertia: pin.Inertia) -> None:
-        """The equivalent box of ``inertia`` (in joint ``joint``'s frame)."""
+    def box(name: str, joint: int, inertia: pin.Inertia, below: bool = False) -> None:
+        """The equivalent box of ``inertia`` (in joint ``joint``'s frame): at its centre of mass, or with its top face
+        at the joint's origin (``below``)."""
         sides, axes = inertia_box(inertia.mass, inertia.inertia, MIN_SIDE_SHARE * reach)
         colour = BASE_COLOUR if joint <= robot.k else ARM_BOX_COLOUR
-        _add(gmodel, name, joint, pin.SE3(axes, inertia.lever), coal.Box(*sides), colour)
+        centre = inertia.lever.copy()
+        if below:  # half the box's height along the joint's z: sum over its axes of |z component| x side / 2
+            centre[2] = -0.5 * float(np.abs(axes[2]) @ sides)
+        _add(gmodel, name, joint, pin.SE3(axes, centre), coal.Box(*sides), colour)
 
     for name, (mass, inertial, inertia) in inertias.items():
         if name not in frames:
@@ -237,7 +297,7 @@ def robot_geometry(robot, pm, reach: float) -> tuple[pin.GeometryModel, list[str
     for j in range(1, model.njoints):  # bodies the model has beyond the URDF file's links (e.g. a generated mount)
         rest = model.inertias[j] - in_file[j]
         if rest.mass > 1e-9 * model.inertias[j].mass:
-            box(f"{model.names[j]}_body", j, rest)
+            box(f"{model.names[j]}_body", j, rest, below=True)
     return gmodel, unresolved
 
 
@@ -259,9 +319,9 @@ def _shape(obj: pin.GeometryObject) -> dict:
         out.update(kind="ellipsoid", radii=[float(geo.radius)] * 3)
     elif isinstance(geo, coal.Ellipsoid):
         out.update(kind="ellipsoid", radii=geo.radii.tolist())
-    elif isinstance(geo, coal.BVHModelBase):  # vertices come scaled by the URDF's mesh scale
-        triangles = np.array([[t[0], t[1], t[2]] for t in (geo.tri_indices(i) for i in range(geo.num_tris))])
-        out.update(kind="mesh", file=Path(obj.meshPath).name, vertices=_b64(geo.vertices(), "<f4"),
+    elif isinstance(geo, coal.BVHModelBase):  # the file read again (see load_mesh), scaled as Pinocchio scaled it
+        vertices, triangles = load_mesh(Path(obj.meshPath))
+        out.update(kind="mesh", file=Path(obj.meshPath).name, vertices=_b64(vertices * obj.meshScale, "<f4"),
                    triangles=_b64(triangles, "<u4"))
     else:
         raise FlexbaseError(
