@@ -172,6 +172,69 @@ def test_shipped_spatial_example_is_a_7_joint_arm_on_a_4_direction_mount():
     assert centre[2] > 0 and inner == 0 and 1.0 < outer < 1.5
 
 
+def test_reach_is_the_chains_analytic_reach(tmp_path):
+    """A 3R arm, its elbow limited to [0.5, 2.5] rad, the tip 0.1 m off the joints' plane: the farthest tip has the
+    least elbow bend and the last link along the rest, |tip - joint 1| = hypot(|(0.4, 0) + 0.3 (cos 0.5, sin 0.5)|
+    + 0.2, 0.1) (law of cosines), below the sum of the offsets 0.4 + 0.3 + |(0.2, 0.1)| that bounded it before."""
+    elbow = _joint("elbow", "revolute", "upper", "fore", "0.4 0 0").replace('lower="-3" upper="3"',
+                                                                             'lower="0.5" upper="2.5"')
+    urdf = ('<robot name="three">' + '<link name="ground"/>' + "".join(_link(n) for n in ("upper", "fore", "hand"))
+            + '<link name="pen"/>' + _joint("shoulder", "revolute", "ground", "upper") + elbow
+            + _joint("wrist", "revolute", "fore", "hand", "0.3 0 0") + _joint("pen_fix", "fixed", "hand", "pen",
+                                                                              "0.2 0 0.1") + "</robot>")
+    (tmp_path / "three.urdf").write_text(urdf)
+    (tmp_path / "three.toml").write_text('urdf = "three.urdf"\ntip_frame = "pen"\ntask = "position-2d"\n[mount]\n'
+                                         'axes = ["x"]\nmass = 5.0\ninertia = [0.1, 0.1, 0.1]\n'
+                                         'stiffness = [500.0]\ndamping = [1.0]\n')
+    centre, inner, outer = reach_of(load_robot_toml(tmp_path / "three.toml"))
+    assert np.allclose(centre, 0) and inner == 0
+    assert outer == pytest.approx(np.hypot(np.sqrt(0.16 + 0.09 + 0.24 * np.cos(0.5)) + 0.2, 0.1), rel=1e-6)
+    assert outer < 0.4 + 0.3 + np.hypot(0.2, 0.1) - 0.02
+
+
+def _ur5(folder, z_stiffness=8000.0):
+    """A UR5 (example-robot-data) on a mount translating in x, y, z, gravity on; returns the robot TOML."""
+    path = folder / "ur5.toml"
+    path.write_text('urdf = "example-robot-data:ur5"\ntip_frame = "tool0"\ntask = "position-3d"\n'
+                    'gravity = [0.0, 0.0, -9.81]\n[mount]\naxes = ["x", "y", "z"]\nmass = 12.0\n'
+                    f'inertia = [0.3, 0.3, 0.5]\nstiffness = [8000.0, 8000.0, {z_stiffness}]\n'
+                    'damping = [5.0, 5.0, 5.0]\n')
+    return path
+
+
+def test_ur5_reach_bounds_every_sampled_tip(tmp_path):
+    """The UR5's reach against 20,000 seeded configurations in MuJoCo (an FK of its own, from the same URDF): none
+    reaches farther, the farthest within 1 cm; far below the 1.24 m sum of offsets the reach was before."""
+    robot = load_robot_toml(_ur5(tmp_path))
+    centre, _, outer = reach_of(robot)
+    mm = build_mujoco(robot, 1e-3)
+    site = mujoco.mj_name2id(mm.model, mujoco.mjtObj.mjOBJ_SITE, robot.tip_frame)
+    far = 0.0
+    for q in np.random.default_rng(7).uniform(-np.pi, np.pi, (20000, robot.n)):  # the UR5's limits are +-2 pi
+        mm.data.qpos[:] = np.concatenate([np.zeros(robot.k), q])
+        mujoco.mj_kinematics(mm.model, mm.data)
+        far = max(far, float(np.linalg.norm(mm.data.site_xpos[site] - centre)))
+    assert far <= outer + 1e-9 and outer - far < 0.01
+    assert 0.9 < outer < 1.0
+
+
+def test_a_sag_out_of_reach_is_blamed_on_the_mount(tmp_path, capsys):
+    """A z spring of 300 N/m sags the UR5 and its 12 kg platform by (m g / k, the whole weight on one linear spring)
+    about 1.08 m: the start tip leaves the reach about the arm's first joint at rest; the line says so and names the
+    mount's stiffness, not the path (which stays within reach of the sagged arm)."""
+    _ur5(tmp_path, z_stiffness=300.0)
+    (tmp_path / "s.toml").write_text('robot = "ur5.toml"\nsettle = 1.0\n[initial]\n'
+                                     'q = [0.0, -0.3, 0.5, -1.8, -1.57, 0.0]\n[path]\ntype = "line"\n'
+                                     'displacement = [0.0, 0.05, 0.0]\nduration = 0.9\n')
+    robot = load_robot_toml(tmp_path / "ur5.toml")
+    mass = sum(inertia.mass for inertia in build_pinocchio(robot).model.inertias)
+    assert cli.main(["run", str(tmp_path / "s.toml"), "--no-plots", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("flexbase: error: mount.stiffness: ")
+    assert f"{-mass * 9.81 / 300.0:.4f}]" in err and "300.0]" in err and "path" not in err
+    assert not (tmp_path / "out").exists()
+
+
 def _run(tmp_path, scenario, *extra):
     out = tmp_path / ("out" + "-".join(extra).replace("-", ""))
     code = cli.main(["run", str(scenario), "--no-plots", "--out", str(out), *extra])

@@ -160,23 +160,55 @@ _SPEC_SIGNALS = (
 
 
 def check_path(scenario: Scenario, p0: np.ndarray) -> None:
-    """Raise a one-line error if the path leaves the reachable workspace (base at equilibrium).
+    """Raise a one-line error if the start or the path leaves the reachable workspace.
 
-    The tip must stay strictly between the chain's inner and outer reach
-    around joint 1 (planar chains) or within the outer reach (other robots).
+    The reach is :func:`flexbase.robots.urdf.reach_of`'s, about the first arm
+    joint.  The start tip ``p0`` (the base at the start's deflection xi0, under
+    gravity its static equilibrium) must lie within the outer reach about that
+    joint with the base undeflected: a static deflection that carries it
+    beyond is refused with a message about the mount.  The path is checked
+    about the first arm joint where the start's base holds it: every point
+    strictly between the inner and outer reach (planar chains) or within the
+    outer reach (other robots).
     """
+    import pinocchio as pin
+
+    from ..dynamics.pinocchio import build_pinocchio
     from ..robots.urdf import reach_of
 
-    centre, inner, outer = reach_of(scenario.robot)
+    robot = scenario.robot
+    centre, inner, outer = reach_of(robot)
+    pm = build_pinocchio(robot)
+    d = len(p0)
+
+    def joint_and_tip(xi):
+        """The first arm joint's position and the tip's (d,) [m] with the base at ``xi``, the arm at initial.q."""
+        pin.framesForwardKinematics(pm.model, pm.data, np.concatenate([xi, scenario.q0]))
+        return pm.data.oMi[pm.arm_root].translation[:d].copy(), pm.data.oMf[pm.tip_id].translation[:d].copy()
+
+    start = float(np.linalg.norm(p0 - centre[:d]))
+    if np.any(scenario.xi0 != 0) and not inner < start < outer:
+        rest = float(np.linalg.norm(joint_and_tip(np.zeros(robot.k))[1] - centre[:d]))
+        if inner < rest < outer:
+            field = "initial.xi" if scenario.xi0_given else "mount.stiffness" if robot.mount else "base.stiffness"
+            what = "the given base deflection" if scenario.xi0_given else "the base's static deflection under gravity"
+            raise FlexbaseError(
+                f"{field}: {what}, xi = {np.round(scenario.xi0, 4).tolist()} m or rad (stiffness "
+                f"{np.round(np.diag(robot.K_b), 6).tolist()}), carries the start tip {start:.4f} m from the arm's "
+                f"first joint at rest, out of the arm's reach ({inner:.4f} < r < {outer:.4f} m; with the base "
+                f"undeflected the tip is {rest:.4f} m from it); allowed: a stiffer mount, or an initial.q whose tip "
+                "is nearer the arm's base"
+            )
+    joint = joint_and_tip(scenario.xi0)[0]
     s = np.linspace(0.0, 1.0, 201)
     pts = p0[None, :3] + s[:, None] * scenario.displacement[None, :3]
-    dist = np.linalg.norm(pts - centre[None, : pts.shape[1]], axis=1)
+    dist = np.linalg.norm(pts - joint[None, : pts.shape[1]], axis=1)
     bad = np.flatnonzero((dist >= outer) | (dist <= inner))
     if bad.size:
         p = pts[bad[0]]
         raise FlexbaseError(
             f"path.displacement: the path leaves the reachable workspace at {np.round(p, 4).tolist()} m "
-            f"(distance {dist[bad[0]]:.4f} m from joint 1; reachable: {inner:.4f} < r < {outer:.4f} m)"
+            f"(distance {dist[bad[0]]:.4f} m from joint 1 at the start; reachable: {inner:.4f} < r < {outer:.4f} m)"
         )
 
 
