@@ -113,3 +113,24 @@ def test_unknown_method_and_scenario_are_one_line_errors(capsys, tmp_path):
     assert main(["benchmark", "no-such-scenario", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err and all(line.startswith("flexbase") for line in err)
+
+
+def test_progress_and_summary_count_the_same_failures(capsys, tmp_path):
+    """One definition (bm.failed: the case raised): a case whose path leaves the reach fails, one stopped by its joint
+    speed bound ran and did not complete, one completes; the progress line and the summary agree."""
+    names = []
+    for name, text in (("ok", SHORT), ("bounded", SHORT + "[simulation]\nmax_joint_speed = 1e-3\n"),
+                       ("far", SHORT.replace("displacement = [-0.3, 0.0]", "displacement = [-3.0, 0.0]"))):
+        (tmp_path / f"{name}.toml").write_text(text)
+        names.append(str(tmp_path / f"{name}.toml"))
+    out = tmp_path / "out"
+    assert main(["benchmark", *names, "--methods", "pinv", "--draws", "0", "--workers", "1", "--no-plots",
+                 "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    progress = [line for line in captured.err.splitlines() if line.startswith("benchmark: 3/3 done")]
+    assert progress and ", 1 failed," in progress[-1]
+    assert "3 cases (0 already stored): 1 failed (an error, no result), 1 ran and did not complete" in captured.out
+    records = {p.stem: json.loads(p.read_text()) for p in (out / "cases").glob("*.json")}
+    assert [k for k, r in records.items() if bm.failed(r)] == ["far--pinv"]
+    assert "path.displacement" in records["far--pinv"]["error"]
+    assert records["bounded--pinv"]["summary"]["completed"] is False and records["ok--pinv"]["summary"]["completed"]

@@ -44,6 +44,29 @@ def test_extended_jacobian_does_not_get_through(runs):
         assert min(abs(s["t_end"] - c) for c in s["singularity_crossings_s"]) < 0.05
 
 
+def test_report_shows_a_rounding_sensitive_divergence_as_a_window(runs):
+    """paper-fast's extended-jacobian diverges after its second det J_vs sign change at a time that the last bits of
+    its start move (a second CPU rounds differently): the report gives the window of ends and the shared sign changes,
+    dashes for what follows the divergence.  paper-slow's divergence is reproducible and keeps its digits."""
+    from flexbase.analysis.reproduce import SENSITIVE, robust
+
+    fast = load_scenario("paper-fast").replace(controller="extended-jacobian")
+    result = runs("paper-fast", "extended-jacobian")
+    summary = result.summary()
+    shown = robust(fast, result, summary)
+    low, high = (float(v) for v in shown["t_end"].split(" ")[0].split("–"))
+    assert not shown["completed"] and low <= round(summary["t_end"], 2) <= high and high - low > 0.01
+    assert all(shown[key] == "–" for key in SENSITIVE if key in summary)
+    shared = shown["singularity_crossings_s"].removesuffix(", then rounding-sensitive").split(", ")
+    assert len(shared) >= 2 and [f"{t:.3f}" for t in summary["singularity_crossings_s"][: len(shared)]] == shared
+    assert max(float(t) for t in shared) < low  # what every run shares happens before any of them diverges
+    slow = load_scenario("paper-slow").replace(controller="extended-jacobian")
+    result = runs("paper-slow", "extended-jacobian")
+    assert robust(slow, result, result.summary()) == result.summary()
+    done = runs("paper-slow", "pinv-vs")
+    assert robust(load_scenario("paper-slow"), done, done.summary()) == done.summary()
+
+
 def test_fast_motion_deflects_more_and_pinv_vs_leaves_less_residual_than_pinv(runs):
     slow = runs("paper-slow", "pinv-vs").summary()
     fast = runs("paper-fast", "pinv-vs").summary()

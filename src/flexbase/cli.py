@@ -256,7 +256,8 @@ def _benchmark(args) -> int:
         plots=not args.no_plots,
         draws=args.draws,
     )
-    print(f"{result['cases']} cases ({result['skipped_already_stored']} already stored, {result['errors']} errors)")
+    print(f"{result['cases']} cases ({result['skipped_already_stored']} already stored): {result['errors']} failed "
+          f"(an error, no result), {result['incomplete']} ran and did not complete (see benchmark.md)")
     for c in result["targets"]:
         print(
             f"  {result['recommended']} on {c['scenario']} ({c['plant']}): "

@@ -130,6 +130,12 @@ def run_case(case: dict) -> dict:
     return record
 
 
+def failed(record: dict) -> bool:
+    """Whether a case failed: it raised (its record holds an ``error``) and gave no result.  A run that diverged is a
+    result (its row says it did not complete), counted apart (``incomplete``)."""
+    return record["error"] is not None
+
+
 def _perturb(robot, fraction: float, rng: np.random.Generator):
     """The controller's model off by factors in 1 +- fraction (module docstring)."""
     if robot.planar is not None:
@@ -213,7 +219,8 @@ def benchmark(
     dict
         ``rows`` (one per scenario variant, plant and method: the metrics, the
         ratios to pinv and the robustness median), ``targets`` (the
-        recommended controller's checks), ``cases``, ``skipped_already_stored``, ``errors``.
+        recommended controller's checks), ``cases``, ``skipped_already_stored``, ``errors`` (cases that
+        :func:`failed`: the count the progress line calls failed) and ``incomplete`` (runs that did not complete).
     """
     draws = DRAWS if draws is None else draws
     if isinstance(draws, bool) or not isinstance(draws, int) or not 0 <= draws <= MAX_DRAWS:
@@ -230,7 +237,7 @@ def benchmark(
 
     def counted(record):
         if bar:
-            bar.update(record["error"] is not None or not (record["summary"] or {}).get("completed"))
+            bar.update(failed(record))
 
     run_stored(run_case, store, todo, records, workers, scheduler, on_record=counted)
     rows = table(cases, records, methods)
@@ -241,7 +248,8 @@ def benchmark(
         "recommended": recommended(),
         "cases": len(cases),
         "skipped_already_stored": len(done),
-        "errors": sum(1 for r in records.values() if r["error"]),
+        "errors": sum(failed(r) for r in records.values()),
+        "incomplete": sum(not failed(r) and not r["summary"]["completed"] for r in records.values()),
         "draws": draws,
         "model_error_pct": MODEL_ERROR_PCT,
         "seed": SEED,

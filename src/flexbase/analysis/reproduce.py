@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..loop.scenario import load_scenario
 from ..loop.simulate import print_progress, simulate
 from ..results.io import check_out, write_run
@@ -42,10 +44,46 @@ REAL_TABLE = TABLE[:1] + (("plant", "plant", None, "{}"),) + TABLE[1:3] + (
 ) + TABLE[3:4] + TABLE[5:8]
 
 
+#: A run that does not complete is run again from SPREAD_RUNS starts (initial.q) perturbed by SPREAD_RAD [rad]
+#: (seeded, SPREAD_SEED): where its end moves by more than a control step, what follows its divergence is rounding
+#: noise that differs between CPUs (paper-fast's extended-jacobian ends anywhere from 1.3 to 2.7 s for starts
+#: 1e-14 rad apart), and the report gives the window of ends and the sign changes every run shares instead.
+SPREAD_RUNS, SPREAD_RAD, SPREAD_SEED = 4, 1e-13, 0
+#: The columns a rounding-sensitive divergence leaves machine-dependent (shown as a dash).
+SENSITIVE = ("peak_base_deflection_m", "residual_base_deflection_m", "peak_base_vibration_m",
+             "residual_base_vibration_m", "max_tip_error_m", "rms_tip_error_m", "max_path_error_m",
+             "path_end_time_s", "max_joint_speed_rad_s")
+
+
+def robust(scenario, result, summary: dict) -> dict:
+    """``summary`` of ``result`` as the report shows it: unchanged if the run completed or its end is reproducible;
+    otherwise (see :data:`SPREAD_RUNS`) ``t_end`` the window of ends, ``singularity_crossings_s`` the sign changes
+    all the perturbed runs share, the :data:`SENSITIVE` columns a dash."""
+    if result.completed:
+        return summary
+    rng = np.random.default_rng(SPREAD_SEED)
+    others = [simulate(scenario.replace(q0=scenario.q0 + rng.normal(0.0, SPREAD_RAD, scenario.q0.shape))).summary()
+              for _ in range(SPREAD_RUNS)]
+    ends = [summary["t_end"], *(o["t_end"] for o in others)]
+    if max(ends) - min(ends) <= scenario.dt:
+        return summary
+    shared = []
+    for i, t in enumerate(summary["singularity_crossings_s"]):
+        if not all(len(o["singularity_crossings_s"]) > i and abs(o["singularity_crossings_s"][i] - t) <= scenario.dt
+                   for o in others):
+            break
+        shared.append(t)
+    return {**summary, **dict.fromkeys(SENSITIVE, "–"),
+            "t_end": f"{min(ends):.2f}–{max(ends):.2f} (rounding-sensitive)",
+            "singularity_crossings_s": ", ".join(f"{t:.3f}" for t in shared) + ", then rounding-sensitive"}
+
+
 def _cell(summary: dict, key: str, scale, fmt: str) -> str:
     value = summary[key]
     if value is None:
         return "never"
+    if isinstance(value, str):
+        return value
     if key == "singularity_crossings_s":
         return ", ".join(f"{v:.3f}" for v in value) or "none"
     return fmt.format(value * scale if scale is not None else value)
@@ -89,6 +127,9 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         "Made by `flexbase reproduce`.  Robot `paper-3r` (SPEC section 2); the paper's gains (SPEC section 3);",
         "pinocchio plant, RK4 at 1 ms, control at 1 kHz with the model-predicted base acceleration.",
         "Residual deflection: max |base deflection| over the last 1 s of the run (2-3 s after the path ends).",
+        f"A run that did not complete was run again from {SPREAD_RUNS} starts {SPREAD_RAD:g} rad apart: where its end "
+        "moved, the table gives the window of ends, the det J_vs sign changes all runs share, and '–' for the",
+        "numbers that depend on the CPU's rounding (they differ between machines).",
         "",
     ]
     runs = {}
@@ -97,7 +138,7 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         if (name, ctrl, plant) not in runs:
             scenario = load_scenario(name).replace(controller=ctrl, plant=plant)
             result = simulate(scenario, progress=print_progress(f"{name} {ctrl} {plant}") if progress else None)
-            runs[name, ctrl, plant] = result, write_run(result, folder(name, ctrl, plant))
+            runs[name, ctrl, plant] = result, robust(scenario, result, write_run(result, folder(name, ctrl, plant)))
         return runs[name, ctrl, plant]
 
     def section(name: str, ctrls, figure: str, title: str, heading: str, caption: str, columns) -> list[str]:
