@@ -127,8 +127,8 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         "Made by `flexbase reproduce`.  Robot `paper-3r` (SPEC section 2); the paper's gains (SPEC section 3);",
         "pinocchio plant, RK4 at 1 ms, control at 1 kHz with the model-predicted base acceleration.",
         "Residual deflection: max |base deflection| over the last 1 s of the run (2-3 s after the path ends).",
-        f"A run that did not complete was run again from {SPREAD_RUNS} starts {SPREAD_RAD:g} rad apart: where its end "
-        "moved, the table gives the window of ends, the det J_vs sign changes all runs share, and '–' for the",
+        f"A run that did not complete was run again from {SPREAD_RUNS} starts {SPREAD_RAD:g} rad apart: where its",
+        "end moved, the table gives the window of ends, the det J_vs sign changes all runs share, and '–' for the",
         "numbers that depend on the CPU's rounding (they differ between machines).",
         "",
     ]
