@@ -127,10 +127,15 @@ def test_progress_and_summary_count_the_same_failures(capsys, tmp_path):
     assert main(["benchmark", *names, "--methods", "pinv", "--draws", "0", "--workers", "1", "--no-plots",
                  "--out", str(out)]) == 0
     captured = capsys.readouterr()
-    progress = [line for line in captured.err.splitlines() if line.startswith("benchmark: 3/3 done")]
-    assert progress and ", 1 failed," in progress[-1]
-    assert "3 cases (0 already stored): 1 failed (an error, no result), 1 ran and did not complete" in captured.out
-    records = {p.stem: json.loads(p.read_text()) for p in (out / "cases").glob("*.json")}
-    assert [k for k, r in records.items() if bm.failed(r)] == ["far--pinv"]
-    assert "path.displacement" in records["far--pinv"]["error"]
-    assert records["bounded--pinv"]["summary"]["completed"] is False and records["ok--pinv"]["summary"]["completed"]
+    records = [json.loads(p.read_text()) for p in (out / "cases").glob("*.json")]
+    per = len(records) // 3  # cases per scenario (pinv and the methods always compared)
+    assert len(records) == 3 * per and per >= 1
+    errors = [r for r in records if r["case_id"].startswith("far--")]
+    assert all(bm.failed(r) and "path.displacement" in r["error"] for r in errors) and len(errors) == per
+    assert not any(bm.failed(r) for r in records if r not in errors)
+    bounded = [r for r in records if r["case_id"].startswith("bounded--")]
+    assert all(r["summary"]["completed"] is False for r in bounded) and len(bounded) == per
+    progress = captured.err.strip().splitlines()[-1]
+    assert progress.startswith(f"benchmark: {3 * per}/{3 * per} done, {per} failed,")
+    assert f"{3 * per} cases (0 already stored): {per} failed (an error, no result), {per} ran and did not " \
+           "complete" in captured.out

@@ -390,9 +390,9 @@ def test_ur5_meshes_are_drawn_where_pinocchio_puts_their_vertices(ur5_run, brows
     the vertex's image is at most the depth change across that pixel behind the vertex (the surfaces around a vertex
     meet in it).  A part the page leaves out (wrong triangles: coal 3.0.3's own
     triangles for these files; a wrong scale, placement or index layout) leaves its vertices in front of what is
-    drawn or over the background.  Allowed: 2 mm (about one pixel's footprint at the camera's distance, 2.1 mm here)
-    for at most 1 vertex in 2,000 (pixel-thin slivers); coal's triangles hide 0.2 % (shoulder) to 2.3 % (base) of
-    the vertices of 4 of the 7 links, the page's none.
+    drawn or over the background.  Allowed: 2 mm (less than one pixel's footprint at the links' distance from the
+    camera, 2.4 to 3.0 mm here) for at most 1 vertex in 2,000 (pixel-thin slivers); coal's triangles hide 0.2 %
+    (shoulder) to 2.3 % (base) of the vertices of 4 of the 7 links, the page's none.
     """
     from scipy import ndimage
 
