@@ -93,7 +93,7 @@ def main() -> None:
 
     slow = flexbase.load_scenario("paper-slow")
     loop_s, run = _median_loop(slow, args.repeats)
-    anchor_s, anchor_xi = mujoco_loop(slow, np.array(run.params["g_b"]))
+    anchor_s, anchor_xi = mujoco_loop(slow, run.info.G_b)
     same = np.abs(anchor_xi - run.xi).max()
     rows.append(
         (
@@ -111,7 +111,7 @@ def main() -> None:
     arm = flexbase.load_scenario(name).replace(controller="pinv-vs", **changes)
     loop_s, run = _median_loop(arm, args.repeats)
     steps = len(run.t)
-    anchor_s, anchor_xi = pinocchio_loop(arm, np.array(run.params["g_b"]))
+    anchor_s, anchor_xi = pinocchio_loop(arm, run.info.G_b)
     same = np.abs(anchor_xi - run.xi).max()
     label = f"{name} ({arm.robot.n} joints, k = {arm.robot.k}) per step"
     rows.append((label, f"{loop_s / steps * 1e6:.2f} us",

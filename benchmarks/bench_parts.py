@@ -19,8 +19,7 @@ from numba import njit
 
 import flexbase
 from flexbase.controllers import get_controller
-from flexbase.dynamics import model_for
-from flexbase.loop.simulate import control_law, loop_config
+from flexbase.loop.setup import setup_run
 from flexbase.plants import make_plant
 from flexbase.structs import ControlInput
 
@@ -81,12 +80,10 @@ def parts(name: str) -> dict[str, float]:
     scenario = flexbase.load_scenario(name).replace(controller="pinv-vs")
     robot = scenario.robot
     k, n = robot.k, robot.n
-    model = model_for(robot)
+    run = setup_run(scenario)
+    model, step, ref_p, ctrl_p, cfg, x = run.model, run.step, run.ref_p, run.ctrl_p, run.cfg, run.x0
     plant = make_plant(scenario.plant, robot, scenario.dt, scenario.substeps)
-    x = np.concatenate([scenario.xi0, scenario.q0, scenario.vb0, np.zeros(n)])
     terms = model.terms(x, model.params)
-    step, ref_p, ctrl_p = control_law(scenario, model, np.asarray(terms.tip, dtype=float))
-    cfg = loop_config(scenario, robot)
     M, Jt = terms.M, terms.Jt
     inp = ControlInput(np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]),
                        np.ascontiguousarray(M[k:, k:]), x[:k].copy(), x[k : k + n].copy(), np.zeros(k), np.zeros(n),

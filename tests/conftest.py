@@ -46,8 +46,8 @@ def resolve(name, J, H_bm, H_m, vb, dq, params):
     defaults."""
     from flexbase.controllers import control_params, get_controller
 
-    module = get_controller(name)
-    return module.resolve(control_input(J, H_bm, H_m, vb, dq), control_params(module, *params))
+    law = get_controller(name)
+    return law.resolve(control_input(J, H_bm, H_m, vb, dq), control_params(law, *params))
 
 
 if os.environ.get("FLEXBASE_COMPILE_REPORT"):  # numba's compile seconds per test and fixture, appended to this file

@@ -89,13 +89,17 @@ def test_at_the_singularity_the_term_is_bounded_and_damps_the_self_motion():
     assert abs(b_b) < 1e-9  # share ~ h^2 / lambda^2 goes to 0 faster than det
 
 
+def _line_info(p0, d):
+    """What :func:`path_deviation` reads of a result's ``info`` for a line path from ``p0`` by ``d``."""
+    return types.SimpleNamespace(path_type="line", path_start=np.asarray(p0, dtype=float),
+                                 path={"displacement": np.asarray(d, dtype=float)})
+
+
 def test_path_deviation_is_the_distance_to_the_segment():
     t = np.arange(4) * 0.5
     tip = np.array([[0.0, 0.0], [0.5, 0.3], [1.0, -0.2], [1.5, 0.0]])
     tip_des = np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0], [1.0, 0.0]])
-    res = types.SimpleNamespace(
-        t=t, tip=tip, tip_des=tip_des, params={"path_start": [0.0, 0.0], "path_displacement": [1.0, 0.0]}
-    )
+    res = types.SimpleNamespace(t=t, tip=tip, tip_des=tip_des, info=_line_info([0.0, 0.0], [1.0, 0.0]))
     dist, arrival = path_deviation(res)
     np.testing.assert_allclose(dist, [0.0, 0.3, 0.2, 0.5])  # beyond the end: distance to the end point
     assert arrival == 0.5 * 2
@@ -106,8 +110,7 @@ def test_path_deviation_measures_only_the_position_of_a_spatial_tip():
     t = np.arange(3) * 0.5
     tip = np.array([[0, 0, 0, 0, 0, 0], [0.5, 0, 0.1, 2.0, -1.0, 0.3], [1.0, 0, 0, 0.5, 0.5, 0.5]])
     tip_des = np.array([[0, 0, 0, 0, 0, 0], [0.5, 0, 0, 0.25, 0, 0], [1.0, 0, 0, 0.5, 0, 0]])
-    res = types.SimpleNamespace(t=t, tip=tip, tip_des=tip_des,
-                                params={"path_start": [0.0] * 6, "path_displacement": [1.0, 0, 0, 0.5, 0, 0]})
+    res = types.SimpleNamespace(t=t, tip=tip, tip_des=tip_des, info=_line_info([0.0] * 6, [1.0, 0, 0, 0.5, 0, 0]))
     dist, arrival = path_deviation(res)
     np.testing.assert_allclose(dist, [0.0, 0.1, 0.0])  # the z offset only
     assert arrival == 1.0
@@ -152,8 +155,7 @@ def test_warped_reference_stays_on_the_line_and_its_acceleration_is_the_derivati
         P.append(p)
         z = z_next
     P, V, A, dP, dV = map(np.array, (P, V, A, dP, dV))
-    dist, _ = path_deviation(types.SimpleNamespace(t=np.arange(len(P)) * dt, tip=P, tip_des=P,
-                                                   params={"path_start": p0, "path_displacement": d}))
+    dist, _ = path_deviation(types.SimpleNamespace(t=np.arange(len(P)) * dt, tip=P, tip_des=P, info=_line_info(p0, d)))
     assert dist.max() < 1e-12
     assert np.all(np.diff(P[:, 0]) <= 0.0)  # never runs backwards along the line
     u1, u2, s2 = 1.0 / T, omega * (1.0 - f_min) / T, 10.0 / np.sqrt(3.0)

@@ -16,10 +16,9 @@ import sys
 from pathlib import Path
 
 from flexbase._cache import dependencies
-from flexbase.dynamics import model_for
 from flexbase.loop.kernels import make_loop
 from flexbase.loop.scenario import load_scenario
-from flexbase.loop.simulate import control_law
+from flexbase.loop.setup import setup_run
 from flexbase.plants import make_plant
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "flexbase"
@@ -32,20 +31,16 @@ print("status", flexbase.simulate(s).status)
 
 def _loop_of(name):
     scenario = load_scenario(name)
-    model = model_for(scenario.robot)
-    x0 = [*scenario.xi0, *scenario.q0, *scenario.vb0, *[0.0] * scenario.robot.n]
-    import numpy as np
-
-    step, _, _ = control_law(scenario, model, np.asarray(model.terms(np.array(x0), model.params).tip))
     plant = make_plant("pinocchio", scenario.robot, scenario.dt, 1)
-    return make_loop(step, plant.step, True)
+    return make_loop(setup_run(scenario).step, plant.step, True)
 
 
 def test_a_loop_depends_on_its_model_controller_and_plant_and_on_no_python_module():
     files = {p.relative_to(SRC).as_posix() for p in dependencies(_loop_of("paper-slow"))}
     assert {"loop/kernels.py", "controllers/pinv_vs.py", "dynamics/planar.py", "plants/rk4.py",
             "dynamics/linalg.py", "structs.py", "_jit.py", "controllers/trajectory.py"} <= files
-    python_only = {"cli.py", "loop/simulate.py", "loop/scenario.py", "loop/controller.py", "controllers/pinv.py",
+    python_only = {"cli.py", "loop/simulate.py", "loop/scenario.py", "loop/controller.py", "loop/setup.py",
+                   "loop/paths.py", "loop/log.py", "controllers/__init__.py", "controllers/pinv.py",
                    "dynamics/chain.py", "robots/urdf.py", "errors.py", "__init__.py"}
     assert not files & python_only, files & python_only
     assert not [f for f in files if f.startswith(("analysis/", "results/"))]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import blocks, random_states, resolve
 
-from flexbase.controllers import CONTROLLERS, control_params
+from flexbase.controllers import control_params, controllers
 from flexbase.controllers.gain_rule import base_modes
 from flexbase.dynamics.linalg import adjugate, det_small
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
@@ -115,26 +115,20 @@ def test_singularity_consistent_stays_bounded_at_the_singularity():
     assert abs(b_b) <= THRESHOLD / 2 + 1e-9
 
 
-@pytest.mark.parametrize("name", sorted(CONTROLLERS))
-def test_torque_realises_the_commanded_tip_acceleration(name):
-    """Closing the loop once: with the model-predicted base acceleration, the plant's tip acceleration equals eq. (17).
-
-    The singularity-consistent controller realises the part of it that does
-    not come from the base's and the arm's motion scaled by
-    s = det^2 / (det^2 + eps^2) (its b_m = det / (det^2 + eps^2) times J n_m = det w).
-    """
+def _tip_acceleration_against_eq_17(law, scale_of=lambda det: 1.0):
+    """Close the loop once on paper-3r at 5 states: the plant's tip acceleration, less its passive part, equals
+    ``scale_of(det J_vs)`` times eq. (17)'s a_ref less the same passive part."""
     robot = paper_3r()
     pm = build_pinocchio(robot)
-    module = CONTROLLERS[name]
 
     def fixed_reference(t, z, terms, k, ref_p):  # the reference (p, v, a) given, whatever the time
         return ref_p[0], ref_p[1], ref_p[2], z
 
-    step = make_control_step(pinocchio_terms, module.resolve, position_error, fixed_reference, False)
+    step = make_control_step(pinocchio_terms, law.resolve, position_error, fixed_reference, False)
     modes = base_modes(
         pinocchio_terms(np.zeros(2 * robot.nv), pm).M[:1, :1], robot.K_b, robot.D_b
     )  # gains left to the rule
-    params = control_params(module, G * np.eye(1), THRESHOLD, modes=modes)
+    params = control_params(law, G * np.eye(1), THRESHOLD, modes=modes)
     kp, kv = np.full(2, 2e4), np.full(2, 200.0)
     cfg = LoopConfig(
         dt=1e-3,
@@ -158,14 +152,28 @@ def test_torque_realises_the_commanded_tip_acceleration(name):
         acc = pinocchio_forward(x, tau, pm)
         Jt, Jtdv, tip = terms[2], terms[3], terms[4]
         a_ref = ref[2] + kv * (ref[1] - Jt @ x[4:]) + kp * (ref[0] - tip)
-        scale = 1.0
-        if name == "singularity-consistent":
-            det = np.linalg.det(np.vstack([Jt[:, 1:], terms[0][:1, 1:]]))
-            scale = det**2 / (det**2 + (1.0 / THRESHOLD) ** 2)
+        scale = scale_of(np.linalg.det(np.vstack([Jt[:, 1:], terms[0][:1, 1:]])))
         # tip acceleration not produced by the arm's joint accelerations: velocity products and base motion
         passive = Jtdv + Jt[:, :1] @ acc[:1]
         tip_acc = Jt @ acc + Jtdv
         np.testing.assert_allclose(tip_acc - passive, scale * (a_ref - passive), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", [n for n, law in controllers().items()
+                                  if law.kind == "acceleration" and law.tracks_exactly])
+def test_torque_realises_the_commanded_tip_acceleration(name):
+    """Every controller that declares ``tracks_exactly``: closing the loop once with the model-predicted base
+    acceleration, the plant's tip acceleration equals eq. (17)."""
+    _tip_acceleration_against_eq_17(controllers()[name])
+
+
+def test_singularity_consistent_realises_a_scaled_tip_acceleration():
+    """It does not track exactly (it declares so): it realises the part of eq. (17) that does not come from the
+    base's and the arm's motion scaled by s = det^2 / (det^2 + eps^2) (its b_m = det / (det^2 + eps^2) times
+    J n_m = det w)."""
+    law = controllers()["singularity-consistent"]
+    assert not law.tracks_exactly
+    _tip_acceleration_against_eq_17(law, lambda det: det**2 / (det**2 + (1.0 / THRESHOLD) ** 2))
 
 
 def test_extended_jacobian_at_an_exact_singularity_gives_a_non_finite_map():

@@ -15,7 +15,7 @@ from conftest import blocks, control_input, random_states
 from scipy.integrate import solve_ivp
 
 from flexbase.cli import catalogue
-from flexbase.controllers import CONTROLLERS, control_params, get_controller
+from flexbase.controllers import control_params, controllers, get_controller
 from flexbase.controllers.gain_rule import ZETA, base_modes, g_b, rule_gains
 from flexbase.controllers.input_shaping import impulses, shaped_line_reference
 from flexbase.loop.scenario import load_scenario
@@ -112,8 +112,8 @@ def test_paper_3r_rule_is_close_to_the_papers_gain():
     r = simulate(s.replace(settle=0.0, duration=0.01))
     robot = paper_3r()
     mass = robot.planar.base_mass + robot.planar.link_masses.sum()
-    assert r.params["g_b"][0][0] == pytest.approx(2 * ZETA * np.sqrt(robot.K_b[0, 0] * mass), rel=1e-9)
-    assert r.params["controller_gains"][1] == pytest.approx(ZETA * np.sqrt(robot.K_b[0, 0] / mass), rel=1e-9)
+    assert r.info.G_b[0, 0] == pytest.approx(2 * ZETA * np.sqrt(robot.K_b[0, 0] * mass), rel=1e-9)
+    assert r.info.gains["k_s"] == pytest.approx(ZETA * np.sqrt(robot.K_b[0, 0] / mass), rel=1e-9)
 
 
 def _composite_reference(J, H_bm, vb, dq, w, G_b, rho, k_s):
@@ -129,9 +129,9 @@ def _composite_reference(J, H_bm, vb, dq, w, G_b, rho, k_s):
 
 
 def _composite(J, H_bm, H_m, vb, dq, G_b, rho, k_s):
-    module = get_controller("rns-composite")
-    return module.resolve(
-        control_input(J, H_bm, H_m, vb, dq), control_params(module, G_b, 1e4, {"rho": rho, "k_s": k_s})
+    law = get_controller("rns-composite")
+    return law.resolve(
+        control_input(J, H_bm, H_m, vb, dq), control_params(law, G_b, 1e4, {"rho": rho, "k_s": k_s})
     )
 
 
@@ -173,7 +173,7 @@ def test_exactly_one_recommended_controller():
     assert json.loads(json.dumps(entries))  # the --json form
 
 
-RECOMMENDED = next(n for n, m in CONTROLLERS.items() if getattr(m, "RECOMMENDED", False))
+RECOMMENDED = next(n for n, law in controllers().items() if law.recommended)
 
 
 def _run(name, controller, plant="pinocchio", **changes):

@@ -43,7 +43,7 @@ def test_example_meets_an_algorithmic_singularity(runs):
 def test_deflection_metric_counts_only_translations(runs):
     scenario, results = runs
     result = results["pinocchio"]
-    prismatic = np.array(result.params["prismatic"])
+    prismatic = result.info.prismatic
     expected = {"planar-4r-xy": [True, True], "flex7-line": [True, True, False, False]}[scenario.name]
     np.testing.assert_array_equal(prismatic, expected)
     np.testing.assert_allclose(translational(result), np.linalg.norm(result.xi[:, :2], axis=1))

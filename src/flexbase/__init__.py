@@ -8,6 +8,7 @@ Quick start::
 """
 
 from . import _jit  # noqa: F401  (first: sets numba's cache folder before any compiled function is defined)
+from .controllers import ControlLaw, Gain, register_controller
 from .errors import FlexbaseError
 from .loop.controller import Controller
 from .loop.scenario import Scenario, load_scenario
@@ -16,8 +17,10 @@ from .results.io import write_run
 from .robots.model import PRESETS, PlanarChain, Robot, load_robot
 
 __all__ = [
+    "ControlLaw",
     "Controller",
     "FlexbaseError",
+    "Gain",
     "PRESETS",
     "PlanarChain",
     "Robot",
@@ -25,6 +28,7 @@ __all__ = [
     "SimulationResult",
     "load_robot",
     "load_scenario",
+    "register_controller",
     "simulate",
     "write_run",
 ]

@@ -269,7 +269,7 @@ def _benchmark(args) -> int:
 
 def catalogue() -> dict:
     """Presets, scenarios and controllers, as ``flexbase list --json`` prints them."""
-    from .controllers import CONTROLLERS
+    from .controllers import controllers
     from .files import shipped_files
     from .loop.scenario import builtin_scenarios, scenario_description
     from .robots.model import PRESETS
@@ -281,8 +281,11 @@ def catalogue() -> dict:
             {"name": n, "description": scenario_description(p)} for n, p in sorted(builtin_scenarios().items())
         ],
         "controllers": [
-            {"name": n, "description": m.DESCRIPTION, "recommended": bool(getattr(m, "RECOMMENDED", False))}
-            for n, m in CONTROLLERS.items()
+            {"name": n, "description": law.description, "recommended": law.recommended, "kind": law.kind,
+             "tracks_exactly": law.tracks_exactly, "respects_limits": law.respects_limits,
+             "gains": [{"name": g.name, "unit": g.unit, "description": g.description,
+                        "default": g.default, "rule": g.rule} for g in law.gains]}
+            for n, law in controllers().items()
         ],
     }
 
@@ -317,8 +320,10 @@ class _Parser(argparse.ArgumentParser):
 
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flexbase`` command."""
-    from .controllers import CONTROLLERS
+    from .controllers import controllers
     from .plants import PLANTS
+
+    names = list(controllers())
 
     p = _Parser(prog="flexbase", description="Redundant manipulators on flexible bases: dynamics, control, simulation.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -327,8 +332,8 @@ def parser() -> argparse.ArgumentParser:
         "scenario",
         help="scenario name (flexbase list), path to a scenario .toml, or a result folder (re-run its settings)",
     )
-    run.add_argument("--controller", choices=list(CONTROLLERS))
-    run.add_argument("--plant", choices=PLANTS)
+    run.add_argument("--controller", choices=names)
+    run.add_argument("--plant", choices=list(PLANTS))
     run.add_argument("--duration", type=float, help="path duration T [s] (overrides the file)")
     run.add_argument("--out", help="output folder (default results/SCENARIO-CONTROLLER-PLANT)")
     run.add_argument("--no-plots", action="store_true", help="skip figure.png")
@@ -399,7 +404,7 @@ def parser() -> argparse.ArgumentParser:
     )
     rob.add_argument("--seed", type=int, default=0, help="seed of every draw (default 0)")
     rob.add_argument(
-        "--controllers", nargs="+", default=["pinv-vs", "pinv", "extended-jacobian"], choices=list(CONTROLLERS)
+        "--controllers", nargs="+", default=["pinv-vs", "pinv", "extended-jacobian"], choices=names
     )
     rob.add_argument(
         "--model-error",
@@ -465,7 +470,7 @@ def parser() -> argparse.ArgumentParser:
     ben.add_argument(
         "--methods",
         nargs="+",
-        choices=list(CONTROLLERS),
+        choices=names,
         help="controllers (default: all; pinv and pinv-vs always run)",
     )
     ben.add_argument(

@@ -117,6 +117,50 @@ class ControlOutput(NamedTuple):
     vs_on: bool
 
 
+class TorqueInput(NamedTuple):
+    """What a torque-kind controller's ``torque`` reads at one sample (:mod:`flexbase.controllers.base`).
+
+    Attributes
+    ----------
+    t : float
+        Time [s].
+    x : ndarray, shape (2 nv,)
+        The measured state [xi, q, vb, dq] (the base velocity with its sensor noise).
+    ab : ndarray, shape (k,)
+        The last sample's measured base acceleration [m/s^2 or rad/s^2].
+    terms : Terms
+        The model terms at the state.
+    p_des, v_des, a_des : ndarray, shape (m,)
+        The reference at ``t``: desired tip position, velocity, acceleration [m, m/s, m/s^2 (, rad ...)].
+    tau_max : ndarray, shape (n,)
+        Joint torque limit [N m] (inf: none); the loop saturates the torques at it.
+    """
+
+    t: float
+    x: np.ndarray
+    ab: np.ndarray
+    terms: Terms
+    p_des: np.ndarray
+    v_des: np.ndarray
+    a_des: np.ndarray
+    tau_max: np.ndarray
+
+
+class TorqueOutput(NamedTuple):
+    """A torque-kind controller's output at one sample.
+
+    Attributes
+    ----------
+    tau : ndarray, shape (n,)
+        Joint torques [N m] (before the loop's saturation).
+    vs_on : bool
+        Whether its vibration suppression acts (the log's ``vs_active``).
+    """
+
+    tau: np.ndarray
+    vs_on: bool
+
+
 class ControlParams(NamedTuple):
     """The parameters every ``resolve`` receives.
 
@@ -127,9 +171,10 @@ class ControlParams(NamedTuple):
     threshold : float
         Vibration suppression is off while ``|b_b|`` exceeds it [1/(kg m^3)].
     gains : ndarray, shape (g,)
-        The controller's own gains, in the order of its module's ``GAINS``
-        (names and defaults declared there; a scenario's ``[gains]`` table
-        sets them by name).
+        The controller's own gains, in the order of its declaration's ``gains``
+        (:class:`flexbase.controllers.base.ControlLaw`: names, units and defaults;
+        read them by :func:`~flexbase.controllers.base.gain_index`; a scenario's
+        ``[gains]`` table sets them by name).
     """
 
     G_b: np.ndarray
@@ -222,58 +267,3 @@ class ControlStep(NamedTuple):
     out: ControlOutput
     terms: Terms
     z_next: np.ndarray
-
-
-class LoopLog(NamedTuple):
-    """The signals logged at every control sample, row i for sample i (time-first).
-
-    Each field becomes a :class:`~flexbase.loop.simulate.SimulationResult`
-    attribute of the same name and ``timeseries.csv`` columns.  To log one
-    more signal: add a field here with its width in :data:`LOG_WIDTHS`, write
-    it in ``_loop`` (:mod:`flexbase.loop.kernels`); its columns
-    ``<name>_1..`` follow the SPEC ones.
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
-        Time of the sample [s].
-    xi, vb, ab : ndarray, shape (N, k)
-        Base deflection [m or rad], velocity, acceleration.
-    q, dq : ndarray, shape (N, n)
-        Joint angles [rad] and velocities [rad/s].
-    tau : ndarray, shape (N, n)
-        Joint torques held over the following step [N m].
-    tip, tip_des : ndarray, shape (N, m)
-        Actual and desired tip [m (, rad)].
-    det_jvs, b_b, vs_active : ndarray, shape (N,)
-        det J_vs, the vibration-suppression scalar applied [1/(kg m^3)], 1 while it is on.
-    arm_com, arm_com_acc : ndarray, shape (N, 3)
-        Centre of mass of the arm links and its acceleration, inertial [m, m/s^2].
-    """
-
-    t: np.ndarray
-    xi: np.ndarray
-    vb: np.ndarray
-    ab: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    tau: np.ndarray
-    tip: np.ndarray
-    tip_des: np.ndarray
-    det_jvs: np.ndarray
-    b_b: np.ndarray
-    vs_active: np.ndarray
-    arm_com: np.ndarray
-    arm_com_acc: np.ndarray
-
-
-#: Width of each logged signal: a size name (k, n, m), a number, or None for a scalar per sample.
-LOG_WIDTHS = {"t": None, "xi": "k", "vb": "k", "ab": "k", "q": "n", "dq": "n", "tau": "n", "tip": "m", "tip_des": "m",
-              "det_jvs": None, "b_b": None, "vs_active": None, "arm_com": 3, "arm_com_acc": 3}
-
-
-def allocate_log(N: int, k: int, n: int, m: int) -> LoopLog:
-    """A zeroed :class:`LoopLog` of ``N`` rows for the sizes ``k``, ``n``, ``m``."""
-    sizes = {"k": k, "n": n, "m": m}
-    shape = lambda w: (N,) if w is None else (N, sizes.get(w, w))  # noqa: E731
-    return LoopLog(**{name: np.zeros(shape(LOG_WIDTHS[name])) for name in LoopLog._fields})

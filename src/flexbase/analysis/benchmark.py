@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .._jit import source_hash
-from ..controllers import CONTROLLERS
+from ..controllers import controllers
 from ..errors import FlexbaseError
 from ..loop.scenario import builtin_scenarios, load_scenario
 from ..loop.simulate import simulate
@@ -57,8 +57,8 @@ TIP_BOUND_M, RESIDUAL_SHARE, PEAK_SHARE = 1e-3, 0.5, 0.6
 
 
 def recommended() -> str:
-    """The name of the one controller whose module says ``RECOMMENDED = True``."""
-    names = [n for n, m in CONTROLLERS.items() if getattr(m, "RECOMMENDED", False)]
+    """The name of the one controller declared ``recommended``."""
+    names = [n for n, law in controllers().items() if law.recommended]
     if len(names) != 1:
         raise RuntimeError(f"exactly one controller must be recommended, found {names}")
     return names[0]
@@ -96,7 +96,7 @@ def case_metrics(result) -> dict:
     t = result.t
     if len(t) == 0:
         return {"completed": False, "status": s["status"], "message": s["message"]}
-    vib = translational(result, about=result.params["xi_eq"])
+    vib = translational(result, about=result.info.xi_eq)
     peak = float(vib.max())
     above = np.flatnonzero(vib > SETTLE_FRACTION * peak)
     settle = 0.0 if not above.size else (None if above[-1] == len(t) - 1 else float(t[above[-1] + 1]))
@@ -114,9 +114,9 @@ def case_metrics(result) -> dict:
         "max_path_error_m": s["max_path_error_m"],
         "path_end_time_s": s["path_end_time_s"],
         "peak_torque_Nm": float(np.abs(result.tau).max()),
-        "energy_J": float(np.sum(power) * result.params["dt"]),
+        "energy_J": float(np.sum(power) * result.info.dt),
         "wall_time_s": s["wall_time_s"],
-        "g_b": result.params.get("g_b"),
+        "g_b": result.info.G_b.tolist(),
     }
 
 
@@ -194,10 +194,11 @@ def plan(scenarios: list, methods: list, draws: int) -> dict[str, dict]:
 def resolve_inputs(names, methods) -> tuple[list, list]:
     """Scenarios (default: every shipped one) and methods (default: every controller), checked."""
     scenarios = [load_scenario(n) for n in (names or sorted(builtin_scenarios()))]
-    methods = list(methods or CONTROLLERS)
+    known = controllers()
+    methods = list(methods or known)
     for m in methods:
-        if m not in CONTROLLERS:
-            raise FlexbaseError(f"--methods: unknown {m!r}; allowed: {', '.join(CONTROLLERS)}")
+        if m not in known:
+            raise FlexbaseError(f"--methods: unknown {m!r}; allowed: {', '.join(known)}")
     methods = [REFERENCE, "pinv-vs"] + [m for m in methods if m not in (REFERENCE, "pinv-vs")]
     return scenarios, methods
 

@@ -8,7 +8,9 @@ error is what the machinery lost: a worker process that died (the local pool
 is restarted and the unfinished tasks are resubmitted, up to
 :data:`ATTEMPTS` times; Dask reschedules by itself and reports
 ``KilledWorker`` when it gives up).  Local workers end when their parent
-process dies, also by ``kill -9`` (:func:`_end_with_parent`).
+process dies, also by ``kill -9`` (:func:`_end_with_parent`), and import
+the modules that registered controllers in the parent
+(:func:`flexbase.controllers.register_controller`), so they know them too.
 
 :func:`run_stored` runs cases whose records go to a
 :class:`flexbase.results.store.RecordStore`, each case once across every
@@ -29,6 +31,7 @@ from collections.abc import Mapping
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
+from ..controllers import registered_modules
 from ..errors import FlexbaseError
 from ..results.store import RecordStore
 
@@ -102,8 +105,16 @@ def check_workers(workers) -> None:
                             "for a cluster")
 
 
+def _start_worker(parent: int, modules: tuple) -> None:
+    """Worker initializer: :func:`_end_with_parent`, then the parent's controller-registering ``modules`` imported."""
+    from ..controllers import import_registered
+
+    _end_with_parent(parent)
+    import_registered(modules)
+
+
 def _end_with_parent(parent: int) -> None:
-    """Worker initializer: the worker ends when its parent process dies (so a killed sweep leaves no orphans).
+    """The worker ends when its parent process dies (so a killed sweep leaves no orphans).
 
     On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``);
     elsewhere a daemon thread polls :func:`os.getppid` every :data:`WATCH_S`.
@@ -135,7 +146,8 @@ def _local(fn, pairs, workers):
                     break
                 if pool is None:
                     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                               initializer=_end_with_parent, initargs=(os.getpid(),))
+                                               initializer=_start_worker,
+                                               initargs=(os.getpid(), registered_modules()))
                 running[pool.submit(fn, pair[1])] = pair
             if not running:
                 finished = True

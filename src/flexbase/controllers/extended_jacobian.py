@@ -15,9 +15,7 @@ import numpy as np
 from .._jit import jit
 from ..dynamics.linalg import extended_jacobian, mv
 from ..structs import ControlOutput
-
-NAME = "extended-jacobian"
-DESCRIPTION = "Square extended Jacobian J_vs = [J; H_bm] inverted (eq. 7); unbounded at algorithmic singularities"
+from .base import ControlLaw
 
 
 @jit
@@ -26,3 +24,12 @@ def resolve(inp, p):
     _, det, adj = extended_jacobian(inp.J, inp.H_bm)
     b_b = 1.0 / det if det != 0.0 else np.inf  # exactly singular: a non-finite torque, which ends the run as diverged
     return ControlOutput(b_b * adj[:, :m], b_b * mv(adj[:, m:], mv(p.G_b, inp.vb)), det, b_b, True)
+
+
+CONTROLLER = ControlLaw(
+    name="extended-jacobian",
+    description="Square extended Jacobian J_vs = [J; H_bm] inverted (eq. 7); unbounded at algorithmic singularities",
+    resolve=resolve,
+    tracks_exactly=True,  # while J_vs is invertible
+    respects_limits=False,
+)

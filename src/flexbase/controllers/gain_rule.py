@@ -23,8 +23,8 @@ added modal damping 2 zeta omega_i in every mode, Phi^T G_b Phi = diag(2 zeta om
 (one mode: G_b = 2 zeta sqrt(K_b H_b) = 2 zeta omega m; paper-3r with zeta = 0.3 gives 36.7 kg/s,
 the paper's 30 kg/s is zeta = 0.245).
 
-**Gains of the new controllers** (their ``GAINS`` entries whose default is
-None take these values, :func:`rule_gains`):
+**Gains of the new controllers** (the gains they declare with ``rule=True``,
+:class:`flexbase.controllers.base.Gain`, take these values, :func:`rule_gains`):
 
 * ``k_s`` [1/s], the self-motion damping rate: zeta * omega_1 (omega_1 the
   lowest base mode), so that the self-motion momentum that vibration
@@ -111,6 +111,10 @@ def g_b(modes: BaseModes, zeta: float = ZETA) -> np.ndarray:
     return HP @ np.diag(2.0 * zeta * modes.omega) @ HP.T
 
 
+#: The controllers' own gains that the rule sets (:func:`rule_gains`).
+RULE_GAINS = ("k_s", "rho")
+
+
 def rule_gains(modes: BaseModes, zeta: float = ZETA) -> dict[str, float]:
-    """The values of the controllers' own gains that the rule sets (name -> value, SI)."""
+    """The values of the controllers' own gains that the rule sets (name -> value, SI; the names :data:`RULE_GAINS`)."""
     return {"k_s": float(zeta * modes.omega[0]), "rho": RHO}

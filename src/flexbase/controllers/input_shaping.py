@@ -79,19 +79,18 @@ def shaped_line_reference(t, z, terms, k, params):
 
 
 def shaped_line(kind: str, modes_shaped: int | None = None):
-    """The reference factory of the ``kind`` shaper on the start's modes.
-
-    See :func:`flexbase.controllers.trajectory.line` for the factory's signature.
+    """The reference factory ``reference(scenario, p0, modes)`` of the ``kind`` shaper on the start's modes, for the
+    scenario's line.
 
     ``modes_shaped``: shape only the that many lowest modes (None: every mode).
     """
 
-    def reference(p0, displacement, duration, dt, modes):
+    def reference(scenario, p0, modes):
         times, amps = impulses(kind, modes.omega[:modes_shaped], modes.zeta0[:modes_shaped])
         return shaped_line_reference, (
             np.asarray(p0, dtype=float).copy(),
-            np.asarray(displacement, dtype=float).copy(),
-            float(duration),
+            np.asarray(scenario.displacement, dtype=float).copy(),
+            float(scenario.duration),
             times,
             amps,
         )

@@ -9,12 +9,19 @@ import numpy as np
 from .._jit import jit
 from ..dynamics.linalg import det_jvs, right_pinv
 from ..structs import ControlOutput
-
-NAME = "pinv"
-DESCRIPTION = "Pseudoinverse tip tracking, no vibration suppression (eq. 15, zeta_a = 0)"
+from .base import ControlLaw
 
 
 @jit
 def resolve(inp, p):
     det = det_jvs(inp.J, inp.H_bm)
     return ControlOutput(right_pinv(inp.J), np.zeros(inp.J.shape[1]), det, 0.0, False)
+
+
+CONTROLLER = ControlLaw(
+    name="pinv",
+    description="Pseudoinverse tip tracking, no vibration suppression (eq. 15, zeta_a = 0)",
+    resolve=resolve,
+    tracks_exactly=True,
+    respects_limits=False,
+)

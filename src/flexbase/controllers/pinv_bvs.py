@@ -26,16 +26,12 @@ import numpy as np
 from .._jit import jit
 from ..dynamics.linalg import det_jvs, mv, right_pinv
 from ..structs import ControlOutput
+from .base import ControlLaw, Gain, gain_index
 from .nullspace import self_motion_coupling
 
-NAME = "pinv-bvs"
-DESCRIPTION = (
-    "Pseudoinverse tip tracking + damped least-squares vibration suppression, never switched off (beyond the paper)"
-)
-
-#: The controller's own gains and their defaults (chosen by the rule in README "Beyond the paper"):
-#: rho = lambda / |H_bm|_F of the damped least squares (dimensionless, > 0).
-GAINS = {"rho": 0.2}
+#: The controller's own gain and its default (chosen by the rule in README "Beyond the paper").
+GAINS = (Gain("rho", "-", "lambda / |H_bm|_F of the damped least squares (> 0)", default=0.2),)
+RHO = gain_index(GAINS, "rho")
 
 
 @jit
@@ -97,4 +93,15 @@ def bounded_vs(inp, p, rho, k_s):
 
 @jit
 def resolve(inp, p):
-    return bounded_vs(inp, p, p.gains[0], 0.0)
+    return bounded_vs(inp, p, p.gains[RHO], 0.0)
+
+
+CONTROLLER = ControlLaw(
+    name="pinv-bvs",
+    description="Pseudoinverse tip tracking + damped least-squares vibration suppression, never switched off "
+                "(beyond the paper)",
+    resolve=resolve,
+    gains=GAINS,
+    tracks_exactly=True,  # J U = 0
+    respects_limits=False,
+)

@@ -14,17 +14,30 @@ lambda^2 / (|H_n|^2 + lambda^2).
 """
 
 
+from dataclasses import replace
+
 from .._jit import jit
+from .base import ControlLaw, Gain, gain_index
 from .pinv_bvs import GAINS as BVS_GAINS
 from .pinv_bvs import bounded_vs
 
-NAME = "pinv-bvs-sd"
-DESCRIPTION = "pinv-bvs + self-motion damping as the least-squares prior (beyond the paper)"
-
-#: pinv-bvs's rho, and k_s, the self-motion damping rate [1/s] (chosen by the rule in README "Beyond the paper").
-GAINS = {**BVS_GAINS, "k_s": 3.0}
+#: pinv-bvs's rho, and k_s, the self-motion damping rate (chosen by the rule in README "Beyond the paper").
+GAINS = (*BVS_GAINS, Gain("k_s", "1/s", "self-motion damping rate", default=3.0))
+RHO, K_S = gain_index(GAINS, "rho"), gain_index(GAINS, "k_s")
+#: The same gains left to the gain rule (the laws built on this one that take them from it).
+GAINS_FROM_RULE = tuple(replace(g, default=None, rule=True) for g in GAINS)
 
 
 @jit
 def resolve(inp, p):
-    return bounded_vs(inp, p, p.gains[0], p.gains[1])
+    return bounded_vs(inp, p, p.gains[RHO], p.gains[K_S])
+
+
+CONTROLLER = ControlLaw(
+    name="pinv-bvs-sd",
+    description="pinv-bvs + self-motion damping as the least-squares prior (beyond the paper)",
+    resolve=resolve,
+    gains=GAINS,
+    tracks_exactly=True,
+    respects_limits=False,
+)

@@ -8,8 +8,15 @@ the paper's closing remark on end-tip speed replanning.  The tip stays on
 the geometric path; its timing, and so the time of arrival, changes.
 """
 
-from .pinv_bvs_sd import GAINS, resolve  # noqa: F401
-from .trajectory import warped_line as reference  # noqa: F401 (the reference this controller tracks)
+from dataclasses import replace
 
-NAME = "pinv-bvs-sd-replan"
-DESCRIPTION = "pinv-bvs-sd on a replanned tip timing: path rate slowed where det J_vs is near 0 (beyond the paper)"
+from . import pinv_bvs_sd
+from .trajectory import warped
+
+#: pinv-bvs-sd's law, gains and all, on the warped timing.
+CONTROLLER = replace(
+    pinv_bvs_sd.CONTROLLER,
+    name="pinv-bvs-sd-replan",
+    description="pinv-bvs-sd on a replanned tip timing: path rate slowed where det J_vs is near 0 (beyond the paper)",
+    reference=warped,
+)

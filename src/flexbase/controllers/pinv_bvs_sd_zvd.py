@@ -22,18 +22,30 @@ scenario sets them (G_b adds damping ratio 0.3 to every base mode; k_s =
 tracks it (J U = 0).
 """
 
+from .._jit import jit
+from .base import ControlLaw, gain_index
 from .input_shaping import shaped_line
-from .pinv_bvs_sd import resolve  # noqa: F401 (bounded_vs with rho = gains[0], k_s = gains[1])
+from .pinv_bvs import bounded_vs
+from .pinv_bvs_sd import GAINS_FROM_RULE
 
-NAME = "pinv-bvs-sd-zvd"
-DESCRIPTION = (
-    "pinv-bvs-sd on the path ZVD-shaped on the lowest base mode, G_b, rho, k_s from the gain rule: "
-    "the recommended default "
-    "(beyond the paper)"
+#: pinv-bvs-sd's gains, from the gain rule.
+GAINS = GAINS_FROM_RULE
+RHO, K_S = gain_index(GAINS, "rho"), gain_index(GAINS, "k_s")
+
+
+@jit
+def resolve(inp, p):
+    return bounded_vs(inp, p, p.gains[RHO], p.gains[K_S])
+
+
+CONTROLLER = ControlLaw(
+    name="pinv-bvs-sd-zvd",
+    description="pinv-bvs-sd on the path ZVD-shaped on the lowest base mode, G_b, rho, k_s from the gain rule: "
+                "the recommended default (beyond the paper)",
+    resolve=resolve,
+    gains=GAINS,
+    tracks_exactly=True,
+    respects_limits=False,
+    reference=shaped_line("zvd", modes_shaped=1),
+    recommended=True,
 )
-#: rho [-] and k_s [1/s] of pinv-bvs-sd, in its order; None: the gain rule's value.
-GAINS = {"rho": None, "k_s": None}
-#: The recommended default controller (``flexbase list``).
-RECOMMENDED = True
-
-reference = shaped_line("zvd", modes_shaped=1)

@@ -21,9 +21,7 @@ import numpy as np
 from .._jit import jit
 from ..dynamics.linalg import extended_jacobian, mv, right_pinv
 from ..structs import ControlOutput
-
-NAME = "pinv-vs"
-DESCRIPTION = "Pseudoinverse tip tracking + switched vibration-suppression null-space term (the paper, eqs. 16-20)"
+from .base import ControlLaw
 
 
 @jit
@@ -36,3 +34,12 @@ def resolve(inp, p):
         b_b = 0.0
     r = b_b * mv(adj[:, m:], mv(p.G_b, inp.vb))
     return ControlOutput(right_pinv(inp.J), r, det, b_b, on)
+
+
+CONTROLLER = ControlLaw(
+    name="pinv-vs",
+    description="Pseudoinverse tip tracking + switched vibration-suppression null-space term (the paper, eqs. 16-20)",
+    resolve=resolve,
+    tracks_exactly=True,
+    respects_limits=False,
+)

@@ -65,15 +65,13 @@ from numba import objmode
 from .._jit import jit
 from ..dynamics.linalg import mv, right_pinv
 from ..structs import ControlOutput
+from .base import ControlLaw, gain_index
 from .pinv_bvs import vs_problem
+from .pinv_bvs_sd import GAINS_FROM_RULE
 
-NAME = "qp-vs"
-DESCRIPTION = (
-    "pinv-bvs-sd as a QP per step (ProxQP) with the joint torque limits as constraints, "
-    "G_b, rho, k_s from the gain rule (beyond the paper)"
-)
-#: rho [-] and k_s [1/s] of pinv-bvs-sd, in its order; None: the gain rule's value.
-GAINS = {"rho": None, "k_s": None}
+#: pinv-bvs-sd's gains (rho [-], k_s [1/s]), from the gain rule.
+GAINS = GAINS_FROM_RULE
+RHO, K_S = gain_index(GAINS, "rho"), gain_index(GAINS, "k_s")
 #: Weight of the squared torque-limit violation relative to the objective's mean curvature (module docstring).
 SLACK_WEIGHT = 1e6
 
@@ -120,7 +118,7 @@ def solve_limited(A, g, C, tau_p, tau_max):
 
 @jit
 def resolve(inp, p):
-    U, A, g, b_b, det = vs_problem(inp, p, p.gains[0], p.gains[1])
+    U, A, g, b_b, det = vs_problem(inp, p, p.gains[RHO], p.gains[K_S])
     Jp = right_pinv(inp.J)
     beta = np.linalg.solve(A, g)
     lim = np.flatnonzero(np.isfinite(inp.tau_max))
@@ -132,3 +130,14 @@ def resolve(inp, p):
             with objmode(beta="float64[::1]"):
                 beta = solve_limited(A, g, C, tau_p, tau_max)
     return ControlOutput(Jp, U @ beta, det, b_b, True)
+
+
+CONTROLLER = ControlLaw(
+    name="qp-vs",
+    description="pinv-bvs-sd as a QP per step (ProxQP) with the joint torque limits as constraints, "
+                "G_b, rho, k_s from the gain rule (beyond the paper)",
+    resolve=resolve,
+    gains=GAINS,
+    tracks_exactly=True,  # J U = 0: the tip has priority over the limits
+    respects_limits=True,  # the torque limits (module docstring; position and velocity limits: SPEC section 8)
+)

@@ -16,11 +16,7 @@ import numpy as np
 from .._jit import jit
 from ..dynamics.linalg import det_jvs
 from ..structs import ControlOutput
-
-NAME = "rns"
-DESCRIPTION = (
-    "Reaction null-space: vibration control H_bm^+ G_b vb first, reactionless tip tracking in its null space (eq. 3)"
-)
+from .base import ControlLaw
 
 
 @jit
@@ -33,3 +29,13 @@ def resolve(inp, p):
     L = P @ np.linalg.pinv(J @ P)
     vs = H_pinv @ (p.G_b @ inp.vb)
     return ControlOutput(L, vs - L @ (J @ vs), det, 0.0, True)
+
+
+CONTROLLER = ControlLaw(
+    name="rns",
+    description="Reaction null-space: vibration control H_bm^+ G_b vb first, reactionless tip tracking in its null "
+                "space (eq. 3)",
+    resolve=resolve,
+    tracks_exactly=True,  # while J P has full row rank (away from det J_vs = 0)
+    respects_limits=False,
+)

@@ -44,13 +44,13 @@ import numpy as np
 from .._jit import jit
 from ..dynamics.linalg import extended_jacobian, mv, right_pinv
 from ..structs import ControlOutput
+from .base import ControlLaw, gain_index
 from .nullspace import self_motion_coupling
+from .pinv_bvs_sd import GAINS_FROM_RULE
 
-NAME = "rns-composite"
-DESCRIPTION = ("Reaction null-space composite control (Nenchev et al. 1999): reactionless tip motion + base-velocity "
-               "damping, tip first, damped least squares; gains from the gain rule")
-#: rho [-] (lambda = rho |H_bm|_F) and k_s [1/s]; None: the gain rule's value.
-GAINS = {"rho": None, "k_s": None}
+#: rho [-] (lambda = rho |H_bm|_F) and k_s [1/s] of pinv-bvs-sd, from the gain rule.
+GAINS = GAINS_FROM_RULE
+RHO, K_S = gain_index(GAINS, "rho"), gain_index(GAINS, "k_s")
 
 
 @jit
@@ -58,7 +58,7 @@ def resolve(inp, p):
     J, H_bm = inp.J, inp.H_bm
     m, n = J.shape
     k = H_bm.shape[0]
-    rho, k_s = p.gains[0], p.gains[1]
+    rho, k_s = p.gains[RHO], p.gains[K_S]
     _, det, _ = extended_jacobian(J, H_bm)
     U, Hn, _ = self_motion_coupling(J, H_bm)
     lam2 = rho * rho * np.sum(H_bm * H_bm)
@@ -70,3 +70,14 @@ def resolve(inp, p):
     share = np.trace(Hn @ AH) / k
     b_b = share / det if det != 0.0 else 0.0
     return ControlOutput(L, U @ beta, det, b_b, True)
+
+
+CONTROLLER = ControlLaw(
+    name="rns-composite",
+    description="Reaction null-space composite control (Nenchev et al. 1999): reactionless tip motion + base-velocity "
+                "damping, tip first, damped least squares; gains from the gain rule",
+    resolve=resolve,
+    gains=GAINS,
+    tracks_exactly=True,  # J U = 0
+    respects_limits=False,
+)

@@ -6,12 +6,16 @@ the base's modes (arm held rigid, model at the start), so the end point is
 reached later by the shaper's duration.  No gains: the modes come from the model.
 """
 
+from dataclasses import replace
+
+from . import pinv
 from .input_shaping import shaped_line
-from .pinv import resolve  # noqa: F401 (the tip is tracked as pinv tracks it)
 
-NAME = "pinv-zv"
-DESCRIPTION = (
-    "pinv on the path input-shaped by ZV impulses on every base mode (Singer & Seering 1990; path timing changes)"
+#: pinv's law (the tip is tracked as pinv tracks it) on the shaped path.
+CONTROLLER = replace(
+    pinv.CONTROLLER,
+    name="pinv-zv",
+    description="pinv on the path input-shaped by ZV impulses on every base mode (Singer & Seering 1990; path "
+                "timing changes)",
+    reference=shaped_line("zv"),
 )
-
-reference = shaped_line("zv")

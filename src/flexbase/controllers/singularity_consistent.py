@@ -28,9 +28,7 @@ least-squares solution map), so that b adj -> X away from a rank loss and
 from .._jit import jit
 from ..dynamics.linalg import extended_jacobian, mv
 from ..structs import ControlOutput
-
-NAME = "singularity-consistent"
-DESCRIPTION = "b_m n_m + b_b n_b from the column-augmented Jacobian (eqs. 8-14), b = det/(det^2+eps^2) bounded"
+from .base import ControlLaw
 
 
 @jit
@@ -40,3 +38,12 @@ def resolve(inp, p):
     _, det, adj = extended_jacobian(inp.J, inp.H_bm)
     b = det / (det * det + eps * eps)
     return ControlOutput(b * adj[:, :m], b * mv(adj[:, m:], mv(p.G_b, inp.vb)), det, b, True)
+
+
+CONTROLLER = ControlLaw(
+    name="singularity-consistent",
+    description="b_m n_m + b_b n_b from the column-augmented Jacobian (eqs. 8-14), b = det/(det^2+eps^2) bounded",
+    resolve=resolve,
+    tracks_exactly=False,  # J ddq = s w, s = det^2 / (det^2 + eps^2) < 1: the tip gives way near det J_vs = 0
+    respects_limits=False,
+)

@@ -113,13 +113,9 @@ def warped_line_reference(t, z, terms, k, params):
     return p, v, a, z_next
 
 
-def line(p0, displacement, duration, dt, modes=None) -> tuple:
-    """``(line_reference, params)``: the paper's quintic straight line from ``p0`` [m] over ``duration`` [s].
-
-    Every reference factory takes ``(p0 (m,), displacement (m,), duration [s], dt [s], modes)``,
-    ``modes`` the base modes at the start (:class:`flexbase.controllers.gain_rule.BaseModes`;
-    read by the shaped references of :mod:`flexbase.controllers.input_shaping`, not by this one).
-    """
+def line(p0, displacement, duration, dt=None) -> tuple:
+    """``(line_reference, params)``: the paper's quintic straight line from ``p0`` (m,) [m] by ``displacement`` (m,)
+    [m] over ``duration`` [s] (``dt``, the control step [s], is not read)."""
     return line_reference, (
         np.asarray(p0, dtype=float).copy(),
         np.asarray(displacement, dtype=float).copy(),
@@ -132,7 +128,13 @@ def line(p0, displacement, duration, dt, modes=None) -> tuple:
 WARP = (0.2, 0.5, 5.0, 0.8)
 
 
-def warped_line(p0, displacement, duration, dt, modes=None, warp=WARP) -> tuple:
-    """``(warped_line_reference, params)``: the line of :func:`line` on the coupling-warped virtual time."""
-    _, (p, d, T) = line(p0, displacement, duration, dt)
+def warped_line(p0, displacement, duration, dt, warp=WARP) -> tuple:
+    """``(warped_line_reference, params)``: the line of :func:`line` on the coupling-warped virtual time (control step
+    ``dt`` [s])."""
+    _, (p, d, T) = line(p0, displacement, duration)
     return warped_line_reference, (p, d, T, float(dt), *map(float, warp))
+
+
+def warped(scenario, p0, modes=None) -> tuple:
+    """The reference factory (``reference(scenario, p0, modes)``) of :func:`warped_line` on the scenario's line."""
+    return warped_line(p0, scenario.displacement, scenario.duration, scenario.dt)

@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics import model_for
 from ..errors import FlexbaseError
 from ..robots.model import as_float_array
 from .kernels import _only, make_call
 from .scenario import Scenario
-from .simulate import check_path, control_law, loop_config
+from .setup import setup_run
 
 _FLOAT64 = np.dtype(np.float64)
 _CONTIGUOUS = ((8,),) * 4  # the strides of four contiguous float64 vectors
@@ -79,25 +78,18 @@ class Controller:
         self.scenario = scenario
         self.k, self.n = robot.k, robot.n
         self.dt = scenario.dt
-        model = model_for(robot)
-        x0 = np.concatenate([scenario.xi0, scenario.q0, np.zeros(robot.k + robot.n)])
-        if robot.m == 6:
-            from ..dynamics.pinocchio import set_orientation_origin
-
-            set_orientation_origin(model.pinocchio, x0)
-        p0 = np.asarray(model.terms(x0, model.params).tip, dtype=float)
-        check_path(scenario, p0)
-        step, self._ref_p, self._ctrl_p = control_law(scenario, model, p0)
+        run = setup_run(scenario)
+        model = run.model
+        self._ref_p = run.ref_p
         if not model.compiled:  # Python around Pinocchio: the model parameters pass as they are
-            self._call = make_call(step, _only, False)
+            self._call = make_call(run.step, _only, type(run.ctrl_p), False)
             self._model_p = model.params
         else:
-            self._call = make_call(step, model.with_work, True)
+            self._call = make_call(run.step, model.with_work, type(run.ctrl_p), True)
             self._model_p = tuple(model.params)[: -model.work_fields]
-        self._ctrl_p = tuple(self._ctrl_p)
-        self._cfg = loop_config(scenario, robot)
-        self._measured = self._cfg.measured
-        self._cfg = tuple(self._cfg)
+        self._ctrl_p = tuple(run.ctrl_p)
+        self._measured = run.cfg.measured
+        self._cfg = tuple(run.cfg)
         self._no_ab = np.zeros(robot.k)
         self._shapes = ((robot.k,), (robot.n,), (robot.k,), (robot.n,))
         self.reset()

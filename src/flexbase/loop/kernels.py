@@ -10,11 +10,14 @@ name           what it is                                                   boun
 ============== ============================================================ =====================
 terms_fn       ``terms(x, model_p) -> Terms`` (:mod:`flexbase.dynamics`)    make_control_step
 resolve        the controller's ``resolve(inp, p) -> ControlOutput``        make_control_step
+torque         the controller's ``torque(inp, p) -> TorqueOutput``          make_torque_step
 task_error     :func:`position_error` or :func:`pose_error`                 make_control_step
-ref_fn         a reference ``ref(t, z, terms, k, params)``                  make_control_step
-control_step   a :func:`make_control_step` result                           make_loop, make_call
+ref_fn         a reference ``ref(t, z, terms, k, params)``                  make_control_step, make_torque_step
+control_step   a :func:`make_control_step` or :func:`make_torque_step`      make_loop, make_call
+               result
 plant_fn       ``step(x, tau, dt, plant_p) -> (x_next, acc)`` (plants)      make_loop
 model_params   ``Model.with_work`` or :func:`_only`                         make_call
+ctrl_params    the controller's parameters' class (``ControlParams``)       make_call
 ============== ============================================================ =====================
 
 This module imports only compiled code (its cache key, :func:`flexbase._cache.dependencies`, is what it imports).
@@ -25,10 +28,11 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import jit, specialize, unbound
-from ..dynamics.linalg import all_finite, exp3, inv_small, log3, max_abs, mm, mv
-from ..structs import ControlInput, ControlParams, ControlStep, LoopConfig, LoopState
+from ..dynamics.linalg import all_finite, det_jvs, exp3, inv_small, log3, max_abs, mm, mv
+from ..structs import ControlInput, ControlOutput, ControlStep, LoopConfig, LoopState, TorqueInput
 
-terms_fn = resolve = task_error = ref_fn = control_step = plant_fn = model_params = unbound  # see the table above
+terms_fn = resolve = torque = task_error = ref_fn = control_step = plant_fn = model_params = ctrl_params = unbound
+# (the table above)
 
 
 @jit
@@ -66,6 +70,12 @@ def _rest_torque(H_bm, ab, dq, nle, D_m):
             s += H_bm[c, i] * ab[c]
         tau[i] = s
     return tau
+
+
+@jit(inline="always")
+def _saturated(tau, tau_max):
+    """``tau`` [N m] clipped to +-``tau_max`` (NaN stays NaN)."""
+    return np.copysign(tau_max, tau) if abs(tau) > tau_max else tau
 
 
 def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
@@ -143,8 +153,35 @@ def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
         s = tau[i]
         for j in range(n):
             s += H_m[i, j] * A[j]
-        tau[i] = np.copysign(cfg.tau_max[i], s) if abs(s) > cfg.tau_max[i] else s  # NaN stays NaN
+        tau[i] = _saturated(s, cfg.tau_max[i])
     return ControlStep(tau, pd, out, terms, z_next)
+
+
+def _torque_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
+    """The sampled control law of a torque-kind controller: its ``torque`` at time ``t`` [s] and state ``x``.
+
+    Bound by :func:`make_torque_step`: ``terms_fn``, ``torque``, ``ref_fn``.
+    Same signature and result as :func:`_control_step`: the controller reads
+    the state with ``vb_noise`` (k,) added to the base velocity, the model
+    terms, the reference and the last measured base acceleration
+    (:class:`~flexbase.structs.TorqueInput`); its torques are saturated at
+    ``cfg.tau_max``; det J_vs is logged, b_b is 0.
+    """
+    k = cfg.k
+    terms = terms_fn(x, model_p)
+    pd, vd, ad, z_next = ref_fn(t, z, terms, k, ref_p)
+    nv = terms.M.shape[0]
+    n = nv - k
+    measured = x.copy()
+    for c in range(k):
+        measured[nv + c] += vb_noise[c]
+    out = torque(TorqueInput(t, measured, ab_meas, terms, pd, vd, ad, cfg.tau_max), ctrl_p)
+    tau = np.empty(n)
+    for i in range(n):
+        tau[i] = _saturated(out.tau[i], cfg.tau_max[i])
+    det = det_jvs(np.ascontiguousarray(terms.Jt[:, k:]), np.ascontiguousarray(terms.M[:k, k:]))
+    return ControlStep(tau, pd, ControlOutput(np.zeros((n, terms.Jt.shape[0])), np.zeros(n), det, 0.0, out.vs_on),
+                       terms, z_next)
 
 
 def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
@@ -211,6 +248,11 @@ def make_control_step(terms_fn, resolve, task_error, ref_fn, compiled: bool):
     return specialize(_control_step, compiled, terms_fn=terms_fn, resolve=resolve, task_error=task_error, ref_fn=ref_fn)
 
 
+def make_torque_step(terms_fn, torque, ref_fn, compiled: bool):
+    """The sampled control law of a torque-kind controller (:func:`_torque_step`), compiled or Python."""
+    return specialize(_torque_step, compiled, terms_fn=terms_fn, torque=torque, ref_fn=ref_fn)
+
+
 def make_loop(control_step, plant_fn, compiled: bool):
     """The closed loop (:func:`_loop`) over a control step and a plant step, compiled or Python."""
     return specialize(_loop, compiled, control_step=control_step, plant_fn=plant_fn)
@@ -223,7 +265,8 @@ def _call(t, xi, q, vb, dq, ab, z, cfg, model_p, ctrl_p, ref_p):
     of arrays in its fast C path, named tuples in Python: tens of
     microseconds per call) and are named again here; the model's scratch
     arrays are made here (cheaper than unboxing them from Python).  Bound: ``control_step``, ``model_params``
-    (:attr:`flexbase.dynamics.Model.with_work`, or :func:`_only`).
+    (:attr:`flexbase.dynamics.Model.with_work`, or :func:`_only`), ``ctrl_params`` (the named tuple class of the
+    controller's parameters).
     """
     k = xi.shape[0]
     n = q.shape[0]
@@ -235,7 +278,7 @@ def _call(t, xi, q, vb, dq, ab, z, cfg, model_p, ctrl_p, ref_p):
         x[k + i] = q[i]
         x[2 * k + n + i] = dq[i]
     step = control_step(t, x, z, ab, np.zeros(k), LoopConfig(*cfg), model_params(model_p),
-                        ControlParams(*ctrl_p), ref_p)
+                        ctrl_params(*ctrl_p), ref_p)
     z[0] = step.z_next[0]
     z[1] = step.z_next[1]
     return step.tau
@@ -248,6 +291,6 @@ def _only(params):
 
 
 
-def make_call(control_step, model_params, compiled: bool):
+def make_call(control_step, model_params, ctrl_params, compiled: bool):
     """The controller object's call (:func:`_call`) around one control step, compiled or Python."""
-    return specialize(_call, compiled, control_step=control_step, model_params=model_params)
+    return specialize(_call, compiled, control_step=control_step, model_params=model_params, ctrl_params=ctrl_params)

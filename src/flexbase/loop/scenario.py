@@ -14,6 +14,8 @@ from ..errors import FlexbaseError
 from ..files import named_or_path, read_toml, shipped_files
 from ..plants import PLANTS
 from ..robots.model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, scalar, square_matrix
+from .log import log_columns, log_width
+from .paths import PATH_TYPES, path_keys
 
 #: Largest ``simulation.substeps`` (a 1 microsecond plant step at the default 1 kHz control rate).
 MAX_SUBSTEPS = 1000
@@ -33,9 +35,9 @@ class Scenario:
     name : str
     robot : Robot
     controller : str
-        A name of SPEC section 4 (``flexbase list``).
+        A controller's name (``flexbase list``; :mod:`flexbase.controllers`).
     plant : str
-        ``pinocchio`` or ``mujoco``.
+        A plant's name (:data:`flexbase.plants.PLANTS`: ``pinocchio`` or ``mujoco``).
     q0 : ndarray, shape (n,)
         Initial joint angles [rad].
     xi0, vb0 : ndarray, shape (k,)
@@ -45,11 +47,11 @@ class Scenario:
         Static equilibrium of the base under gravity with the arm at q0 [m or
         rad] (SPEC section 7; zero without gravity), found by
         :func:`flexbase.dynamics.pinocchio.base_equilibrium` from xi0 when given.
-    displacement : ndarray, shape (m,)
-        Straight-line tip displacement, inertial frame [m]; for the pose
-        task 3 values [m] then a rotation vector [rad] (see :func:`_displacement`).
     duration : float
         Path duration T [s] (quintic rest-to-rest).
+    displacement : ndarray, shape (m,), or None
+        ``line`` paths: straight-line tip displacement, inertial frame [m]; for the pose
+        task 3 values [m] then a rotation vector [rad] (see :func:`_displacement`).
     settle : float
         Time simulated after the path ends [s].
     control_rate : float
@@ -62,9 +64,8 @@ class Scenario:
     b_b_threshold : float
         Vibration suppression off while ``|b_b|`` exceeds it [1/(kg m^3)].
     controller_gains : dict
-        The controller's own gains by name (its module's ``GAINS``; the
-        others take their defaults, or the gain rule's where the default is None),
-        from the scenario's ``[gains]`` table.
+        The controller's own gains by name (its declaration's ``gains``; the
+        others take their defaults, or the gain rule's), from the scenario's ``[gains]`` table.
     substeps : int
         RK4 steps per control step.
     max_joint_speed : float
@@ -85,13 +86,17 @@ class Scenario:
         giving a whole number of samples in ``t_total``); None logs every
         control sample.  Decimates the result and ``timeseries.csv`` of
         long runs; the summary metrics are taken over the logged samples.
+    path_type : str
+        The ``[path] type``, a name of :data:`flexbase.loop.paths.PATH_TYPES`.
+    path_keys : dict
+        The path type's own ``[path]`` keys that are no field here, by name (checked).
     """
 
     name: str
     robot: Robot
     q0: np.ndarray
-    displacement: np.ndarray
     duration: float
+    displacement: np.ndarray | None = None
     controller: str = "pinv-vs"
     plant: str = "pinocchio"
     settle: float = 3.0
@@ -111,7 +116,8 @@ class Scenario:
     torque_limit: np.ndarray | float | None = None
     seed: int = 0
     log_rate: float | None = None
-    path_type: str = field(default="line")
+    path_type: str = "line"
+    path_keys: dict = field(default_factory=dict)
     xi_eq: np.ndarray = field(init=False)
     xi0_given: bool = field(init=False)
 
@@ -120,8 +126,7 @@ class Scenario:
         get_controller(self.controller)
         if self.plant not in PLANTS:
             raise FlexbaseError(f"plant: unknown {self.plant!r}; allowed: {', '.join(PLANTS)}")
-        if self.path_type != "line":
-            raise FlexbaseError(f"path.type: unknown {self.path_type!r}; allowed: line")
+        self._check_path()
         if self.base_acceleration not in BASE_ACCELERATION:
             raise FlexbaseError(
                 f"simulation.base_acceleration: unknown {self.base_acceleration!r}; allowed: "
@@ -134,7 +139,6 @@ class Scenario:
         set_("xi_eq", _equilibrium(r, self.q0, xi0))
         set_("xi0", self.xi_eq.copy() if xi0 is None else xi0)
         set_("vb0", np.zeros(r.k) if self.vb0 is None else as_float_array("initial.vb", self.vb0, r.k))
-        set_("displacement", _displacement(self.displacement, r.m))
         for name, label in (
             ("duration", "path.duration"),
             ("control_rate", "control_rate"),
@@ -210,6 +214,35 @@ class Scenario:
                 )
             set_("log_rate", rate)
 
+    def _check_path(self) -> None:
+        """The ``[path]`` keys of :attr:`path_type` checked (required) and those of other types refused."""
+        path = PATH_TYPES.get(self.path_type)
+        if path is None:
+            raise FlexbaseError(f"path.type: unknown {self.path_type!r}; allowed: {', '.join(PATH_TYPES)}")
+        keys, checked = dict(self.path_keys), {}
+        for key, types in path_keys().items():
+            value = getattr(self, key) if key in _FIELDS else keys.pop(key, None)
+            if key in path.keys:
+                if value is None:
+                    raise FlexbaseError(f"path.{key}: required key is missing (path type {path.name})")
+                value = path.keys[key](value, self.robot)
+                if key in _FIELDS:
+                    object.__setattr__(self, key, value)
+                else:
+                    checked[key] = value
+            elif value is not None:
+                raise FlexbaseError(f"path.{key}: belongs to path type {' and '.join(types)}, not {path.name}; "
+                                    f"allowed: {', '.join(['type', 'duration', *path.keys])}")
+        if keys:
+            raise FlexbaseError(f"path.{sorted(keys)[0]}: unknown key; allowed: type, {', '.join(path_keys())}, "
+                                "duration")
+        object.__setattr__(self, "path_keys", checked)
+
+    def path_values(self) -> dict:
+        """The path type's own keys by name (``line``: ``displacement``), as checked."""
+        return {key: getattr(self, key) if key in _FIELDS else self.path_keys[key]
+                for key in PATH_TYPES[self.path_type].keys}
+
     @property
     def dt(self) -> float:
         """Control step [s]."""
@@ -247,27 +280,22 @@ class Scenario:
 
     @property
     def log_columns(self) -> int:
-        """Columns of ``timeseries.csv`` (SPEC section 5 and the 3-D / pose extras)."""
+        """Columns of ``timeseries.csv`` (:func:`flexbase.loop.log.log_columns`)."""
         r = self.robot
-        axes = min(r.m, 3)
-        return 1 + 3 * r.k + 3 * r.n + 2 * axes + 4 + 4 + (2 if axes == 3 else 0) + 2 * max(r.m - 3, 0)
+        return len(log_columns(r.k, r.n, r.m))
 
     def memory_estimate(self) -> int:
         """Bytes the run's arrays take: rows x columns x 8 bytes x arrays.
 
-        The loop's log of every logged sample (:class:`~flexbase.structs.LoopLog`,
-        its widths :data:`~flexbase.structs.LOG_WIDTHS`), its sensor noise
+        The loop's log of every logged sample (:class:`~flexbase.loop.log.LoopLog`,
+        :func:`~flexbase.loop.log.log_width` values a row), its sensor noise
         (2 k values per control sample, when there is noise), plus, twice, the
         logged rows times the CSV's columns (the result's arrays and the table
         ``timeseries.csv`` is written from).
         """
-        from ..structs import LOG_WIDTHS
-
         r = self.robot
-        sizes = {None: 1, "k": r.k, "n": r.n, "m": r.m}
-        log = sum(sizes.get(w, w) for w in LOG_WIDTHS.values())
         noise = 2 * r.k * (self.steps + 1 if self.accel_noise > 0 or self.velocity_noise > 0 else 1)
-        return 8 * (self.log_rows * (log + 2 * self.log_columns) + noise)
+        return 8 * (self.log_rows * (log_width(r.k, r.n, r.m) + 2 * self.log_columns) + noise)
 
     def check_memory(self, max_memory: float | None = None) -> None:
         """Raise a one-line error, before anything is allocated, if :meth:`memory_estimate` exceeds the budget.
@@ -286,12 +314,15 @@ class Scenario:
                 "(path.duration, settle), a lower control_rate or [simulation] log_rate, or a larger --max-memory"
             )
 
-    def settings(self) -> dict:
+    def settings(self, gains: dict | None = None) -> dict:
         """The scenario in the layout of a scenario TOML (SPEC section 6), every key with the value that runs.
 
         :func:`scenario_from_dict` reads it back to an equal scenario (the
-        robot by its name: a preset, or the robot TOML's absolute path;
-        ``[gains]`` also holds the controller's own gains, defaults included).
+        robot by its name: a preset, or the robot TOML's absolute path).
+        ``[gains]`` holds the controller's own gains too, defaults included;
+        ``gains``, the ``[gains]`` values a run resolved (``g_b`` and the
+        gain rule's, :attr:`flexbase.loop.setup.RunInfo.settings_gains`), are
+        written over them, so that the settings re-run that run exactly.
         """
         values = {"robot": self.robot.name}
         for key, name in _TOP.items():
@@ -299,7 +330,10 @@ class Scenario:
                 values[key] = getattr(self, name)
         for table, keys in _TABLES.items():
             values[table] = {key: getattr(self, name) for key, name in keys.items() if getattr(self, name) is not None}
-        values["gains"].update({**getattr(get_controller(self.controller), "GAINS", {}), **self.controller_gains})
+        values["path"].update(self.path_values())
+        law = get_controller(self.controller)
+        values["gains"].update({g.name: g.default for g in law.gains if not g.rule})
+        values["gains"].update({**self.controller_gains, **(gains or {})})
         return _plain(values)
 
     def replace(self, **changes) -> Scenario:
@@ -307,6 +341,9 @@ class Scenario:
         if not self.xi0_given:
             changes.setdefault("xi0", None)
         return dataclasses.replace(self, **changes)
+
+
+_FIELDS = {f.name for f in dataclasses.fields(Scenario)}
 
 
 def _equilibrium(robot: Robot, q0: np.ndarray, xi_start: np.ndarray | None) -> np.ndarray:
@@ -369,7 +406,7 @@ def _whole(value) -> bool:
 _TOP = {"robot": None, "controller": "controller", "plant": "plant", "settle": "settle", "control_rate": "control_rate"}
 _TABLES = {
     "initial": {"q": "q0", "xi": "xi0", "vb": "vb0"},
-    "path": {"type": "path_type", "displacement": "displacement", "duration": "duration"},
+    "path": {"type": "path_type", "duration": "duration"},  # and the path types' own keys (loop/paths.py)
     "gains": {"kp": "kp", "kv": "kv", "g_b": "G_b", "b_b_threshold": "b_b_threshold"},
     "simulation": {
         "substeps": "substeps",
@@ -382,7 +419,7 @@ _TABLES = {
         "log_rate": "log_rate",
     },
 }
-_REQUIRED = ("robot", "initial.q", "path.type", "path.displacement", "path.duration")
+_REQUIRED = ("robot", "initial.q", "path.type", "path.duration")  # and the path type's own keys (Scenario)
 
 
 def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -> Scenario:
@@ -401,6 +438,12 @@ def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -
             for sub, sub_value in value.items():
                 if key == "gains" and sub not in _TABLES[key]:  # a gain of the controller's own (checked by Scenario)
                     kwargs.setdefault("controller_gains", {})[sub] = sub_value
+                    continue
+                if key == "path" and sub not in _TABLES[key]:  # a path type's own key (checked by Scenario)
+                    if sub in _FIELDS:
+                        kwargs[sub] = sub_value
+                    else:
+                        kwargs.setdefault("path_keys", {})[sub] = sub_value
                     continue
                 if sub not in _TABLES[key]:
                     raise FlexbaseError(f"{key}.{sub}: unknown key; allowed: {', '.join(_TABLES[key])}")

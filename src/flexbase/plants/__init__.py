@@ -5,8 +5,8 @@ on the torque: ``plant.step(x, tau, dt, plant.params) -> (x_next, acc)``,
 ``acc`` the accelerations ``[ab; ddq]`` at the start of the step (the
 compiled RK4 returns its own arrays, which its next step overwrites).
 ``pinocchio`` integrates eq. (1) by RK4 (compiled where the dynamics are);
-``mujoco`` hands the same robot to MuJoCo's own RK4.  :func:`make_plant`
-builds either by name.
+``mujoco`` hands the same robot to MuJoCo's own RK4.  Each is declared once
+in :data:`PLANTS`; :func:`make_plant` builds one by name.
 """
 
 from __future__ import annotations
@@ -14,9 +14,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
-
-#: The plant names of SPEC section 6.
-PLANTS = ("pinocchio", "mujoco")
 
 
 @dataclass(frozen=True)
@@ -41,12 +38,45 @@ class Plant:
     compiled: bool
 
 
-def make_plant(name: str, robot, dt: float, substeps: int, compiled: bool = True) -> Plant:
-    """The plant called ``name`` for ``robot``, stepping ``dt`` [s] in ``substeps`` integration steps."""
-    if name == "mujoco":
-        from .mujoco_plant import mujoco_plant
+@dataclass(frozen=True)
+class PlantType:
+    """One plant of :data:`PLANTS`.
 
-        return mujoco_plant(robot, dt, substeps)
+    Attributes
+    ----------
+    name : str
+        The scenario's ``plant`` value.
+    description : str
+        One line.
+    make : callable
+        ``make(robot, dt [s], substeps, compiled) -> Plant``.
+    """
+
+    name: str
+    description: str
+    make: Callable
+
+
+def _rk4(robot, dt: float, substeps: int, compiled: bool) -> Plant:
     from .pinocchio_plant import rk4_plant
 
     return rk4_plant(robot, substeps, compiled)
+
+
+def _mujoco(robot, dt: float, substeps: int, compiled: bool) -> Plant:
+    from .mujoco_plant import mujoco_plant
+
+    return mujoco_plant(robot, dt, substeps)
+
+
+#: Every plant by name (SPEC section 6).
+PLANTS = {
+    "pinocchio": PlantType("pinocchio", "eq. (1) integrated by RK4 (compiled where the dynamics are)", _rk4),
+    "mujoco": PlantType("mujoco", "the same robot as an MJCF model, integrated by MuJoCo's RK4", _mujoco),
+}
+
+
+def make_plant(name: str, robot, dt: float, substeps: int, compiled: bool = True) -> Plant:
+    """The plant called ``name`` (:data:`PLANTS`) for ``robot``, stepping ``dt`` [s] in ``substeps`` integration
+    steps."""
+    return PLANTS[name].make(robot, dt, substeps, compiled)

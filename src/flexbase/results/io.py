@@ -73,8 +73,10 @@ def start_warnings(scenario) -> list[str]:
 def end_warnings(scenario, result, summary: dict) -> list[str]:
     """Warnings about a finished run: a tip error above :data:`TIP_ERROR_SHARE` of the path length, saturated
     torques."""
+    from ..loop.paths import path_length
+
     out = []
-    length = float(np.linalg.norm(scenario.displacement[:3]))
+    length = path_length(result.info.path_type, result.info.path, result.info.path_start)
     tolerance = TIP_ERROR_SHARE * length
     if length > 0 and summary["max_tip_error_m"] > tolerance:
         out.append(f"max_tip_error_m: {summary['max_tip_error_m']:.4g} m is above {100 * TIP_ERROR_SHARE:g} % of the "
@@ -103,7 +105,8 @@ def write_run(result, out: str | Path, plots: bool = True, scenario=None) -> dic
         Write ``figure.png``.
     scenario : Scenario, optional
         The scenario that ran: adds ``settings`` (re-runnable by ``flexbase
-        run OUT``) and ``warnings`` (:func:`start_warnings`, :func:`end_warnings`) to the summary.
+        run OUT``, with every gain that ran: ``g_b`` and the gain rule's too)
+        and ``warnings`` (:func:`start_warnings`, :func:`end_warnings`) to the summary.
 
     Returns
     -------
@@ -114,10 +117,9 @@ def write_run(result, out: str | Path, plots: bool = True, scenario=None) -> dic
 
     summary = result.summary()
     summary["flexbase_version"] = __version__
-    if "robot" in result.params:  # preset name or robot TOML path: lets `flexbase animate` redraw the run
-        summary["robot"] = result.params["robot"]
-    if scenario is not None:
-        summary["settings"] = scenario.settings()
+    summary["robot"] = result.info.robot  # preset name or robot TOML path: lets `flexbase animate` redraw the run
+    if scenario is not None:  # every gain that ran, the rule's included: `flexbase run OUT` runs it again exactly
+        summary["settings"] = scenario.settings(result.info.settings_gains)
         summary["warnings"] = start_warnings(scenario) + end_warnings(scenario, result, summary)
     writers = {"timeseries.csv": lambda p: write_timeseries(result, p)}
     if plots and len(result.t) > 1:

@@ -1,24 +1,73 @@
-"""The summary metrics of SPEC sections 5 and 7, from a :class:`SimulationResult`."""
+"""The summary metrics of SPEC sections 5 and 7, from a :class:`SimulationResult`; every key of ``summary.json``.
+
+:data:`SUMMARY_KEYS` declares each key of ``summary.json`` once, with its
+unit and meaning: :func:`summarize` makes the first ones,
+:func:`flexbase.results.io.write_run` adds the rest; the tables of the README
+and the docs are checked against it (``tests/test_result_folders.py``).
+"""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+
+from ..loop.paths import PATH_TYPES
 
 #: Length of the final window of ``residual_base_deflection_m`` [s].
 RESIDUAL_WINDOW_S = 1.0
 
 
+class SummaryKey(NamedTuple):
+    """One key of ``summary.json``: its unit (``""``: none, e.g. a name, a flag or a table) and meaning."""
+
+    unit: str
+    meaning: str
+
+
+#: Every key of summary.json, in its order: :func:`summarize`'s, then what ``write_run`` adds (:data:`WRITTEN_KEYS`).
+SUMMARY_KEYS = {
+    "scenario": SummaryKey("", "the scenario's name"),
+    "controller": SummaryKey("", "the controller's name"),
+    "plant": SummaryKey("", "the plant's name"),
+    "completed": SummaryKey("", "true when the whole simulated time ran without divergence"),
+    "status": SummaryKey("", "ok, diverged or interrupted"),
+    "message": SummaryKey("", "why the run did not complete (empty when it did)"),
+    "t_end": SummaryKey("s", "last simulated time"),
+    "peak_base_deflection_m": SummaryKey("m", "max over time of the norm of the translational base deflection"),
+    "residual_base_deflection_m": SummaryKey("m", "the same over the last 1 s of the run"),
+    "base_equilibrium": SummaryKey("m or rad", "the base's static equilibrium under gravity, k values"),
+    "peak_base_vibration_m": SummaryKey("m", "peak_base_deflection_m of xi - xi_eq"),
+    "residual_base_vibration_m": SummaryKey("m", "residual_base_deflection_m of xi - xi_eq"),
+    "locked_joints": SummaryKey("m or rad", "the URDF joints held fixed, {name: position}"),
+    "max_tip_error_m": SummaryKey("m", "max over the run of the distance from the desired to the actual tip"),
+    "rms_tip_error_m": SummaryKey("m", "its RMS over the run"),
+    "max_path_error_m": SummaryKey("m", "max distance of the tip from the geometric path, whatever the timing"),
+    "path_end_time_s": SummaryKey("s", "when the reference reaches the path's end (null if never)"),
+    "max_joint_speed_rad_s": SummaryKey("rad/s", "max over time and joints of |dq|"),
+    "singularity_crossings_s": SummaryKey("s", "times where det J_vs changes sign"),
+    "vs_off_intervals_s": SummaryKey("s", "[start, end] of each interval where vibration suppression is off"),
+    "wall_time_s": SummaryKey("s", "seconds spent in the simulation loop, compiling left out"),
+    "compile_time_s": SummaryKey("s", "seconds numba spent compiling the run's code (0: all from the cache)"),
+    "flexbase_version": SummaryKey("", "the version that ran"),
+    "robot": SummaryKey("", "the robot: a preset name or its robot TOML's path"),
+    "settings": SummaryKey("", "the fully resolved scenario that ran, every gain included (flexbase run DIR)"),
+    "warnings": SummaryKey("", "what the run warns about (also printed on stderr)"),
+}
+#: The keys that :func:`flexbase.results.io.write_run` adds to :func:`summarize`'s.
+WRITTEN_KEYS = ("flexbase_version", "robot", "settings", "warnings")
+
+
 def translational(result, about=None) -> np.ndarray:
     """Norm of the translational part of the base deflection over time (N,) [m].
 
-    Planar chains deflect only by translation; URDF robots mark their
-    prismatic base joints in ``result.params["prismatic"]``.  ``about`` (k,)
-    [m or rad] measures the deflection from that base position instead of
-    from zero (the vibration about the equilibrium ``params["xi_eq"]``).
+    Only the prismatic base coordinates count (``result.info.prismatic``;
+    planar chains deflect only by translation).  ``about`` (k,) [m or rad]
+    measures the deflection from that base position instead of from zero
+    (the vibration about the equilibrium ``result.info.xi_eq``).
     """
-    mask = result.params.get("prismatic")
     xi = result.xi if about is None else result.xi - np.asarray(about, dtype=float)
-    xi = xi if mask is None else xi[:, np.asarray(mask, dtype=bool)]
+    xi = xi[:, np.asarray(result.info.prismatic, dtype=bool)]
     return np.linalg.norm(xi, axis=1) if xi.shape[1] else np.zeros(len(result.t))
 
 
@@ -39,22 +88,20 @@ def off_intervals(t: np.ndarray, active: np.ndarray) -> list[list[float]]:
 def path_deviation(result) -> tuple[np.ndarray, float | None]:
     """Distance of the tip from the geometric path (N,) [m], and when the reference reached the end [s].
 
-    The path is the segment from ``params["path_start"]`` along
-    ``params["path_displacement"]``: unlike ``tip_err`` this does not care
-    when the tip is where, so it judges a replanned timing.  Only the
-    position part of the tip, its first min(m, 3) components as in
-    ``tip_err``, is measured (a path without translation: the distance from
-    its start).  The arrival time is the first sample whose whole desired tip
-    (all m components) is the end point (None if never).
+    Both by the path's type (:attr:`~flexbase.loop.paths.PathType.path_error`,
+    :attr:`~flexbase.loop.paths.PathType.end_time`; ``line``: the distance to
+    the segment, and the first sample whose whole desired tip is the end point,
+    None if never), from ``result.info`` (the path's type, start and keys).
+    Unlike ``tip_err`` the distance does not care when the tip is where, so it
+    judges a replanned timing.  Only the position part of the tip, its first
+    min(m, 3) components as in ``tip_err``, is measured.
     """
-    p0 = np.asarray(result.params["path_start"], dtype=float)
-    d = np.asarray(result.params["path_displacement"], dtype=float)
-    c = min(len(d), 3)
-    rel, dp = result.tip[:, :c] - p0[:c], d[:c]
-    s = np.clip(rel @ dp / (dp @ dp), 0.0, 1.0) if dp @ dp > 0 else np.zeros(len(rel))
-    dist = np.linalg.norm(rel - s[:, None] * dp, axis=1)
-    at_end = np.flatnonzero(np.linalg.norm(result.tip_des - (p0 + d), axis=1) <= 1e-12 * (1.0 + np.linalg.norm(d)))
-    return dist, float(result.t[at_end[0]]) if at_end.size else None
+    info = result.info
+    path = PATH_TYPES[info.path_type]
+    p0 = np.asarray(info.path_start, dtype=float)
+    c = min(len(p0), 3)
+    dist = path.path_error(result.tip[:, :c], info.path, p0)
+    return dist, path.end_time(result.t, result.tip_des, info.path, p0)
 
 
 def summarize(result) -> dict:
@@ -62,7 +109,7 @@ def summarize(result) -> dict:
     t = result.t
     empty = len(t) == 0
     defl = translational(result)
-    xi_eq = result.params["xi_eq"]
+    xi_eq = result.info.xi_eq
     vib = translational(result, about=xi_eq)
     path_err, t_arrive = path_deviation(result) if not empty else (None, None)
     window = t >= (t[-1] - RESIDUAL_WINDOW_S) if not empty else np.zeros(0, bool)
@@ -79,7 +126,7 @@ def summarize(result) -> dict:
         "base_equilibrium": [float(v) for v in xi_eq],
         "peak_base_vibration_m": float(vib.max()) if not empty else 0.0,
         "residual_base_vibration_m": float(vib[window].max()) if not empty else 0.0,
-        "locked_joints": dict(result.params["locked_joints"]),
+        "locked_joints": dict(result.info.locked_joints),
         "max_tip_error_m": float(result.tip_err.max()) if not empty else 0.0,
         "rms_tip_error_m": float(np.sqrt(np.mean(result.tip_err**2))) if not empty else 0.0,
         "max_path_error_m": float(path_err.max()) if not empty else 0.0,

@@ -98,7 +98,7 @@ def run_figure(result, path: Path) -> None:
     ax.set(xlabel="t [s]", ylabel="[mm]", title="(f) tip error")
     _shade_off(ax, result)
     for ax in axes.flat[1:]:
-        ax.axvline(result.params["duration"], color="grey", ls=":", lw=1)
+        ax.axvline(result.info.duration, color="grey", ls=":", lw=1)
         ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -111,7 +111,7 @@ def comparison_figure(results, path: Path, title: str, vibration: bool = False) 
     each run labelled with its controller and plant.
     """
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
-    curve = lambda r: translational(r, about=r.params["xi_eq"] if vibration else None) * 1e3  # noqa: E731
+    curve = lambda r: translational(r, about=r.info.xi_eq if vibration else None) * 1e3  # noqa: E731
     for r in results:
         label = (f"{r.controller}, {r.plant} plant" if vibration else r.controller) + (
             "" if r.completed else f" (diverged at {r.t[-1]:.2f} s: x)")
@@ -121,7 +121,7 @@ def comparison_figure(results, path: Path, title: str, vibration: bool = False) 
     finished = [curve(r).max() for r in results if r.completed and len(r.t)]
     if finished:  # keep the completed runs readable; a diverged one leaves the axis upwards
         ax.set_ylim(0.0, 1.4 * max(finished))
-    ax.axvline(results[0].params["duration"], color="grey", ls=":", lw=1, label="path ends")
+    ax.axvline(results[0].info.duration, color="grey", ls=":", lw=1, label="path ends")
     ax.set(
         xlabel="t [s]",
         ylabel="|base vibration| (about the equilibrium) [mm]" if vibration else "|base deflection| [mm]",

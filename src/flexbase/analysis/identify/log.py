@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FlexbaseError
+from ...loop.log import log_columns as timeseries_columns
 from ...robots.model import Robot
 
 #: Largest magnitude of a logged value (SI units): far beyond any measurement, and small enough that the fit's
@@ -21,22 +22,21 @@ from ...robots.model import Robot
 MAX_ABS = 1e30
 
 
-def log_columns(robot: Robot) -> tuple[dict[str, tuple[str, int, bool]], re.Pattern]:
+def log_columns(robot: Robot) -> tuple[dict[str, tuple[str, int, bool]], set[str]]:
     """The columns of a log of ``robot`` (the ``timeseries.csv`` names, SPEC section 5): the one place that knows them.
 
     Returns
     -------
     measured : dict
         Prefix -> (size name, size, required): the columns ``PREFIX_1..PREFIX_size`` identification reads.
-    ignored : re.Pattern
-        The other ``timeseries.csv`` columns (computed, not measured): accepted and not used.
+    ignored : set of str
+        The robot's other ``timeseries.csv`` columns (computed, not measured; :func:`flexbase.loop.log.log_columns`,
+        every logged signal's): accepted and not used.
     """
     k, n = ("k", robot.k), ("n", robot.n)
     measured = {"xi": (*k, True), "vb": (*k, False), "ab": (*k, False), "q": (*n, True), "dq": (*n, True),
                 "tau": (*n, False)}
-    ignored = re.compile(
-        r"^(tip_[xyz]|tip_des_[xyz]|tip_r[123]|tip_des_r[123]|tip_err|det_jvs|b_b|vs_active|arm_com_a?[xyz])$"
-    )
+    ignored = {c for c, signal, _ in timeseries_columns(robot.k, robot.n, robot.m) if signal not in measured} - {"t"}
     return measured, ignored
 
 
@@ -112,7 +112,7 @@ def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> Measur
         m = re.match(rf"^({'|'.join(measured)})_([1-9][0-9]*)$", name)
         if m:
             groups[m.group(1)][int(m.group(2))] = name
-        elif name != "t" and not ignored.match(name):
+        elif name != "t" and name not in ignored:
             raise FlexbaseError(
                 f"LOG: unknown column {name!r}; allowed: t, xi_i, vb_i, ab_i (i = 1..k), q_j, dq_j, tau_j "
                 "(j = 1..n) and the other timeseries.csv columns"

@@ -47,7 +47,7 @@ is *outside the workspace*.
 
 A *case* is one start point, path and controller.  A start point outside the
 workspace, or whose whole path is not inside the reachable workspace
-(:func:`flexbase.loop.simulate.check_path`: the annulus of a planar chain,
+(:func:`flexbase.loop.setup.check_path`: the annulus of a planar chain,
 the reach ball of any other robot), is *outside* for that path: it is not
 run and not counted in the shares (grey in the maps).
 Every finished case is stored at once as ``OUT/cases/<case_id>.json``

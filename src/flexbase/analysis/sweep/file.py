@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...controllers import CONTROLLERS
+from ...controllers import controllers as known_controllers
 from ...errors import FlexbaseError
 from ...files import named_or_path, read_toml, shipped_files
 from ...loop.scenario import memory_budget
@@ -179,8 +179,8 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
     axes = _coordinates(robot)
     controllers = tuple(dict.fromkeys(_nonempty("controllers", data["controllers"])))  # a repeated name runs once
     for c in controllers:
-        if not isinstance(c, str) or c not in CONTROLLERS:
-            raise FlexbaseError(f"controllers: unknown {c!r}; allowed: {', '.join(CONTROLLERS)}")
+        if not isinstance(c, str) or c not in known_controllers():
+            raise FlexbaseError(f"controllers: unknown {c!r}; allowed: {', '.join(known_controllers())}")
     if "z" in start and len(axes) == 2:
         raise FlexbaseError(f"start.z: {robot.name} is planar, its start points have 2 coordinates; allowed: x, y")
     if "points" in start:

@@ -11,7 +11,7 @@ import numpy as np
 
 from ...errors import FlexbaseError
 from ...loop.scenario import scenario_from_dict
-from ...loop.simulate import check_path
+from ...loop.setup import check_path
 from ...progress import Progress
 from ..ik import TipIK
 from ..self_motion import nearest_configuration
@@ -76,7 +76,7 @@ def reachable(sweep: Sweep) -> np.ndarray:
 
 def paths_inside(sweep: Sweep, progress: str | None = None) -> np.ndarray:
     """(D, P) bool: the path of displacement d from start point p stays inside the reach
-    (:func:`flexbase.loop.simulate.check_path`).  ``progress`` as for :func:`start_configurations`."""
+    (:func:`flexbase.loop.setup.check_path`).  ``progress`` as for :func:`start_configurations`."""
     base = case_scenario(sweep, sweep.controllers[0], sweep.q_ref, sweep.displacements[0], sweep.durations[0])
     out = np.zeros((len(sweep.displacements), len(sweep.points)), dtype=bool)
     bar = _progress(f"{progress}: paths in the workspace", out.size, progress is not None, "outside")
