@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from flexbase.loop.log import log_columns
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.results.io import write_run
@@ -61,4 +62,6 @@ def test_csv_header_has_the_spec_columns_first_and_in_order(runs, tmp_path):
                      for j in range(1, count + 1)]
             + [f"tip_{a}" for a in axes] + [f"tip_des_{a}" for a in axes]
             + ["tip_err", "det_jvs", "b_b", "vs_active", "arm_com_x", "arm_com_y", "arm_com_ax", "arm_com_ay"])
-    assert header == spec + (["arm_com_z", "arm_com_az"] if axes == "xyz" else [])
+    extras = ["arm_com_z", "arm_com_az"] if axes == "xyz" else []
+    assert header[: len(spec) + len(extras)] == spec + extras
+    assert header == [c for c, _, _ in log_columns(k, n, scenario.robot.m)]  # the rest: the other declared signals

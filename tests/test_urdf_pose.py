@@ -16,6 +16,7 @@ from flexbase import cli
 from flexbase.dynamics.linalg import exp3, log3
 from flexbase.errors import FlexbaseError
 from flexbase.loop.kernels import pose_error
+from flexbase.loop.log import log_columns
 from flexbase.loop.scenario import load_scenario
 from flexbase.plants.mujoco_plant import build_mujoco
 from flexbase.robots.urdf import load_robot_toml
@@ -157,13 +158,6 @@ def test_pose_csv_has_the_spec_columns_first_then_the_extras(runs):
             "arm_com_ay",
         ]
     )
-    assert header == spec + [
-        "arm_com_z",
-        "arm_com_az",
-        "tip_r1",
-        "tip_r2",
-        "tip_r3",
-        "tip_des_r1",
-        "tip_des_r2",
-        "tip_des_r3",
-    ]
+    extras = ["arm_com_z", "arm_com_az", "tip_r1", "tip_r2", "tip_r3", "tip_des_r1", "tip_des_r2", "tip_des_r3"]
+    assert header[: len(spec) + len(extras)] == spec + extras
+    assert header == [c for c, _, _ in log_columns(k, n, robot.m)]  # the rest: the other declared signals

@@ -488,8 +488,8 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point; returns the exit status (0 ok, 2 bad input, 3 diverged run, 130 interrupted, 1 other error)."""
-    args = parser().parse_args(argv)
     try:
+        args = parser().parse_args(argv)  # the parser lists the controllers: loading them may fail (an entry point)
         return args.func(args)
     except FlexbaseError as exc:
         print(f"flexbase: error: {exc}", file=sys.stderr)

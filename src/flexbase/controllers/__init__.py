@@ -37,9 +37,11 @@ ENTRY_POINTS = "flexbase.controllers"
 
 
 def _is_compiled(fn) -> bool:
+    """A numba dispatcher (or, with numba's ``NUMBA_DISABLE_JIT``, the plain function that ``jit`` then returns)."""
+    from numba.core import config
     from numba.core.dispatcher import Dispatcher
 
-    return isinstance(fn, Dispatcher)
+    return isinstance(fn, Dispatcher) or (config.DISABLE_JIT and callable(fn))
 
 
 def check_law(law, where: str) -> ControlLaw:
