@@ -5,10 +5,12 @@ import fcntl
 import json
 import os
 import pty
+import re
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -17,10 +19,12 @@ import tomllib
 
 import flexbase
 from flexbase.cli import main
+from flexbase.controllers import controllers
 from flexbase.files import shipped_files
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.results import io, store
+from flexbase.results.metrics import SUMMARY_KEYS
 
 #: SPEC section 6's defaults of the keys paper-fast.toml does not give (the scenario file's own layout).
 SPEC_DEFAULTS = {"initial": {"xi": [0.0], "vb": [0.0]},
@@ -279,8 +283,8 @@ def test_the_figure_of_a_long_run_draws_a_bounded_envelope_of_every_signal(tmp_p
     wave = lambda width: np.sin(t[:, None] * (1 + np.arange(width))) + 1e-3 * rng.standard_normal((n, width))  # noqa: E731
     result = types.SimpleNamespace(
         t=t, tip=wave(2), tip_des=wave(2), xi=wave(1), arm_com_acc=wave(2), dq=wave(3), det_jvs=wave(1)[:, 0],
-        vs_active=np.ones(n), tip_err=np.abs(wave(1)[:, 0]), params={"duration": 900.0}, scenario="long",
-        controller="pinv-vs", plant="pinocchio", completed=True, message="",
+        vs_active=np.ones(n), tip_err=np.abs(wave(1)[:, 0]), info=types.SimpleNamespace(duration=900.0),
+        scenario="long", controller="pinv-vs", plant="pinocchio", completed=True, message="",
     )
     result.xi[123_457, 0] = 5.0  # one spike: an envelope keeps it, plain striding would not
     figures = []
@@ -296,3 +300,68 @@ def test_the_figure_of_a_long_run_draws_a_bounded_envelope_of_every_signal(tmp_p
     assert xi_line.get_xdata()[0] == t[0] and xi_line.get_xdata()[-1] == t[-1]
     short = np.arange(10.0)
     np.testing.assert_array_equal(plots.shown(short), np.arange(10))
+
+
+#: The package's own controllers (a test module may register more in this process).
+PACKAGE_CONTROLLERS = [n for n, law in controllers().items()
+                       if law.compiled_function.__module__.startswith("flexbase.controllers.")]
+
+
+@pytest.mark.parametrize("name", PACKAGE_CONTROLLERS)
+def test_every_controllers_result_folder_reruns_bit_for_bit(tmp_path, name):
+    """summary.json's settings hold every gain that ran (G_b and the gain rule's too: G_b left to the rule here), as
+    numbers; `flexbase run DIR` reproduces the folder: the same timeseries.csv, byte for byte, and summary.json."""
+    scenario = load_scenario("paper-fast").replace(controller=name, G_b=None, duration=0.4, settle=0.2)
+    result = simulate(scenario)
+    io.write_run(result, tmp_path / "a", plots=False, scenario=scenario)
+    first = json.loads((tmp_path / "a" / "summary.json").read_text())
+    gains = first["settings"]["gains"]
+    law = controllers()[name]
+    assert set(gains) == {"kp", "kv", "g_b", "b_b_threshold", *(g.name for g in law.gains)}
+    assert all(np.isfinite(v).all() for v in map(np.asarray, gains.values())), gains
+    assert gains["g_b"] == result.info.G_b.tolist() and np.all(np.asarray(gains["g_b"]) > 0)  # the rule's, k x k
+    assert main(["run", str(tmp_path / "a"), "--out", str(tmp_path / "b"), "--no-plots"]) in (0, 3)
+    assert (tmp_path / "b" / "timeseries.csv").read_bytes() == (tmp_path / "a" / "timeseries.csv").read_bytes()
+    again = json.loads((tmp_path / "b" / "summary.json").read_text())
+    first.pop("wall_time_s"), again.pop("wall_time_s")
+    assert again == first
+
+
+def _readme_table(text: str) -> list[tuple[list[str], str]]:
+    """(keys, meaning) of each row of the README's summary.json table."""
+    section = text.split("## What the reported numbers mean (`summary.json`)")[1].split("\n## ")[0]
+    rows = [line.split(" | ") for line in section.splitlines() if line.startswith("| `")]
+    return [(re.findall(r"`([a-z_]+)`", cells[0]), cells[1]) for cells in rows]
+
+
+def _formats_table(text: str) -> list[tuple[list[str], str]]:
+    """(keys, meaning) of each row of docs/formats.rst's summary.json list-table."""
+    section = text.split("``summary.json`` is one object:")[1].split("\n\n")[2]  # after the directive's options
+    rows = section.split("   * - ")[2:]  # the first is empty, the second the header
+    return [(re.findall(r"``([a-z_]+)``", row.split("\n")[0]), " ".join(row.split())) for row in rows]
+
+
+def test_summary_keys_are_the_declared_ones_and_both_tables_list_each_with_its_unit(tmp_path):
+    """summary.json's keys, in order, are metrics.SUMMARY_KEYS; the README's table and docs/formats.rst's name each
+    exactly once, with its unit in brackets where it has one."""
+    scenario = load_scenario("paper-fast").replace(duration=0.2, settle=0.1)
+    summary = io.write_run(simulate(scenario), tmp_path, plots=False, scenario=scenario)
+    assert list(summary) == list(SUMMARY_KEYS)
+    root = Path(__file__).resolve().parents[1]
+    for doc, table in (("README.md", _readme_table), ("docs/formats.rst", _formats_table)):
+        rows = table((root / doc).read_text())
+        keys = [k for row_keys, _ in rows for k in row_keys]
+        assert sorted(keys) == sorted(SUMMARY_KEYS), (doc, set(keys) ^ set(SUMMARY_KEYS))
+        for row_keys, meaning in rows:
+            for key in row_keys:
+                unit = SUMMARY_KEYS[key].unit
+                assert not unit or f"[{unit}]" in meaning, (doc, key, unit, meaning)
+
+
+def test_the_csv_estimates_count_the_columns_written(tmp_path, fast):
+    """Scenario.log_columns (the memory and CSV-size estimates) is the header's length."""
+    scenario, result = fast
+    io.write_run(result, tmp_path, plots=False)
+    header = (tmp_path / "timeseries.csv").read_text().split("\n", 1)[0].split(",")
+    assert len(header) == scenario.log_columns == len(set(header))
+    assert list(result.columns()) == header
