@@ -77,7 +77,7 @@ def test_unknown_preset():
         (PAPER + "[gains]\nk_p = 1.0\n", r"gains\.k_p: unknown key; allowed: kp, kv, g_b, b_b_threshold"),
         (
             PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\ncontroller = "pid"'),
-            r"controller: unknown 'pid'; allowed: pinv-vs",
+            r"controller: unknown 'pid'; allowed: .*pinv-vs",
         ),
         (
             PAPER.replace('robot = "paper-3r"', 'robot = "paper-3r"\nplant = "bullet"'),

@@ -179,7 +179,7 @@ def test_a_path_type_is_one_declaration(tmp_path, monkeypatch):
     monkeypatch.setitem(PATH_TYPES, "to-point", TO_POINT)
     line_run = simulate(load_scenario("paper-fast").replace(displacement=[-0.1, 0.0], duration=0.3, settle=0.2))
     end = line_run.info.path_start + np.array([-0.1, 0.0])
-    (tmp_path / "p.toml").write_text(POINT.format(x=repr(end[0]), y=repr(end[1])))
+    (tmp_path / "p.toml").write_text(POINT.format(x=repr(float(end[0])), y=repr(float(end[1]))))
     scenario = load_scenario(tmp_path / "p.toml")
     assert scenario.path_values()["end"].tolist() == end.tolist() and scenario.displacement is None
     run = simulate(scenario)
