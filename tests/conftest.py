@@ -12,6 +12,23 @@ def planar_robot(request):
     return {"paper-3r": paper_3r, "planar-4r-xy": planar_4r_xy}[request.param]()
 
 
+def short_scenario(controller: str) -> str:
+    """A scenario TOML of ``controller`` on paper-3r: 0.1 m in -x in 0.3 s, then 0.2 s, the paper's G_b."""
+    return f"""# a short paper-3r line
+robot = "paper-3r"
+controller = "{controller}"
+settle = 0.2
+[initial]
+q = [0.0, 0.5, 0.5]
+[path]
+type = "line"
+displacement = [-0.1, 0.0]
+duration = 0.3
+[gains]
+g_b = 30.0
+"""
+
+
 def random_states(robot, count, seed):
     """Random states x = [xi, q, vb, dq]: deflections of centimetres, any angles, moderate speeds."""
     rng = np.random.default_rng(seed)

@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
+from conftest import short_scenario
 
 import flexbase
 from flexbase import cli
@@ -27,20 +28,6 @@ from flexbase.dynamics.linalg import det_jvs
 from flexbase.errors import FlexbaseError
 from flexbase.loop.scenario import load_scenario
 from flexbase.structs import ControlOutput, TorqueOutput
-
-SHORT = """# a short paper-3r line
-robot = "paper-3r"
-controller = "{controller}"
-settle = 0.2
-[initial]
-q = [0.0, 0.5, 0.5]
-[path]
-type = "line"
-displacement = [-0.1, 0.0]
-duration = 0.3
-[gains]
-g_b = 30.0
-"""
 
 DLS_GAINS = (flexbase.Gain("damping", "m", "lambda of the damped least squares", default=0.05),)
 DAMPING = gain_index(DLS_GAINS, "damping")
@@ -154,7 +141,7 @@ def test_a_law_defined_in_a_test_file_runs_in_flexbase_run_and_benchmark(tmp_pat
     """register_controller at this module's top: `flexbase run` takes it by name, and `flexbase benchmark` runs it in
     its worker processes (which import this module again)."""
     scenario = tmp_path / "short.toml"
-    scenario.write_text(SHORT.format(controller="test-dls"))
+    scenario.write_text(short_scenario("test-dls"))
     assert cli.main(["run", str(scenario), "--out", str(tmp_path / "run"), "--no-plots"]) == 0
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["controller"] == "test-dls" and summary["completed"]
@@ -229,10 +216,10 @@ def test_a_law_from_an_installed_package_runs_in_flexbase_run_and_benchmark(tmp_
     listed = json.loads(_flexbase("list", "--json", cwd=tmp_path, env=env).stdout)["controllers"]
     assert {"name": "flex-law", "tracks_exactly": True}.items() <= next(c for c in listed
                                                                         if c["name"] == "flex-law").items()
-    (tmp_path / "short.toml").write_text(SHORT.format(controller="flex-law"))
+    (tmp_path / "short.toml").write_text(short_scenario("flex-law"))
     done = _flexbase("run", "short.toml", "--out", "run", "--no-plots", cwd=tmp_path, env=env)
     assert done.returncode == 0, done.stderr
-    (tmp_path / "pinv.toml").write_text(SHORT.format(controller="pinv"))  # flex-law is not known in this process
+    (tmp_path / "pinv.toml").write_text(short_scenario("pinv"))  # flex-law is not known in this process
     pinv = flexbase.simulate(load_scenario(tmp_path / "pinv.toml"))
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["controller"] == "flex-law"  # pinv's law, run as Python there: pinv's run to rounding

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import short_scenario
 
 from flexbase.cli import main
 from flexbase.controllers.trajectory import line
@@ -30,19 +31,6 @@ DEVELOPING = (ROOT / "DEVELOPING.md").read_text()
 #: The modification time given to the files a recipe edits: numba's cache index checks a source's time, so the
 #: next run of this test loads what the first compiled.
 FIXED_MTIME = 1_700_000_000
-SHORT = """# a short paper-3r line with the recipe's controller
-robot = "paper-3r"
-controller = "my-law"
-settle = 0.2
-[initial]
-q = [0.0, 0.5, 0.5]
-[path]
-type = "line"
-displacement = [-0.1, 0.0]
-duration = 0.3
-[gains]
-g_b = 30.0
-"""
 
 
 def _section(title: str) -> str:
@@ -90,7 +78,7 @@ def recipes(tmp_path_factory):
         _insert_after(tree / marker, anchor, text.rstrip("\n"))
     for path in (tree / "controllers" / "my_law.py", tree / "loop" / "log.py", tree / "loop" / "kernels.py"):
         os.utime(path, (FIXED_MTIME, FIXED_MTIME))
-    (root / "short.toml").write_text(SHORT)
+    (root / "short.toml").write_text(short_scenario("my-law"))
     env = {**os.environ, "PYTHONPATH": str(root)}
 
     def flexbase(*args):

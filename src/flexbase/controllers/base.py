@@ -65,7 +65,7 @@ switching threshold are every controller's (``[gains] g_b``,
 ``b_b_threshold``); G_b comes from the rule when a scenario sets none.
 
 This module imports nothing of the package at its top: it is in the cache
-key of every compiled controller (:func:`flexbase._jit.dependencies`), the
+key of every compiled controller (:func:`flexbase._cache.dependencies`), the
 registry's checks and the gains' resolution are in :mod:`flexbase.controllers`.
 """
 
