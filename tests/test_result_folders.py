@@ -323,7 +323,8 @@ def test_every_controllers_result_folder_reruns_bit_for_bit(tmp_path, name):
     assert main(["run", str(tmp_path / "a"), "--out", str(tmp_path / "b"), "--no-plots"]) in (0, 3)
     assert (tmp_path / "b" / "timeseries.csv").read_bytes() == (tmp_path / "a" / "timeseries.csv").read_bytes()
     again = json.loads((tmp_path / "b" / "summary.json").read_text())
-    first.pop("wall_time_s"), again.pop("wall_time_s")
+    for timing in ("wall_time_s", "compile_time_s"):  # how long, not what
+        first.pop(timing), again.pop(timing)
     assert again == first
 
 

@@ -159,10 +159,6 @@ class ControlLaw:
         """The compiled function of its kind (``resolve`` or ``torque``)."""
         return self.resolve if self.kind == "acceleration" else self.torque
 
-    def gain(self, name: str) -> Gain:
-        """The declared gain called ``name``."""
-        return {g.name: g for g in self.gains}[name]
-
 
 def gain_index(gains, name: str) -> int:
     """The index of the gain ``name`` in ``gains`` (a tuple of :class:`Gain`): ``p.gains[index]`` in a resolve.

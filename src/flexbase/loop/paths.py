@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..controllers.trajectory import line
+from ..errors import FlexbaseError
+from ..robots.model import as_float_array
 
 
 @dataclass(frozen=True)
@@ -58,10 +60,28 @@ class PathType:
     end_time: Callable
 
 
-def _line_displacement(value, robot) -> np.ndarray:
-    from .scenario import _displacement
+def line_displacement(value, robot) -> np.ndarray:
+    """``path.displacement`` (m,) of ``robot`` checked; the pose task takes 3 values (orientation held) or 6.
 
-    return _displacement(value, robot.m)
+    For the pose task the last three values are a rotation vector Phi [rad]
+    (world frame, |Phi| < pi): the desired orientation is
+    ``R_d = exp3(sigma Phi) R0`` along the path, R0 the start orientation.
+    """
+    if robot.m != 6:
+        return as_float_array("path.displacement", value, robot.m)
+    d = as_float_array("path.displacement", value)
+    if d.shape == (3,):
+        d = np.concatenate([d, np.zeros(3)])
+    if d.shape != (6,):
+        raise FlexbaseError(
+            f"path.displacement: the pose task takes 3 values (m) or 6 (m, then a rotation vector in rad), got {d.size}"
+        )
+    if np.linalg.norm(d[3:]) >= np.pi:
+        raise FlexbaseError(
+            "path.displacement: the rotation vector (values 4 to 6) must be shorter than pi rad, got "
+            f"{np.linalg.norm(d[3:]):.4g}"
+        )
+    return d
 
 
 def _line_points(values, p0) -> np.ndarray:
@@ -92,7 +112,7 @@ PATH_TYPES: dict[str, PathType] = {
     "line": PathType(
         name="line",
         description="straight line from the initial tip by displacement, quintic rest-to-rest in duration",
-        keys={"displacement": _line_displacement},
+        keys={"displacement": line_displacement},
         reference=lambda scenario, p0, modes: line(p0, scenario.displacement, scenario.duration),
         points=_line_points,
         path_error=_line_error,

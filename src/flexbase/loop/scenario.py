@@ -51,7 +51,7 @@ class Scenario:
         Path duration T [s] (quintic rest-to-rest).
     displacement : ndarray, shape (m,), or None
         ``line`` paths: straight-line tip displacement, inertial frame [m]; for the pose
-        task 3 values [m] then a rotation vector [rad] (see :func:`_displacement`).
+        task 3 values [m] then a rotation vector [rad] (see :func:`flexbase.loop.paths.line_displacement`).
     settle : float
         Time simulated after the path ends [s].
     control_rate : float
@@ -353,30 +353,6 @@ def _equilibrium(robot: Robot, q0: np.ndarray, xi_start: np.ndarray | None) -> n
     from ..dynamics.pinocchio import base_equilibrium, build_pinocchio
 
     return base_equilibrium(build_pinocchio(robot), q0, xi_start)
-
-
-def _displacement(value, m: int) -> np.ndarray:
-    """``path.displacement`` (m,) checked; the pose task takes 3 values (orientation held) or 6.
-
-    For the pose task the last three values are a rotation vector Phi [rad]
-    (world frame, |Phi| < pi): the desired orientation is
-    ``R_d = exp3(sigma Phi) R0`` along the path, R0 the start orientation.
-    """
-    if m != 6:
-        return as_float_array("path.displacement", value, m)
-    d = as_float_array("path.displacement", value)
-    if d.shape == (3,):
-        d = np.concatenate([d, np.zeros(3)])
-    if d.shape != (6,):
-        raise FlexbaseError(
-            f"path.displacement: the pose task takes 3 values (m) or 6 (m, then a rotation vector in rad), got {d.size}"
-        )
-    if np.linalg.norm(d[3:]) >= np.pi:
-        raise FlexbaseError(
-            "path.displacement: the rotation vector (values 4 to 6) must be shorter than pi rad, got "
-            f"{np.linalg.norm(d[3:]):.4g}"
-        )
-    return d
 
 
 def _plain(value):
