@@ -19,36 +19,41 @@ RESIDUAL_WINDOW_S = 1.0
 
 
 class SummaryKey(NamedTuple):
-    """One key of ``summary.json``: its unit (``""``: none, e.g. a name, a flag or a table) and meaning."""
+    """One key of ``summary.json``: its unit (``""``: none, e.g. a name, a flag or a table), its meaning and, for a
+    key :func:`summarize` writes, the kind of its value (a name of :data:`flexbase.results.store.KINDS`)."""
 
     unit: str
     meaning: str
+    kind: str | None = None
 
 
 #: Every key of summary.json, in its order: :func:`summarize`'s, then what ``write_run`` adds (:data:`WRITTEN_KEYS`).
 SUMMARY_KEYS = {
-    "scenario": SummaryKey("", "the scenario's name"),
-    "controller": SummaryKey("", "the controller's name"),
-    "plant": SummaryKey("", "the plant's name"),
-    "completed": SummaryKey("", "true when the whole simulated time ran without divergence"),
-    "status": SummaryKey("", "ok, diverged or interrupted"),
-    "message": SummaryKey("", "why the run did not complete (empty when it did)"),
-    "t_end": SummaryKey("s", "last simulated time"),
-    "peak_base_deflection_m": SummaryKey("m", "max over time of the norm of the translational base deflection"),
-    "residual_base_deflection_m": SummaryKey("m", "the same over the last 1 s of the run"),
-    "base_equilibrium": SummaryKey("m or rad", "the base's static equilibrium under gravity, k values"),
-    "peak_base_vibration_m": SummaryKey("m", "peak_base_deflection_m of xi - xi_eq"),
-    "residual_base_vibration_m": SummaryKey("m", "residual_base_deflection_m of xi - xi_eq"),
-    "locked_joints": SummaryKey("m or rad", "the URDF joints held fixed, {name: position}"),
-    "max_tip_error_m": SummaryKey("m", "max over the run of the distance from the desired to the actual tip"),
-    "rms_tip_error_m": SummaryKey("m", "its RMS over the run"),
-    "max_path_error_m": SummaryKey("m", "max distance of the tip from the geometric path, whatever the timing"),
-    "path_end_time_s": SummaryKey("s", "when the reference reaches the path's end (null if never)"),
-    "max_joint_speed_rad_s": SummaryKey("rad/s", "max over time and joints of |dq|"),
-    "singularity_crossings_s": SummaryKey("s", "times where det J_vs changes sign"),
-    "vs_off_intervals_s": SummaryKey("s", "[start, end] of each interval where vibration suppression is off"),
-    "wall_time_s": SummaryKey("s", "seconds spent in the simulation loop, compiling left out"),
-    "compile_time_s": SummaryKey("s", "seconds numba spent compiling the run's code (0: all from the cache)"),
+    "scenario": SummaryKey("", "the scenario's name", "string"),
+    "controller": SummaryKey("", "the controller's name", "string"),
+    "plant": SummaryKey("", "the plant's name", "string"),
+    "completed": SummaryKey("", "true when the whole simulated time ran without divergence", "bool"),
+    "status": SummaryKey("", "ok, diverged or interrupted", "string"),
+    "message": SummaryKey("", "why the run did not complete (empty when it did)", "string"),
+    "t_end": SummaryKey("s", "last simulated time", "number"),
+    "peak_base_deflection_m": SummaryKey("m", "max over time of the norm of the translational base deflection",
+                                         "number"),
+    "residual_base_deflection_m": SummaryKey("m", "the same over the last 1 s of the run", "number"),
+    "base_equilibrium": SummaryKey("m or rad", "the base's static equilibrium under gravity, k values", "numbers"),
+    "peak_base_vibration_m": SummaryKey("m", "peak_base_deflection_m of xi - xi_eq", "number"),
+    "residual_base_vibration_m": SummaryKey("m", "residual_base_deflection_m of xi - xi_eq", "number"),
+    "locked_joints": SummaryKey("m or rad", "the URDF joints held fixed, {name: position}", "named numbers"),
+    "max_tip_error_m": SummaryKey("m", "max over the run of the distance from the desired to the actual tip", "number"),
+    "rms_tip_error_m": SummaryKey("m", "its RMS over the run", "number"),
+    "max_path_error_m": SummaryKey("m", "max distance of the tip from the geometric path, whatever the timing",
+                                   "number"),
+    "path_end_time_s": SummaryKey("s", "when the reference reaches the path's end (null if never)", "number or null"),
+    "max_joint_speed_rad_s": SummaryKey("rad/s", "max over time and joints of |dq|", "number"),
+    "singularity_crossings_s": SummaryKey("s", "times where det J_vs changes sign", "numbers"),
+    "vs_off_intervals_s": SummaryKey("s", "[start, end] of each interval where vibration suppression is off",
+                                     "intervals"),
+    "wall_time_s": SummaryKey("s", "time spent in the simulation loop, compiling left out", "number"),
+    "compile_time_s": SummaryKey("s", "time numba spent compiling the run's code (0: all from the cache)", "number"),
     "flexbase_version": SummaryKey("", "the version that ran"),
     "robot": SummaryKey("", "the robot: a preset name or its robot TOML's path"),
     "settings": SummaryKey("", "the fully resolved scenario that ran, every gain included (flexbase run DIR)"),
@@ -56,6 +61,8 @@ SUMMARY_KEYS = {
 }
 #: The keys that :func:`flexbase.results.io.write_run` adds to :func:`summarize`'s.
 WRITTEN_KEYS = ("flexbase_version", "robot", "settings", "warnings")
+#: The kind of each value :func:`summarize` writes, in its order (from :data:`SUMMARY_KEYS`).
+SUMMARY_KINDS = {key: k.kind for key, k in SUMMARY_KEYS.items() if key not in WRITTEN_KEYS}
 
 
 def translational(result, about=None) -> np.ndarray:
@@ -137,33 +144,6 @@ def summarize(result) -> dict:
         "wall_time_s": float(result.wall_time_s),
         "compile_time_s": float(result.compile_time_s),
     }
-
-
-#: The kind of each value :func:`summarize` writes, in its order (kinds: :data:`flexbase.results.store.KINDS`).
-SUMMARY_KINDS = {
-    "scenario": "string",
-    "controller": "string",
-    "plant": "string",
-    "completed": "bool",
-    "status": "string",
-    "message": "string",
-    "t_end": "number",
-    "peak_base_deflection_m": "number",
-    "residual_base_deflection_m": "number",
-    "base_equilibrium": "numbers",
-    "peak_base_vibration_m": "number",
-    "residual_base_vibration_m": "number",
-    "locked_joints": "named numbers",
-    "max_tip_error_m": "number",
-    "rms_tip_error_m": "number",
-    "max_path_error_m": "number",
-    "path_end_time_s": "number or null",
-    "max_joint_speed_rad_s": "number",
-    "singularity_crossings_s": "numbers",
-    "vs_off_intervals_s": "intervals",
-    "wall_time_s": "number",
-    "compile_time_s": "number",
-}
 
 
 def is_summary(summary) -> bool:

@@ -107,7 +107,7 @@ def run_figure(result, path: Path) -> None:
 def comparison_figure(results, path: Path, title: str, vibration: bool = False) -> None:
     """Base deflection (norm of the translational part) of several runs on one axis [mm].
 
-    ``vibration``: the deflection about the static equilibrium (``params["xi_eq"]``) instead,
+    ``vibration``: the deflection about the static equilibrium (``result.info.xi_eq``) instead,
     each run labelled with its controller and plant.
     """
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
