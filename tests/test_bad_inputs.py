@@ -4,12 +4,14 @@ Each case calls ``flexbase.cli.main`` in-process (``capfd`` also sees what C++ c
 none of them simulates anything.
 """
 
+import os
 import re
 from pathlib import Path
 
 import pytest
 
 from flexbase.cli import main
+from flexbase.files import MAX_INPUT_BYTES
 
 PAPER = """# a user's scenario
 robot = "paper-3r"
@@ -39,6 +41,20 @@ joint = "rail"
 stiffness = 800.0
 damping = 1.5
 """
+MOUNT_ROBOT = """urdf = "arm.urdf"
+tip_frame = "tip"
+task = "position-2d"
+[mount]
+axes = ["x", "y"]
+mass = 12.0
+inertia = [0.3, 0.3, 0.5]
+stiffness = [8000.0, 8000.0]
+damping = [5.0, 5.0]
+[lock]
+finger = 0.02
+"""
+#: A prismatic finger on the last link (off the path to the tip: locked), limits 0.01 to 0.04 m.
+FINGER = '<origin xyz="0.1 0 0"/><axis xyz="1 0 0"/><limit lower="0.01" upper="0.04" effort="10" velocity="5"/>'
 
 
 def _link(name, mass=1.0, inertia=0.01):
@@ -48,24 +64,48 @@ def _link(name, mass=1.0, inertia=0.01):
     )
 
 
-def _urdf(mass="1.0", inertia="0.01", limit='<limit lower="-3" upper="3" effort="10" velocity="5"/>'):
-    """A planar 3R arm on a rail, written here (not by flexbase)."""
+def _urdf(mass="1.0", inertia="0.01", limit='<limit lower="-3" upper="3" effort="10" velocity="5"/>',
+          origin='xyz="0.4 0 0"', finger=None, extra=""):
+    """A planar 3R arm on a rail, written here (not by flexbase): joint j2 at ``origin``, with ``finger`` the inside of
+    a prismatic joint ``finger`` on link l3, and ``extra`` elements."""
     links = ['<link name="ground"/>', _link("sled", 5.0, 0.05)] + [_link(f"l{i}", 1.0, 0.01) for i in (1, 2)]
     links.append(_link("l3", mass, inertia))
     joints = ['<joint name="rail" type="prismatic"><parent link="ground"/><child link="sled"/><axis xyz="1 0 0"/>'
               f'{limit}</joint>']
-    for i, (parent, xyz) in enumerate((("sled", "0 0 0"), ("l1", "0.4 0 0"), ("l2", "0.3 0 0")), start=1):
+    for i, (parent, xyz) in enumerate((("sled", 'xyz="0 0 0"'), ("l1", origin), ("l2", 'xyz="0.3 0 0"')), start=1):
         joints.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>'
-                      f'<origin xyz="{xyz}"/><axis xyz="0 0 1"/>{limit}</joint>')
+                      f'<origin {xyz}/><axis xyz="0 0 1"/>{limit}</joint>')
     joints.append(
         '<joint name="tool" type="fixed"><parent link="l3"/><child link="tip"/><origin xyz="0.2 0 0"/></joint>'
     )
-    return f'<robot name="arm">{"".join(links)}<link name="tip"/>{"".join(joints)}</robot>'
+    if finger is not None:
+        links.append(_link("finger_link", 0.1, 0.001))
+        joints.append(f'<joint name="finger" type="prismatic"><parent link="l3"/><child link="finger_link"/>{finger}'
+                      "</joint>")
+    return f'<robot name="arm">{"".join(links)}<link name="tip"/>{"".join(joints)}{extra}</robot>'
 
 
-def _robot_scenario(urdf: str) -> dict:
-    return {"arm.urdf": urdf, "robot.toml": URDF_ROBOT, "s.toml": PAPER.replace('"paper-3r"', '"robot.toml"')
+def _robot_scenario(urdf: str, robot: str = URDF_ROBOT) -> dict:
+    return {"arm.urdf": urdf, "robot.toml": robot, "s.toml": PAPER.replace('"paper-3r"', '"robot.toml"')
             .replace("[-1.0, 0.0]", "[-0.2, 0.0]")}
+
+
+def _mounted(robot: str = MOUNT_ROBOT, finger: str = FINGER) -> dict:
+    """The arm with a finger on a ``[mount]`` (the rail is an arm joint then), the finger locked."""
+    return _robot_scenario(_urdf(finger=finger), robot)
+
+
+def _symlink_loop(path: Path) -> None:
+    path.symlink_to(path.with_name("loop-b"))
+    path.with_name("loop-b").symlink_to(path)
+
+
+def _sparse(size: int):
+    def write(path: Path) -> None:
+        with open(path, "wb") as fh:
+            fh.truncate(size)
+
+    return write
 
 
 def _first_case(sweep_text: str) -> str:
@@ -86,8 +126,8 @@ BROKEN_CSV = (
 #: A paper-3r log for flexbase identify: the arm and the base at rest (100 rows, 1 ms apart).
 STILL_LOG = "t,xi_1,q_1,q_2,q_3,dq_1,dq_2,dq_3\n" + "".join(f"{i * 1e-3:.3f},0,0,0.5,0.5,0,0,0\n" for i in range(100))
 
-#: (id, files to write: name -> text, bytes or a Path (a symbolic link to it), arguments ({tmp} is the folder), message
-#: pattern)
+#: (id, files to write: name -> text, bytes, a Path (a symbolic link to it) or a function making it at its path,
+#: arguments ({tmp} is the folder), message pattern)
 ROWS = [
     (
         "scenario-not-utf8",
@@ -123,7 +163,7 @@ ROWS = [
         "duration-1e308",
         {"s.toml": PAPER.replace("duration = 9.0", "duration = 1e308")},
         ["run", "{tmp}/s.toml"],
-        r"control_rate: path\.duration \+ settle = 1e\+308 s at 1000 Hz is inf control steps; allowed: at most 1e\+09",
+        r"path\.duration: must be at most 1e\+15 in magnitude \(SI units\), got 1e\+308",
     ),
     (
         "duration-option-1e9",
@@ -172,6 +212,18 @@ ROWS = [
         ["run", "{tmp}/s.toml"],
         r"initial\.q: must be a number or a list of numbers, not true/false",
     ),
+    (
+        "q-string",
+        {"s.toml": PAPER.replace("q = [0.0, 0.5, 0.5]", 'q = [0.0, "0.5", 0.5]')},
+        ["run", "{tmp}/s.toml"],
+        r"initial\.q: must be a number or a list of numbers, not text in quotes, got \[0\.0, '0\.5', 0\.5\]",
+    ),
+    (
+        "xi-1e20",
+        {"s.toml": PAPER.replace("[path]", "xi = [1e20]\n[path]")},
+        ["run", "{tmp}/s.toml"],
+        r"initial\.xi: must be at most 1e\+15 in magnitude \(SI units\), got \[1e\+20\]",
+    ),
     ("out-in-sys", {}, ["run", "paper-fast", "--out", "/sys/flexbase-x"], r"--out: cannot create /sys/flexbase-x"),
     (
         "urdf-negative-inertia",
@@ -189,7 +241,148 @@ ROWS = [
         "urdf-unparsable-value",
         _robot_scenario(_urdf(mass="heavy")),
         ["run", "{tmp}/s.toml"],
-        r"urdf: the link moved by joint 'j3' has zero or missing inertia",
+        r"urdf: link 'l3' <inertial> <mass> has value='heavy'; allowed: a finite number of magnitude at most 1e\+15",
+    ),
+    (
+        "urdf-origin-two-numbers",
+        _robot_scenario(_urdf(origin='xyz="0.4 0"')),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: joint 'j2' <origin> has xyz='0\.4 0'; allowed: 3 finite numbers of magnitude at most 1e\+15 separated",
+    ),
+    (
+        "urdf-origin-nan",
+        _robot_scenario(_urdf(origin='xyz="0.4 0 0" rpy="0 nan 0"')),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: joint 'j2' <origin> has rpy='0 nan 0'; allowed: 3 finite numbers",
+    ),
+    (
+        "urdf-mass-1e308",
+        _robot_scenario(_urdf(mass="1e308")),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: link 'l3' <inertial> <mass> has value='1e308'; allowed: a finite number of magnitude at most 1e\+15",
+    ),
+    (
+        "urdf-duplicate-link",
+        _robot_scenario(_urdf(extra='<link name="l2"/>')),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: link names \['l2'\] are used more than once; allowed: a name per link",
+    ),
+    (
+        "urdf-links-in-a-loop",
+        _robot_scenario(_urdf(extra='<link name="l9"/><joint name="j9" type="fixed"><parent link="l9"/>'
+                                    '<child link="l9"/></joint>')),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: links \['l9'\] are not connected to the root link 'ground'",
+    ),
+    (
+        "urdf-pinocchio-rejects",
+        _robot_scenario(_urdf(limit='<limit lower="-3" upper="3" effort="10" velocity="5"/><dynamics damping="x"/>')),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: Pinocchio cannot read .*arm\.urdf: .* \(urdfdom: damping value \(x\) is not a valid float\)$",
+    ),
+    (
+        "urdf-ill-conditioned",
+        _robot_scenario(_urdf(mass="1e14")),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: the mass matrix of arm\.urdf at q = 0 is singular or too ill-conditioned to simulate \(eigenvalues "
+        r"0\.00\d+ to 1e\+14 kg or kg m\^2\)",
+    ),
+    (
+        "urdf-symlink-loop",
+        {**_robot_scenario(""), "arm.urdf": _symlink_loop},
+        ["run", "{tmp}/s.toml"],
+        r"urdf: cannot read .*arm\.urdf: Too many levels of symbolic links; allowed: a readable URDF file",
+    ),
+    (
+        "urdf-fifo",
+        {**_robot_scenario(""), "arm.urdf": os.mkfifo},
+        ["run", "{tmp}/s.toml"],
+        r"urdf: .*arm\.urdf is not a regular file \(a pipe, socket or device\); allowed: a URDF file",
+    ),
+    (
+        "scenario-fifo",
+        {"s.toml": os.mkfifo},
+        ["run", "{tmp}/s.toml"],
+        r"scenario: .*s\.toml is not a regular file \(a pipe, socket or device\); allowed: a \.toml file",
+    ),
+    (
+        "scenario-dev-zero",
+        {"s.toml": Path("/dev/zero")},
+        ["run", "{tmp}/s.toml"],
+        r"scenario: .*s\.toml is not a regular file",
+    ),
+    (
+        "robot-toml-too-large",
+        {"robot.toml": _sparse(MAX_INPUT_BYTES + 1), "s.toml": PAPER.replace('"paper-3r"', '"robot.toml"')},
+        ["run", "{tmp}/s.toml"],
+        r"robot: .*robot\.toml is larger than 16 MiB; allowed: a \.toml file of at most 16 MiB",
+    ),
+    (
+        "mount-mass-1e308",
+        _mounted(MOUNT_ROBOT.replace("mass = 12.0", "mass = 1e308")),
+        ["run", "{tmp}/s.toml"],
+        r"mount\.mass: must be at most 1e\+15 in magnitude \(SI units\), got 1e\+308",
+    ),
+    (
+        "mount-stiffness-1e308",
+        _mounted(MOUNT_ROBOT.replace("stiffness = [8000.0, 8000.0]", "stiffness = [1e308, 8000.0]")),
+        ["run", "{tmp}/s.toml"],
+        r"mount\.stiffness: must be at most 1e\+15 in magnitude \(SI units\), got \[1e\+308, 8000\.0\]",
+    ),
+    (
+        "mount-inertia-triangle",
+        _mounted(MOUNT_ROBOT.replace("inertia = [0.3, 0.3, 0.5]", "inertia = [0.1, 0.1, 5.0]")),
+        ["run", "{tmp}/s.toml"],
+        r"mount\.inertia: principal moments \[0\.1, 0\.1, 5\.0\] kg m\^2 break the triangle inequality",
+    ),
+    (
+        "lock-1e308",
+        _mounted(MOUNT_ROBOT.replace("finger = 0.02", "finger = 1e308")),
+        ["run", "{tmp}/s.toml"],
+        r"lock\.finger: must be at most 1e\+15 in magnitude",
+    ),
+    (
+        "lock-outside-limits",
+        _mounted(MOUNT_ROBOT.replace("finger = 0.02", "finger = 0.5")),
+        ["run", "{tmp}/s.toml"],
+        r"lock\.finger: 0\.5 is outside the joint's limits \[0\.01, 0\.04\] \(m or rad\) in arm\.urdf",
+    ),
+    (
+        "lock-bad-origin",
+        _mounted(finger=FINGER.replace('xyz="0.1 0 0"', 'xyz="0.1 0"')),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: joint 'finger' <origin> has xyz='0\.1 0'; allowed: 3 finite numbers",
+    ),
+    (
+        "lock-bad-limit",
+        _mounted(MOUNT_ROBOT.replace("finger = 0.02\n", ""), FINGER.replace('lower="0.01"', 'lower="low"')),
+        ["run", "{tmp}/s.toml"],
+        r"urdf: joint 'finger' <limit> has lower='low'; allowed: a finite number",
+    ),
+    (
+        "preset-list",
+        {"robot.toml": 'preset = ["paper-3r"]\n[[base]]\nstiffness = 500.0\ndamping = 1.0\n',
+         "s.toml": PAPER.replace('"paper-3r"', '"robot.toml"')},
+        ["run", "{tmp}/s.toml"],
+        r"preset: unknown \['paper-3r'\]; allowed: paper-3r, planar-4r-xy$",
+    ),
+    (
+        "controller-list",
+        {"s.toml": PAPER.replace("[initial]", 'controller = ["pinv"]\n[initial]')},
+        ["run", "{tmp}/s.toml"],
+        r"controller: unknown \['pinv'\]; allowed: extended-jacobian, pinv, ",
+    ),
+    (
+        "robot-list",
+        {"s.toml": PAPER.replace('robot = "paper-3r"', 'robot = ["paper-3r"]')},
+        ["run", "{tmp}/s.toml"],
+        r"robot: must be a preset name or a path to a robot TOML, got \['paper-3r'\]$",
+    ),
+    (
+        "sweep-controllers-nested",
+        {"w.toml": SWEEP.replace('controllers = ["pinv-vs"]', 'controllers = [["pinv"]]')},
+        ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"],
+        r"controllers: unknown \['pinv'\]; allowed: extended-jacobian, pinv, ",
     ),
     (
         "singularity-map-resolution",
@@ -384,6 +577,8 @@ def test_bad_input_is_one_line_exit_2_naming_the_field(tmp_path, capfd, monkeypa
         path.parent.mkdir(parents=True, exist_ok=True)
         if isinstance(content, Path):
             path.symlink_to(content)
+        elif callable(content):
+            content(path)
         else:
             path.write_bytes(content) if isinstance(content, bytes) else path.write_text(content)
     before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
@@ -407,4 +602,3 @@ def test_a_urdf_joint_without_limit_is_accepted(tmp_path):
         (tmp_path / name).write_text(text)
     robot = load_robot(str(tmp_path / "robot.toml"))
     assert (robot.k, robot.n) == (1, 3)
-

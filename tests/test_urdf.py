@@ -340,7 +340,7 @@ def test_robots_that_do_not_fit_fail_with_one_line(tmp_path, capsys, urdf_kw, kw
 
 def test_urdf_that_is_a_folder_is_a_one_line_error(tmp_path, capsys):
     err = _error(tmp_path, capsys, urdf_key='"."')
-    assert re.search("^flexbase: error: urdf: cannot read .*: Is a directory; allowed: a readable URDF file$", err), err
+    assert re.search("^flexbase: error: urdf: .* is a folder; allowed: a URDF file$", err), err
 
 
 def test_unreadable_urdf_is_a_one_line_error(tmp_path, capsys):

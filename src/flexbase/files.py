@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 from importlib import resources
 from pathlib import Path
 
@@ -13,15 +15,54 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
     import tomli as tomllib
 
 
-def read_toml(path: Path, field: str) -> dict:
-    """Parse a TOML file; a missing or malformed file is a one-line error naming ``field``."""
+#: Largest input description file flexbase reads (a robot or scenario TOML, a URDF) [bytes]; the largest URDF of
+#: example-robot-data is about 0.2 MB.
+MAX_INPUT_BYTES = 16 * 2**20
+
+
+def read_input(path: Path, field: str, kind: str) -> bytes:
+    """The bytes of the input file ``path`` (a ``kind`` file, e.g. ``.toml``), refused unless it is a regular file of
+    at most :data:`MAX_INPUT_BYTES`.
+
+    A FIFO, a device (``/dev/zero``) or a folder is refused before anything is read (the file is opened without
+    blocking and checked), so nothing waits for a writer or reads without end.
+
+    Raises
+    ------
+    FlexbaseError
+        Naming ``field``: a missing, unreadable, non-regular or too large file.
+    """
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except FileNotFoundError:
         raise FlexbaseError(f"{field}: file not found: {path}") from None
-    except IsADirectoryError:
-        raise FlexbaseError(f"{field}: {path} is a folder, not a .toml file") from None
+    except OSError as exc:  # no permission, a symlink loop, a name too long
+        raise FlexbaseError(f"{field}: cannot read {path}: {exc.strerror or exc}; allowed: a readable {kind} file") \
+            from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        what = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a pipe, socket or device)"
+        raise FlexbaseError(f"{field}: {path} is {what}; allowed: a {kind} file")
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            data = fh.read(MAX_INPUT_BYTES + 1)
+        except OSError as exc:
+            raise FlexbaseError(f"{field}: cannot read {path}: {exc.strerror or exc}") from None
+    if len(data) > MAX_INPUT_BYTES:
+        raise FlexbaseError(
+            f"{field}: {path} is larger than {MAX_INPUT_BYTES // 2**20} MiB; allowed: a {kind} file of at most "
+            f"{MAX_INPUT_BYTES // 2**20} MiB"
+        )
+    return data
+
+
+def read_toml(path: Path, field: str) -> dict:
+    """Parse a TOML file (read by :func:`read_input`); a missing or malformed file is a one-line error naming
+    ``field``."""
+    data = read_input(path, field, ".toml")
+    try:
+        return tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise FlexbaseError(f"{field}: {path} is not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
@@ -29,8 +70,6 @@ def read_toml(path: Path, field: str) -> dict:
             f"{field}: {path} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
             "allowed: a TOML file in UTF-8"
         ) from None
-    except OSError as exc:  # no permission, a device
-        raise FlexbaseError(f"{field}: cannot read {path}: {exc.strerror or exc}") from None
 
 
 def shipped_files(folder: str) -> dict[str, Path]:

@@ -26,6 +26,7 @@ import sys
 import numpy as np
 
 from ..errors import FlexbaseError
+from ..robots.model import choice
 from ..structs import ControlParams
 from .base import KINDS, SCENARIO_GAINS, ControlLaw, Gain
 
@@ -219,10 +220,7 @@ def controllers() -> dict[str, ControlLaw]:
 def get_controller(name: str) -> ControlLaw:
     """The controller called ``name``; a one-line error listing the names if there is none."""
     registry = _load()
-    try:
-        return registry[name]
-    except KeyError:
-        raise FlexbaseError(f"controller: unknown {name!r}; allowed: {', '.join(registry)}") from None
+    return registry[choice("controller", name, registry)]
 
 
 def register_controller(law: ControlLaw) -> ControlLaw:

@@ -13,7 +13,16 @@ from ..controllers import check_gains, control_params, get_controller
 from ..errors import FlexbaseError
 from ..files import named_or_path, read_toml, shipped_files
 from ..plants import PLANTS
-from ..robots.model import Robot, as_float_array, check_finite_positive, load_robot, per_axis, scalar, square_matrix
+from ..robots.model import (
+    Robot,
+    as_float_array,
+    check_finite_positive,
+    choice,
+    load_robot,
+    per_axis,
+    scalar,
+    square_matrix,
+)
 from .log import log_columns, log_width
 from .paths import PATH_TYPES, path_keys
 
@@ -124,14 +133,9 @@ class Scenario:
     def __post_init__(self):
         r = self.robot
         get_controller(self.controller)
-        if self.plant not in PLANTS:
-            raise FlexbaseError(f"plant: unknown {self.plant!r}; allowed: {', '.join(PLANTS)}")
+        choice("plant", self.plant, PLANTS)
         self._check_path()
-        if self.base_acceleration not in BASE_ACCELERATION:
-            raise FlexbaseError(
-                f"simulation.base_acceleration: unknown {self.base_acceleration!r}; allowed: "
-                f"{', '.join(BASE_ACCELERATION)}"
-            )
+        choice("simulation.base_acceleration", self.base_acceleration, BASE_ACCELERATION)
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         set_("q0", as_float_array("initial.q", self.q0, r.n))
         set_("xi0_given", self.xi0 is not None)
@@ -216,9 +220,7 @@ class Scenario:
 
     def _check_path(self) -> None:
         """The ``[path]`` keys of :attr:`path_type` checked (required) and those of other types refused."""
-        path = PATH_TYPES.get(self.path_type)
-        if path is None:
-            raise FlexbaseError(f"path.type: unknown {self.path_type!r}; allowed: {', '.join(PATH_TYPES)}")
+        path = PATH_TYPES[choice("path.type", self.path_type, PATH_TYPES)]
         keys, checked = dict(self.path_keys), {}
         for key, types in path_keys().items():
             value = getattr(self, key) if key in _FIELDS else keys.pop(key, None)
@@ -433,8 +435,6 @@ def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -
         table, _, sub = req.partition(".")
         if (sub and sub not in data.get(table, {})) or (not sub and table not in data):
             raise FlexbaseError(f"{req}: required key is missing")
-    if not isinstance(data["robot"], str):
-        raise FlexbaseError("robot: must be a preset name or a path to a robot TOML")
     return Scenario(robot=load_robot(data["robot"], relative_to), **kwargs)
 
 

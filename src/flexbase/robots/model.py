@@ -36,8 +36,13 @@ MOUNT_AXES = {
 }
 
 
+#: Largest magnitude of a number flexbase reads, in SI units: no robot, start state, path or setting needs more, and
+#: beyond it products in the dynamics overflow (1.8e308 is the largest double) or swamp every other term.
+MAX_MAGNITUDE = 1e15
+
+
 def check_finite_positive(name: str, values, allow_zero: bool = False) -> np.ndarray:
-    """Return ``values`` as a float array after checking it is finite and positive.
+    """Return ``values`` as a float array after checking it is finite and positive (see :func:`as_float_array`).
 
     Raises
     ------
@@ -54,21 +59,27 @@ def check_finite_positive(name: str, values, allow_zero: bool = False) -> np.nda
 
 
 def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
-    """Convert ``values`` to a finite float array, optionally of a given length.
+    """Convert ``values`` to a finite float array of magnitudes up to :data:`MAX_MAGNITUDE`, optionally of a given
+    length.
 
     Raises
     ------
     FlexbaseError
-        Naming ``name`` for non-numbers, NaN or inf, or a wrong length.
+        Naming ``name`` for non-numbers (true/false and strings included, which numpy would read as numbers), NaN,
+        inf or magnitudes above :data:`MAX_MAGNITUDE`, or a wrong length.
     """
-    if _has_bool(values):
+    if _holds(values, (bool, np.bool_), "b"):
         raise FlexbaseError(f"{name}: must be a number or a list of numbers, not true/false, got {values!r}")
+    if _holds(values, (str, bytes), "US"):
+        raise FlexbaseError(f"{name}: must be a number or a list of numbers, not text in quotes, got {values!r}")
     try:
         arr = np.array(values, dtype=float)
     except (TypeError, ValueError):
         raise FlexbaseError(f"{name}: must be a number or a list of numbers, got {values!r}") from None
     if not np.all(np.isfinite(arr)):
         raise FlexbaseError(f"{name}: must be finite (no NaN or inf), got {arr.tolist()}")
+    if np.any(np.abs(arr) > MAX_MAGNITUDE):
+        raise FlexbaseError(f"{name}: must be at most {MAX_MAGNITUDE:g} in magnitude (SI units), got {arr.tolist()}")
     if length is not None:
         if arr.ndim == 0:
             raise FlexbaseError(f"{name}: must be a list of {length} numbers, got one number")
@@ -81,13 +92,27 @@ def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
     return arr
 
 
-def _has_bool(values) -> bool:
-    """Whether ``values`` is or holds a bool (TOML true/false), which numpy would read as 1.0/0.0."""
-    if isinstance(values, (bool, np.bool_)):
-        return True
+def _holds(values, types: tuple, kinds: str) -> bool:
+    """Whether ``values`` is or holds (in nested lists) an instance of ``types``, or is an array of a dtype kind in
+    ``kinds``."""
     if isinstance(values, np.ndarray):
-        return values.dtype == bool
-    return isinstance(values, (list, tuple)) and any(_has_bool(v) for v in values)
+        return values.dtype.kind in kinds or (values.dtype.kind == "O" and _holds(values.tolist(), types, kinds))
+    if isinstance(values, types):
+        return True
+    return isinstance(values, (list, tuple)) and any(_holds(v, types, kinds) for v in values)
+
+
+def choice(name: str, value, allowed) -> str:
+    """``value`` if it is one of the names ``allowed`` (a string; TOML may give a list or a number instead).
+
+    Raises
+    ------
+    FlexbaseError
+        Naming ``name`` and the allowed names otherwise.
+    """
+    if not isinstance(value, str) or value not in allowed:
+        raise FlexbaseError(f"{name}: unknown {value!r}; allowed: {', '.join(allowed)}")
+    return value
 
 
 def scalar(name: str, value) -> float:
@@ -231,6 +256,13 @@ class Mount:
             )
         if not np.allclose(inertia, inertia.T) or np.any(np.linalg.eigvalsh(inertia) <= 0):
             raise FlexbaseError(f"mount.inertia: must be symmetric positive definite, got {inertia.tolist()}")
+        principal = np.linalg.eigvalsh(inertia)  # ascending: a body's largest moment is at most the sum of the others
+        if principal[2] > (principal[0] + principal[1]) * (1 + 1e-9):
+            raise FlexbaseError(
+                f"mount.inertia: principal moments {principal.tolist()} kg m^2 break the triangle inequality (the "
+                "largest exceeds the sum of the other two), which no body's mass distribution gives; allowed: "
+                "moments with each at most the sum of the other two"
+            )
         object.__setattr__(self, "inertia", inertia)
         object.__setattr__(self, "origin", as_float_array("mount.origin", self.origin, 6))
 
@@ -295,9 +327,8 @@ class Robot:
     locked: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.task not in TASKS:
-            raise FlexbaseError(f"task: must be one of {', '.join(TASKS)}, got {self.task!r}")
-        table = "base" if self.mount is None else "mount"  # where the robot file gives K_b and D_b
+        choice("task", self.task, TASKS)
+        table = self.base_table
         object.__setattr__(self, "K_b", square_matrix(f"{table}.stiffness", self.K_b, self.k))
         object.__setattr__(self, "D_b", square_matrix(f"{table}.damping", self.D_b, self.k))
         object.__setattr__(
@@ -332,6 +363,11 @@ class Robot:
         2
         """
         return TASKS[self.task]
+
+    @property
+    def base_table(self) -> str:
+        """Where a robot file gives K_b and D_b: ``mount`` (a ``[mount]`` table) or ``base`` (``[[base]]`` tables)."""
+        return "base" if self.mount is None else "mount"
 
     @property
     def nv(self) -> int:
@@ -401,6 +437,9 @@ def load_robot(spec: str, relative_to: Path | None = None) -> Robot:
     >>> robot.k, robot.n, robot.K_b.tolist(), robot.planar.link_lengths.tolist()
     (1, 3, [[500.0]], [0.4, 0.3, 0.2])
     """
+    if not isinstance(spec, (str, Path)):
+        raise FlexbaseError(f"robot: must be a preset name or a path to a robot TOML, got {spec!r}")
+    spec = str(spec)
     if spec in PRESETS:
         return PRESETS[spec][0]()
     from ..files import shipped_files

@@ -37,12 +37,16 @@ The joints: the moving joints on the path from the URDF root to the tip are
 the base joints (``[[base]]``: the first k of them, in the ``[[base]]`` order)
 then the n arm joints; with ``[mount]`` they are all arm joints and the k
 mount joints come first.  Every other moving joint (fingers, a second arm, a
-head) is locked: fixed at its ``[lock]`` value, else 0, else the limit
-nearest to 0.  Both engines read one normalised URDF (:func:`urdf_text`):
+head) is locked: fixed at its ``[lock]`` value (within the joint's limits
+where it has them), else 0, else the limit nearest to 0.  Both engines read one normalised URDF (:func:`urdf_text`):
 locked joints made fixed with their position folded into the joint origin,
 ``continuous`` joints read as unlimited ``revolute`` ones, geometry dropped
-(meshes are never needed), joint limits ignored.  Moving joints need a
-non-zero axis; an arm joint may not mimic another.  Every link moved by an
+(meshes are never needed), joint limits ignored.  Links and joints need
+names of their own and must form one tree; every number of an
+``<inertial>`` and of a joint's ``<origin>``, ``<axis>`` and ``<limit>``
+lower and upper must be finite and at most ``MAX_MAGNITUDE`` (urdfdom would
+read a word as 0); the URDF is a regular file of at most 16 MiB.  Moving
+joints need a non-zero axis; an arm joint may not mimic another.  Every link moved by an
 arm joint needs a positive mass and a positive-definite inertia (after fixed
 links are merged into it), the mass matrix must be positive definite, and the
 arm must be able to move the tip in every task direction.  Anything else is
@@ -62,8 +66,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FlexbaseError
-from ..files import read_toml
-from .model import MOUNT_AXES, TASKS, Mount, Robot, as_float_array, scalar
+from ..files import read_input, read_toml
+from .model import MAX_MAGNITUDE, MOUNT_AXES, TASKS, Mount, Robot, as_float_array, choice, scalar
 
 _KEYS = ("urdf", "tip_frame", "task", "joint_damping", "gravity", "base", "mount", "lock")
 #: Arm joint damping when the robot TOML gives none [N m s/rad] (SPEC section 6).
@@ -72,6 +76,9 @@ _BASE_KEYS = ("joint", "stiffness", "damping")
 _MOUNT_KEYS = ("axes", "mass", "inertia", "stiffness", "damping", "origin")
 _MOUNT_REQUIRED = ("axes", "mass", "inertia", "stiffness", "damping")
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+#: Smallest ratio of the smallest to the largest eigenvalue of the mass matrix at q = 0 (the shipped robots and the
+#: arms of example-robot-data: above 6e-6).
+_MIN_MASS_EIGENVALUE_RATIO = 1e-12
 #: Random arm configurations at which the task rank is checked.
 _RANK_SAMPLES = 8
 #: ``urdf = "example-robot-data:NAME"``: a robot of the example-robot-data package by its loader name.
@@ -110,29 +117,59 @@ def _urdf_path(spec: str, folder: Path) -> Path:
     """``urdf`` of a robot TOML: ``example-robot-data:NAME`` or a path relative to ``folder``."""
     if spec.startswith(EXAMPLE_ROBOT_DATA):
         return example_robot_data_urdf(spec[len(EXAMPLE_ROBOT_DATA):])
-    return (folder / spec).resolve()
+    return Path(os.path.realpath(folder / spec))  # not Path.resolve: it raises on a symlink loop (reading says why)
 
 
 def _read_urdf(path: Path) -> ET.Element:
-    """The ``<robot>`` element of the URDF at ``path`` after the structural checks (joint types, axes, one tree)."""
+    """The ``<robot>`` element of the URDF at ``path`` after the structural checks (unique names, joint types, the
+    numbers flexbase or the engines read, one tree)."""
     try:
-        root = ET.parse(path).getroot()
-    except FileNotFoundError:
-        raise FlexbaseError(f"urdf: file not found: {path}") from None
-    except OSError as exc:  # a folder, no permission
-        raise FlexbaseError(f"urdf: cannot read {path}: {exc.strerror or exc}; allowed: a readable URDF file") from None
+        root = ET.fromstring(read_input(path, "urdf", "URDF"))
     except ET.ParseError as exc:
         raise FlexbaseError(f"urdf: {path} is not valid XML: {exc}") from None
     if root.tag != "robot":
         raise FlexbaseError(f"urdf: {path} has no <robot> root element")
-    links = [link.get("name") for link in root.findall("link")]
-    children = {}
+    _check_numbers(root)
+    _check_tree(root)
+    return root
+
+
+def _check_numbers(root: ET.Element) -> None:
+    """Raise unless every number of the links' ``<inertial>`` and of the joints' ``<origin>``, ``<axis>`` and
+    ``<limit>`` lower and upper (what flexbase and the engines read: geometry is dropped, other limits replaced)
+    is finite and at most :data:`MAX_MAGNITUDE` (urdfdom reads a word as 0 and takes NaN)."""
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        where = f"link {link.get('name')!r} <inertial>"
+        _origin_numbers(inertial.find("origin"), where)
+        mass, inertia = inertial.find("mass"), inertial.find("inertia")
+        if mass is not None:
+            _numbers(mass, "value", 1, f"{where} <mass>")
+        for attr in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+            if inertia is not None and inertia.get(attr) is not None:
+                _numbers(inertia, attr, 1, f"{where} <inertia>")
     for joint in root.findall("joint"):
-        name, kind = joint.get("name"), joint.get("type")
+        name = joint.get("name")
+        _origin_numbers(joint.find("origin"), f"joint {name!r}")
+        if joint.get("type") != "fixed":
+            _axis(joint)
+        for limit in joint.findall("limit"):
+            for attr in ("lower", "upper"):
+                if limit.get(attr) is not None:
+                    _numbers(limit, attr, 1, f"joint {name!r} <limit>")
+
+
+def _check_tree(root: ET.Element) -> None:
+    """Raise unless the links and joints have names of their own, the joints known types, and the joints connect
+    the links into one tree."""
+    links = _names(root, "link")
+    children, below = {}, {}
+    for joint, name in zip(root.findall("joint"), _names(root, "joint")):
+        kind = joint.get("type")
         if kind not in _JOINT_TYPES:
             raise FlexbaseError(f"urdf: joint {name!r} has type {kind!r}; allowed: {', '.join(_JOINT_TYPES)}")
-        if kind != "fixed":
-            _axis(joint)
         parent, child = joint.find("parent"), joint.find("child")
         if parent is None or child is None or parent.get("link") not in links or child.get("link") not in links:
             raise FlexbaseError(f"urdf: joint {name!r} must name an existing parent and child link")
@@ -143,10 +180,60 @@ def _read_urdf(path: Path) -> ET.Element:
                 "(a closed chain); only serial chains are supported"
             )
         children[child] = name
+        below.setdefault(parent.get("link"), []).append(child)
     roots = [link for link in links if link not in children]
     if len(roots) != 1:
         raise FlexbaseError(f"urdf: the links must form one tree with one root, found roots {roots}")
-    return root
+    reached, todo = set(roots), list(roots)
+    while todo:
+        for child in below.get(todo.pop(), []):
+            if child not in reached:
+                reached.add(child)
+                todo.append(child)
+    if len(reached) != len(links):
+        loose = [link for link in links if link not in reached]
+        raise FlexbaseError(f"urdf: links {loose} are not connected to the root link {roots[0]!r} (their joints form a "
+                            "loop); allowed: links that form one tree")
+
+
+def _names(root: ET.Element, tag: str) -> list[str]:
+    """The names of the ``<tag>`` elements (links or joints) of a URDF; raise unless each has its own."""
+    names = [el.get("name") for el in root.findall(tag)]
+    if None in names:
+        raise FlexbaseError(f"urdf: a <{tag}> has no name; allowed: every {tag} named")
+    repeated = sorted({name for name in names if names.count(name) > 1})
+    if repeated:
+        raise FlexbaseError(f"urdf: {tag} names {repeated} are used more than once; allowed: a name per {tag}")
+    return names
+
+
+def _numbers(element, attr: str, count: int, where: str, default: str | None = None) -> np.ndarray:
+    """The ``count`` numbers (count,) of attribute ``attr`` of a URDF element (``default`` where it has none).
+
+    Raises
+    ------
+    FlexbaseError
+        Naming the element unless there are ``count`` finite numbers of magnitude at most :data:`MAX_MAGNITUDE`.
+    """
+    text = element.get(attr, default) if element is not None else default
+    try:
+        values = np.array(str(text).split(), dtype=float)
+    except ValueError:
+        values = np.zeros(0)
+    if values.shape != (count,) or not np.all(np.isfinite(values)) or np.any(np.abs(values) > MAX_MAGNITUDE):
+        numbers = f"{count} finite numbers" if count > 1 else "a finite number"
+        raise FlexbaseError(
+            f"urdf: {where} has " + (f"no {attr}" if text is None else f"{attr}={text!r}")
+            + f"; allowed: {numbers} of magnitude at most {MAX_MAGNITUDE:g}" + (" separated by spaces" if count > 1
+                                                                               else "")
+        )
+    return values
+
+
+def _origin_numbers(element, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """``xyz`` [m] and ``rpy`` [rad] (3,) of a URDF ``<origin>`` (default zero; no element: identity), checked."""
+    return (_numbers(element, "xyz", 3, f"{where} <origin>", "0 0 0"),
+            _numbers(element, "rpy", 3, f"{where} <origin>", "0 0 0"))
 
 
 def _axis(joint) -> np.ndarray:
@@ -205,25 +292,32 @@ def _lock_values(root: ET.Element, on_path: list[str], lock: dict, file: str) ->
             raise FlexbaseError(f"lock.{name}: not a moving joint of {file}; allowed: {', '.join(off_path) or 'none'}")
     values = {}
     for name in off_path:
+        lower, upper = _limits(moving[name])
         if name in lock:
             values[name] = scalar(f"lock.{name}", lock[name])
+            if lower < upper and not lower <= values[name] <= upper:
+                raise FlexbaseError(f"lock.{name}: {values[name]:g} is outside the joint's limits [{lower:g}, "
+                                    f"{upper:g}] (m or rad) in {file}; allowed: a position within them")
             continue
-        limit = moving[name].find("limit")
-        if moving[name].get("type") == "continuous" or limit is None:
-            values[name] = 0.0
-        else:
-            values[name] = float(np.clip(0.0, float(limit.get("lower", 0.0)), float(limit.get("upper", 0.0))))
+        values[name] = float(np.clip(0.0, lower, upper))
     return values
+
+
+def _limits(joint) -> tuple[float, float]:
+    """``lower``, ``upper`` of a moving URDF joint's ``<limit>`` [rad or m] (URDF's default 0, 0; a ``continuous``
+    joint or one without ``<limit>``: -inf, inf)."""
+    limit = joint.find("limit")
+    if joint.get("type") == "continuous" or limit is None:
+        return -np.inf, np.inf
+    where = f"joint {joint.get('name')!r} <limit>"
+    return float(_numbers(limit, "lower", 1, where, "0")[0]), float(_numbers(limit, "upper", 1, where, "0")[0])
 
 
 def _origin(element):
     """The pose of a URDF ``<origin xyz rpy>`` (default identity) as a Pinocchio SE3."""
     import pinocchio as pin
 
-    xyz, rpy = np.zeros(3), np.zeros(3)
-    if element is not None:
-        xyz = np.array(element.get("xyz", "0 0 0").split(), dtype=float)
-        rpy = np.array(element.get("rpy", "0 0 0").split(), dtype=float)
+    xyz, rpy = _origin_numbers(element, "<origin>")
     return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
 
 
@@ -374,13 +468,12 @@ def _build(robot: Robot):
     with _stderr_captured() as said:
         try:
             model = pin.buildModelFromXML(text)
-        except (RuntimeError, ValueError) as exc:
-            model, failure = None, str(exc).splitlines()[0]
-    if model is None:
-        parser = next((line.strip() for line in said() if line.strip().startswith("Error:")), "")
-        raise FlexbaseError(
-            f"urdf: Pinocchio cannot read {path}: {failure}" + (f" (urdfdom: {parser[6:].strip()})" if parser else "")
-        )
+        except (RuntimeError, ValueError, TypeError) as exc:  # what urdfdom said is read before the capture ends
+            parser = next((line.strip() for line in said() if line.strip().startswith("Error:")), "")
+            raise FlexbaseError(
+                f"urdf: Pinocchio cannot read {path}: {(str(exc).strip().splitlines() or [type(exc).__name__])[0]}"
+                + (f" (urdfdom: {parser[6:].strip()})" if parser else "")
+            ) from None
     k = robot.k
     for j in range(k + 1, model.njoints):
         mass, principal = model.inertias[j].mass, np.linalg.eigvalsh(model.inertias[j].inertia)
@@ -393,9 +486,16 @@ def _build(robot: Robot):
                 f"{np.round(principal, 12).tolist()} kg m^2); every link moved by an arm joint needs mass > 0 and a "
                 "positive-definite inertia"
             )
-    if np.any(np.linalg.eigvalsh(pin.crba(model, model.createData(), np.zeros(model.nq))) <= 0):
-        raise FlexbaseError(f"urdf: the mass matrix of {path.name} is singular at q = 0: a base joint moves no mass; "
-                            "allowed: base joints that carry a body with mass and inertia")
+    eig = np.linalg.eigvalsh(pin.crba(model, model.createData(), np.zeros(model.nq)))
+    if not eig[0] > _MIN_MASS_EIGENVALUE_RATIO * eig[-1]:
+        mounted = robot.mount is not None
+        raise FlexbaseError(
+            f"{'mount, ' if mounted else ''}urdf: the mass matrix of {path.name}{' on its mount' if mounted else ''}"
+            " at q = 0 is singular or too ill-conditioned to simulate "
+            f"(eigenvalues {eig[0]:.3g} to {eig[-1]:.3g} kg or kg m^2): a base joint moves no mass, or the masses, "
+            "inertias and distances span too many orders of magnitude; allowed: base joints that carry a body with "
+            f"mass and inertia, and a smallest eigenvalue above {_MIN_MASS_EIGENVALUE_RATIO:g} of the largest"
+        )
     named = [i for i, f in enumerate(model.frames) if f.name == robot.tip_frame]
     tip = min(named, key=lambda i: model.frames[i].type != pin.FrameType.BODY)  # the link if a joint shares its name
     return model, tip, k + 1
@@ -501,9 +601,7 @@ def load_robot_toml(path: Path) -> Robot:
         raise FlexbaseError(
             f"base: required key is missing in robot file {path.name}; allowed: [[base]] tables or a [mount] table"
         )
-    task, tip_frame = data["task"], data["tip_frame"]
-    if task not in TASKS:
-        raise FlexbaseError(f"task: must be one of {', '.join(TASKS)}, got {task!r}")
+    task, tip_frame = choice("task", data["task"], TASKS), data["tip_frame"]
     lock = data.get("lock", {})
     if not isinstance(lock, dict):
         raise FlexbaseError("lock: must be a [lock] table of joint name = position [m or rad]")
@@ -577,8 +675,7 @@ def _preset_with_base(path: Path, data: dict) -> Robot:
     for key in data:
         if key not in ("preset", "base"):
             raise FlexbaseError(f"{key}: unknown key in robot file {path.name} with a preset; allowed: preset, base")
-    if data["preset"] not in PRESETS:
-        raise FlexbaseError(f"preset: unknown {data['preset']!r}; allowed: {', '.join(PRESETS)}")
+    choice("preset", data["preset"], PRESETS)
     robot = PRESETS[data["preset"]][0]()
     base = data.get("base")
     if not isinstance(base, list) or len(base) != robot.k or not all(isinstance(b, dict) for b in base):
@@ -785,10 +882,7 @@ def joint_limits(robot: Robot) -> np.ndarray:
     moving = _moving(root)
     arm = [name for name in _path_joints(root, robot.tip_frame, str(robot.urdf)) if name not in robot.base_joints]
     for j, name in enumerate(arm):
-        limit = moving[name].find("limit")
-        if moving[name].get("type") == "continuous" or limit is None:
-            continue
-        lo, hi = float(limit.get("lower", 0.0)), float(limit.get("upper", 0.0))
+        lo, hi = _limits(moving[name])
         if lo < hi:
             limits[j] = lo, hi
     return limits

@@ -12,7 +12,7 @@ from ...controllers import controllers as known_controllers
 from ...errors import FlexbaseError
 from ...files import named_or_path, read_toml, shipped_files
 from ...loop.scenario import memory_budget
-from ...robots.model import as_float_array, load_robot, scalar
+from ...robots.model import as_float_array, choice, load_robot, scalar
 from .plan import case_scenario, exact_rule, paths_inside, start_configurations
 
 PAPER_Q = (0.0, 0.5, 0.5)
@@ -173,14 +173,12 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
             raise FlexbaseError(f"{key}: must be a table")
         _check_keys(data.get(key, {}), key)
     start, path = data["start"], data["path"]
-    if not isinstance(data["robot"], str):
-        raise FlexbaseError("robot: must be a preset name or a path to a robot TOML")
     robot = load_robot(data["robot"], Path(relative_to) if relative_to else None)
     axes = _coordinates(robot)
-    controllers = tuple(dict.fromkeys(_nonempty("controllers", data["controllers"])))  # a repeated name runs once
-    for c in controllers:
-        if not isinstance(c, str) or c not in known_controllers():
-            raise FlexbaseError(f"controllers: unknown {c!r}; allowed: {', '.join(known_controllers())}")
+    controllers = tuple(  # a repeated name runs once
+        dict.fromkeys(choice("controllers", c, known_controllers()) for c in _nonempty("controllers",
+                                                                                      data["controllers"]))
+    )
     if "z" in start and len(axes) == 2:
         raise FlexbaseError(f"start.z: {robot.name} is planar, its start points have 2 coordinates; allowed: x, y")
     if "points" in start:
