@@ -31,7 +31,7 @@ from numba import njit
 
 from flexbase.dynamics.chain import chain_forward, chain_params, chain_terms
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
-from flexbase.robots.urdf import load_robot_toml
+from flexbase.robots.schema import load_robot_toml
 
 FLEX7 = Path(__file__).resolve().parents[1] / "src/flexbase/data/robots/flex7.toml"
 

@@ -70,7 +70,7 @@ def main() -> None:
         "[mm] | completed |"
     )
     print("|---|---|---|---|---|---|")
-    from flexbase.robots.model import load_robot
+    from flexbase.robots.schema import load_robot
 
     for label, path in models.items():
         identified = load_robot(str(path)) if path else None

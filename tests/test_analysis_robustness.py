@@ -9,7 +9,8 @@ from flexbase.cli import main
 from flexbase.errors import FlexbaseError
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.robots.model import load_robot, paper_3r
+from flexbase.robots.model import paper_3r
+from flexbase.robots.schema import load_robot
 
 
 def _short():

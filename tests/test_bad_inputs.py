@@ -596,7 +596,7 @@ def test_the_table_in_the_docs_has_a_row_for_every_case():
 
 
 def test_a_urdf_joint_without_limit_is_accepted(tmp_path):
-    from flexbase.robots.model import load_robot
+    from flexbase.robots.schema import load_robot
 
     for name, text in _robot_scenario(_urdf(limit="")).items():
         (tmp_path / name).write_text(text)

@@ -29,7 +29,7 @@ from flexbase.errors import FlexbaseError
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.robots.model import paper_3r, planar_4r_xy
-from flexbase.robots.urdf import load_robot_toml
+from flexbase.robots.schema import load_robot_toml
 from flexbase.structs import Terms
 
 SHIPPED = sorted((Path(__file__).resolve().parents[1] / "src/flexbase/data/robots").glob("*.toml"))

@@ -41,7 +41,8 @@ def test_a_loop_depends_on_its_model_controller_and_plant_and_on_no_python_modul
             "dynamics/linalg.py", "structs.py", "_jit.py", "controllers/trajectory.py"} <= files
     python_only = {"cli.py", "loop/simulate.py", "loop/scenario.py", "loop/controller.py", "loop/setup.py",
                    "loop/paths.py", "loop/log.py", "controllers/__init__.py", "controllers/pinv.py",
-                   "dynamics/chain.py", "robots/urdf.py", "errors.py", "__init__.py"}
+                   "dynamics/chain.py", "robots/schema.py", "robots/urdf_xml.py", "robots/build.py", "errors.py",
+                   "__init__.py"}
     assert not files & python_only, files & python_only
     assert not [f for f in files if f.startswith(("analysis/", "results/"))]
 

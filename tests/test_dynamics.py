@@ -5,7 +5,7 @@ import pytest
 from conftest import random_states
 
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_forward, pinocchio_terms
-from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
+from flexbase.plants.mujoco_model import build_mujoco, mass_and_bias
 from flexbase.plants.rk4 import make_rk4, rk4_params
 from flexbase.robots.model import paper_3r
 

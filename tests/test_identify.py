@@ -19,7 +19,8 @@ from flexbase.analysis.identify import free_decay, identify, log_from_columns
 from flexbase.cli import main
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.robots.model import load_robot, planar_4r_xy
+from flexbase.robots.model import planar_4r_xy
+from flexbase.robots.schema import load_robot
 
 #: Standard deviation of the measurement noise per column prefix (SI: m or rad, m/s, rad, rad/s, N m).
 NOISE = {"xi": 1e-5, "vb": 1e-4, "q": 1e-5, "dq": 1e-3, "tau": 1e-2}

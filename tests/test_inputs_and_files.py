@@ -12,7 +12,8 @@ import pytest
 from flexbase.errors import FlexbaseError
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.robots.model import PlanarChain, Robot, load_robot, paper_3r
+from flexbase.robots.model import PlanarChain, Robot, paper_3r
+from flexbase.robots.schema import load_robot
 
 PAPER = """robot = "paper-3r"
 [initial]

@@ -18,8 +18,8 @@ from flexbase.dynamics.pinocchio import base_equilibrium, build_pinocchio, pinoc
 from flexbase.errors import FlexbaseError
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
-from flexbase.robots.urdf import example_robot_data_urdf, load_robot_toml
+from flexbase.plants.mujoco_model import build_mujoco, mass_and_bias
+from flexbase.robots.schema import example_robot_data_urdf, load_robot_toml
 
 PANDA = example_robot_data_urdf("panda")
 REAL_SCENARIOS = ["panda-mount-line", "xarm7-mount-line"]
@@ -270,7 +270,7 @@ def test_example_robot_data_name_is_the_loaders_urdf():
 def test_shipped_real_robots_are_presets_by_name():
     presets = {p["name"] for p in cli.catalogue()["presets"]}
     assert {"panda-mount", "xarm7-mount", "paper-3r"} <= presets
-    from flexbase.robots.model import load_robot
+    from flexbase.robots.schema import load_robot
 
     panda = load_robot("panda-mount")
     assert panda.urdf == PANDA and panda.mount.axes == ("x", "y", "z", "ry") and set(panda.locked) == {

@@ -23,7 +23,7 @@ from flexbase.errors import FlexbaseError
 from flexbase.loop.paths import PATH_TYPES, PathType
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.robots.model import as_float_array
+from flexbase.values import as_float_array
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "flexbase"

@@ -17,7 +17,7 @@ from flexbase.analysis.sweep import load_sweep, run_sweep
 from flexbase.cli import main
 from flexbase.dynamics.pinocchio import build_pinocchio
 from flexbase.errors import FlexbaseError
-from flexbase.robots.model import load_robot
+from flexbase.robots.schema import load_robot
 
 Q_REF = [0.0, -0.3, 0.0, 0.9, 0.0, 1.2, 0.0]  # xarm7-mount-line's start, rad
 

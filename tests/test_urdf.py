@@ -17,9 +17,9 @@ from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
 from flexbase.errors import FlexbaseError
 from flexbase.files import shipped_files
 from flexbase.loop.scenario import builtin_scenarios, load_scenario
-from flexbase.plants.mujoco_plant import build_mujoco, mass_and_bias
-from flexbase.robots.model import load_robot
-from flexbase.robots.urdf import load_robot_toml, reach_of
+from flexbase.plants.mujoco_model import build_mujoco, mass_and_bias
+from flexbase.robots.reach import reach_of
+from flexbase.robots.schema import load_robot, load_robot_toml
 
 SHIPPED_URDF_ROBOTS = sorted({load_scenario(name).robot.name for name in builtin_scenarios()
                               if load_scenario(name).robot.urdf is not None})

@@ -18,8 +18,8 @@ from flexbase.errors import FlexbaseError
 from flexbase.loop.kernels import pose_error
 from flexbase.loop.log import log_columns
 from flexbase.loop.scenario import load_scenario
-from flexbase.plants.mujoco_plant import build_mujoco
-from flexbase.robots.urdf import load_robot_toml
+from flexbase.plants.mujoco_model import build_mujoco
+from flexbase.robots.schema import load_robot_toml
 
 Q0 = [0.0, 0.6, 0.0, -1.2, 0.0, 0.8, 0.0]
 TURN = [0.0, -0.2, -0.1, 0.3, -0.2, 0.4]  # m, then a rotation vector [rad] (|Phi| = 0.54 rad)

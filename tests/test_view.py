@@ -36,8 +36,8 @@ from flexbase.results.view import (
     robot_geometry,
     write_view,
 )
-from flexbase.robots.model import load_robot
-from flexbase.robots.urdf import reach_of
+from flexbase.robots.reach import reach_of
+from flexbase.robots.schema import load_robot
 
 #: Browsers the test can drive (the first found on PATH), and their drivers.
 BROWSERS, DRIVERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"), ("chromedriver",)
@@ -426,7 +426,7 @@ def test_ur5_meshes_are_drawn_where_pinocchio_puts_their_vertices(ur5_run, brows
 def test_platform_is_drawn_under_the_robot(ur5_run, browser, tmp_path):
     """The generated mount's platform: the box of its 12 kg and [0.3, 0.3, 0.5] kg m^2 (0.5 x 0.5 x 0.224 m), drawn
     with its top face at the URDF's root link (the frame the UR5 stands on), not through the robot's base."""
-    from flexbase.robots.urdf import PLATFORM
+    from flexbase.robots.model import PLATFORM
 
     page, data = write_view(ur5_run, tmp_path / "ur5.html", exaggerate=1.0)
     view = _open(browser, page)
@@ -525,7 +525,7 @@ def _same_triangles(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
 def test_mesh_triangles_are_the_files(robot, reader):
     """The triangles the page embeds (load_mesh) are the file's, read independently: every UR5 DAE (several parts
     per file node, which coal 3.0.3's loader misindexes), laikago's multi-material OBJ trunk, xarm7's binary STLs."""
-    from flexbase.robots.urdf import example_robot_data_urdf
+    from flexbase.robots.schema import example_robot_data_urdf
 
     urdf = example_robot_data_urdf(robot)
     files = sorted({resolve_mesh(m.get("filename"), urdf) for m in ET.parse(urdf).getroot().findall(

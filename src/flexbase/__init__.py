@@ -14,7 +14,8 @@ from .loop.controller import Controller
 from .loop.scenario import Scenario, load_scenario
 from .loop.simulate import SimulationResult, simulate
 from .results.io import write_run
-from .robots.model import PRESETS, PlanarChain, Robot, load_robot
+from .robots.model import PRESETS, PlanarChain, Robot
+from .robots.schema import load_robot
 
 __all__ = [
     "ControlLaw",

@@ -121,7 +121,7 @@ def _reproduce(args) -> int:
 def _singularity_map(args) -> int:
     from .analysis.singularity_map import check_sampling, conditioning_statistics, singularity_map
     from .loop.scenario import load_scenario
-    from .robots.model import load_robot
+    from .robots.schema import load_robot
 
     check_sampling(args.samples, args.workspace_samples, args.seed, args.b_b_threshold)  # planar 3R too: none ignored
     robot = load_robot(args.robot)
@@ -192,7 +192,7 @@ def _sweep(args) -> int:
 def _robustness(args) -> int:
     from .analysis.robustness import robustness
     from .loop.scenario import load_scenario
-    from .robots.model import load_robot
+    from .robots.schema import load_robot
 
     scenario = load_scenario(args.scenario)
     identified = load_robot(args.identified) if args.identified else None
@@ -220,7 +220,7 @@ def _robustness(args) -> int:
 
 def _identify(args) -> int:
     from .analysis.identify import check_out, free_decay, identify, read_log, report, write_identified
-    from .robots.model import load_robot
+    from .robots.schema import load_robot
 
     if args.out:
         check_out(args.out)

@@ -12,7 +12,7 @@ An attempt has two stages.  *Reach*: damped least squares (closed-loop
 inverse kinematics), ``dq = J^T (J J^T + lambda^2 I)^-1 e`` with
 ``lambda = min(|e|, DAMPING)`` (exact near the solution), each step limited
 to :data:`MAX_STEP` and the joints clipped to their URDF limits
-(:func:`flexbase.robots.urdf.joint_limits`), until ``|e|`` <
+(:func:`flexbase.robots.urdf_xml.joint_limits`), until ``|e|`` <
 :data:`TOLERANCE`.  *Slide*: steps along the self-motion manifold towards
 ``q_ref``, ``(I - J^+ J)(q_ref - q)``, each taken back onto the manifold by
 the reach stage and halved until the distance to ``q_ref`` falls, until the
@@ -24,7 +24,7 @@ within their limits, and joints without finite limits end within pi of
 The first attempt starts at ``q_ref``; if it does not converge,
 :data:`RESTARTS` more start at seeded random configurations within the
 limits and the converged one nearest ``q_ref`` is taken.  A point with no
-converged attempt (or outside the reach of :func:`flexbase.robots.urdf.reach_of`) is
+converged attempt (or outside the reach of :func:`flexbase.robots.reach.reach_of`) is
 *outside the workspace*.
 
 No maintained IK library fits better: ``pin-pink`` (Pinocchio) and ``mink``
@@ -41,8 +41,10 @@ import pinocchio as pin
 
 from ..dynamics.pinocchio import base_equilibrium, build_pinocchio
 from ..errors import FlexbaseError
+from ..robots.build import joint_kind
 from ..robots.model import Robot
-from ..robots.urdf import _joint_kind, joint_limits, reach_of
+from ..robots.reach import reach_of
+from ..robots.urdf_xml import joint_limits
 
 #: Reached: the tip within this distance of the point [m].
 TOLERANCE = 1e-9
@@ -94,7 +96,7 @@ class TipIK:
         self.dim = 2 if robot.planar is not None else 3
         self.limits = joint_limits(robot)
         k, model = robot.k, self.pm.model
-        self.revolute = np.array([_joint_kind(model, j) == "revolute" for j in range(k + 1, model.njoints)])
+        self.revolute = np.array([joint_kind(model, j) == "revolute" for j in range(k + 1, model.njoints)])
         self.gravity = bool(np.any(robot.gravity))
         self.centre, self.inner, self.outer = reach_of(robot)
 

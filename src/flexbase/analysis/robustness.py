@@ -38,7 +38,8 @@ from ..loop.scenario import MAX_SUBSTEPS, Scenario
 from ..loop.simulate import simulate
 from ..progress import Progress
 from ..results.store import atomic, prepare_dir, write_json
-from ..robots.model import Robot, check_finite_positive, per_axis, scalar
+from ..robots.model import Robot
+from ..values import check_finite_positive, per_axis, scalar
 from .execute import check_workers, run_tasks
 
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")

@@ -40,7 +40,7 @@ P = I - J^+ J.
     joint limits (seeded).
 ``workspace_samples.csv``, ``workspace.png``
     Workspace samples: tip points drawn uniformly in the reach ball of
-    :func:`flexbase.robots.urdf.reach_of` (seeded), each taken to the
+    :func:`flexbase.robots.reach.reach_of` (seeded), each taken to the
     configuration nearest q_ref by :class:`flexbase.analysis.ik.TipIK`
     (within the joint limits, base at its static equilibrium); points it
     cannot reach are *outside* (grey, left out of the statistics).  A
@@ -66,8 +66,10 @@ from ..loop.scenario import Scenario
 from ..loop.simulate import simulate
 from ..results.metrics import sign_changes
 from ..results.store import atomic, prepare_dir, write_json
-from ..robots.model import Robot, scalar
-from ..robots.urdf import joint_limits, reach_of
+from ..robots.model import Robot
+from ..robots.reach import reach_of
+from ..robots.urdf_xml import joint_limits
+from ..values import scalar
 from .ik import TipIK, sampling_ranges
 from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
 
@@ -450,7 +452,7 @@ def check_sampling(samples, workspace, seed, b_b_threshold) -> float:
 
 def workspace_samples(robot: Robot, q_ref, samples: int, rng: np.random.Generator) -> pd.DataFrame:
     """Tip points drawn uniformly in the reach ball (disc for a planar chain) of
-    :func:`flexbase.robots.urdf.reach_of`, each solved by :class:`flexbase.analysis.ik.TipIK` (nearest ``q_ref``,
+    :func:`flexbase.robots.reach.reach_of`, each solved by :class:`flexbase.analysis.ik.TipIK` (nearest ``q_ref``,
     within the joint limits, base at its static equilibrium).
 
     Returns

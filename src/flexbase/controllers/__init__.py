@@ -26,8 +26,8 @@ import sys
 import numpy as np
 
 from ..errors import FlexbaseError
-from ..robots.model import choice
 from ..structs import ControlParams
+from ..values import choice
 from .base import KINDS, SCENARIO_GAINS, ControlLaw, Gain
 
 _NAME = re.compile(r"^[a-z0-9][a-z0-9-]*$")

@@ -109,7 +109,7 @@ def build_pinocchio(robot: Robot) -> PinocchioModel:
     if robot.planar is not None:
         model, tip, arm_root = _planar_model(robot)
     else:
-        from ..robots.urdf import urdf_model
+        from ..robots.build import urdf_model
 
         model, tip, arm_root = urdf_model(robot)
     model.gravity.linear = robot.gravity

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import FlexbaseError
-from ..robots.model import as_float_array
+from ..values import as_float_array
 from .kernels import _only, make_call
 from .scenario import Scenario
 from .setup import setup_run

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..controllers.trajectory import line
 from ..errors import FlexbaseError
-from ..robots.model import as_float_array
+from ..values import as_float_array
 
 
 @dataclass(frozen=True)

@@ -13,16 +13,9 @@ from ..controllers import check_gains, control_params, get_controller
 from ..errors import FlexbaseError
 from ..files import named_or_path, read_toml, shipped_files
 from ..plants import PLANTS
-from ..robots.model import (
-    Robot,
-    as_float_array,
-    check_finite_positive,
-    choice,
-    load_robot,
-    per_axis,
-    scalar,
-    square_matrix,
-)
+from ..robots.model import Robot
+from ..robots.schema import load_robot
+from ..values import as_float_array, check_finite_positive, choice, per_axis, scalar, square_matrix
 from .log import log_columns, log_width
 from .paths import PATH_TYPES, path_keys
 

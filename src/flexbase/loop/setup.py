@@ -20,8 +20,8 @@ from ..controllers.base import ControlLaw
 from ..controllers.gain_rule import BaseModes, modes_at_start
 from ..dynamics import Model, model_for
 from ..errors import FlexbaseError
+from ..robots.build import prismatic_mask
 from ..robots.model import Robot
-from ..robots.urdf import prismatic_mask
 from ..structs import ControlParams, LoopConfig
 from .kernels import make_control_step, make_torque_step, task_error_of
 from .paths import PATH_TYPES
@@ -163,7 +163,7 @@ class RunSetup:
 def check_path(scenario: Scenario, p0: np.ndarray) -> None:
     """Raise a one-line error if the start or the path leaves the reachable workspace.
 
-    The reach is :func:`flexbase.robots.urdf.reach_of`'s, about the first arm
+    The reach is :func:`flexbase.robots.reach.reach_of`'s, about the first arm
     joint.  The start tip ``p0`` (the base at the start's deflection xi0, under
     gravity its static equilibrium) must lie within the outer reach about that
     joint with the base undeflected: a static deflection that carries it
@@ -176,7 +176,7 @@ def check_path(scenario: Scenario, p0: np.ndarray) -> None:
     import pinocchio as pin
 
     from ..dynamics.pinocchio import build_pinocchio
-    from ..robots.urdf import reach_of
+    from ..robots.reach import reach_of
 
     robot = scenario.robot
     centre, inner, outer = reach_of(robot)

@@ -49,8 +49,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import FlexbaseError
-from ..robots.model import as_float_array
-from ..robots.urdf import reach_of
+from ..robots.reach import reach_of
+from ..values import as_float_array
 from .animate import Scene, exaggeration, load_run, sample_indices
 from .store import write_text
 

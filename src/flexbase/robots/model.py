@@ -1,4 +1,4 @@
-"""Robot descriptions: the frozen parameters object, presets and validation.
+"""Robot descriptions: the frozen parameters objects and the presets.
 
 A robot is an arm of ``n`` actuated joints on a base that deflects elastically
 in ``k`` directions (passive joints with stiffness ``K_b`` and damping
@@ -12,6 +12,7 @@ description exist:
   (SPEC section 6, ``[[base]]``) or a declared elastic mount generated under
   its root link (SPEC section 7, ``[mount]``, a :class:`Mount`).
 
+:func:`flexbase.robots.schema.load_robot` makes either from a name or a robot TOML.
 All quantities are SI: m, kg, kg m^2, N/m, N s/m, N m s/rad.
 """
 
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FlexbaseError
+from ..values import as_float_array, check_finite_positive, choice, per_axis, scalar, square_matrix
 
 TASKS = {"position-2d": 2, "position-3d": 3, "pose": 6}
 #: Mount axes (SPEC section 7): name -> (joint kind, unit axis in the frame left by the previous mount joint).
@@ -35,118 +37,8 @@ MOUNT_AXES = {
     "rz": ("revolute", (0.0, 0.0, 1.0)),
 }
 
-
-#: Largest magnitude of a number flexbase reads, in SI units: no robot, start state, path or setting needs more, and
-#: beyond it products in the dynamics overflow (1.8e308 is the largest double) or swamp every other term.
-MAX_MAGNITUDE = 1e15
-
-
-def check_finite_positive(name: str, values, allow_zero: bool = False) -> np.ndarray:
-    """Return ``values`` as a float array after checking it is finite and positive (see :func:`as_float_array`).
-
-    Raises
-    ------
-    FlexbaseError
-        Naming ``name`` when a value is NaN, infinite, or not positive.
-    """
-    arr = as_float_array(name, values)
-    if allow_zero:
-        if np.any(arr < 0):
-            raise FlexbaseError(f"{name}: must be >= 0, got {arr.tolist()}")
-    elif np.any(arr <= 0):
-        raise FlexbaseError(f"{name}: must be > 0, got {arr.tolist()}")
-    return arr
-
-
-def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
-    """Convert ``values`` to a finite float array of magnitudes up to :data:`MAX_MAGNITUDE`, optionally of a given
-    length.
-
-    Raises
-    ------
-    FlexbaseError
-        Naming ``name`` for non-numbers (true/false and strings included, which numpy would read as numbers), NaN,
-        inf or magnitudes above :data:`MAX_MAGNITUDE`, or a wrong length.
-    """
-    if _holds(values, (bool, np.bool_), "b"):
-        raise FlexbaseError(f"{name}: must be a number or a list of numbers, not true/false, got {values!r}")
-    if _holds(values, (str, bytes), "US"):
-        raise FlexbaseError(f"{name}: must be a number or a list of numbers, not text in quotes, got {values!r}")
-    try:
-        arr = np.array(values, dtype=float)
-    except (TypeError, ValueError):
-        raise FlexbaseError(f"{name}: must be a number or a list of numbers, got {values!r}") from None
-    if not np.all(np.isfinite(arr)):
-        raise FlexbaseError(f"{name}: must be finite (no NaN or inf), got {arr.tolist()}")
-    if np.any(np.abs(arr) > MAX_MAGNITUDE):
-        raise FlexbaseError(f"{name}: must be at most {MAX_MAGNITUDE:g} in magnitude (SI units), got {arr.tolist()}")
-    if length is not None:
-        if arr.ndim == 0:
-            raise FlexbaseError(f"{name}: must be a list of {length} numbers, got one number")
-        if arr.ndim != 1:
-            raise FlexbaseError(
-                f"{name}: must be a flat list of {length} numbers, got a nested list of shape {arr.shape}"
-            )
-        if arr.shape != (length,):
-            raise FlexbaseError(f"{name}: must have {length} values, got {arr.size}")
-    return arr
-
-
-def _holds(values, types: tuple, kinds: str) -> bool:
-    """Whether ``values`` is or holds (in nested lists) an instance of ``types``, or is an array of a dtype kind in
-    ``kinds``."""
-    if isinstance(values, np.ndarray):
-        return values.dtype.kind in kinds or (values.dtype.kind == "O" and _holds(values.tolist(), types, kinds))
-    if isinstance(values, types):
-        return True
-    return isinstance(values, (list, tuple)) and any(_holds(v, types, kinds) for v in values)
-
-
-def choice(name: str, value, allowed) -> str:
-    """``value`` if it is one of the names ``allowed`` (a string; TOML may give a list or a number instead).
-
-    Raises
-    ------
-    FlexbaseError
-        Naming ``name`` and the allowed names otherwise.
-    """
-    if not isinstance(value, str) or value not in allowed:
-        raise FlexbaseError(f"{name}: unknown {value!r}; allowed: {', '.join(allowed)}")
-    return value
-
-
-def scalar(name: str, value) -> float:
-    """A single finite number (not a list, not a bool).
-
-    Raises
-    ------
-    FlexbaseError
-        Naming ``name`` otherwise.
-    """
-    arr = as_float_array(name, value)
-    if arr.ndim != 0:
-        raise FlexbaseError(f"{name}: must be a single number, got {np.asarray(value).tolist()!r}")
-    return float(arr)
-
-
-def per_axis(name: str, value, length: int) -> np.ndarray:
-    """A scalar broadcast to ``length`` values, or a list of exactly ``length`` values."""
-    arr = as_float_array(name, value)
-    if arr.ndim == 0:
-        return np.full(length, float(arr))
-    return as_float_array(name, value, length)
-
-
-def square_matrix(name: str, value, size: int) -> np.ndarray:
-    """A scalar (times identity), a list of ``size`` diagonal values, or a size-by-size matrix."""
-    arr = as_float_array(name, value)
-    if arr.ndim == 0:
-        return float(arr) * np.eye(size)
-    if arr.shape == (size,):
-        return np.diag(arr)
-    if arr.shape == (size, size):
-        return arr
-    raise FlexbaseError(f"{name}: must be a scalar, {size} values or a {size}x{size} matrix, got shape {arr.shape}")
+#: Name of the generated mount's platform (a link of the normalised URDF, a MuJoCo body).
+PLATFORM = "mount_platform"
 
 
 @dataclass(frozen=True, eq=False)
@@ -416,46 +308,3 @@ PRESETS = {
     "paper-3r": (paper_3r, "The paper's planar 3R arm on a base deflecting along x (SPEC section 2)"),
     "planar-4r-xy": (planar_4r_xy, "A planar 4R arm on a base deflecting in x and y (k = 2)"),
 }
-
-
-def load_robot(spec: str, relative_to: Path | None = None) -> Robot:
-    """A robot from a preset name, the name of a shipped robot TOML, or a robot TOML path.
-
-    Parameters
-    ----------
-    spec : str
-        Preset name (see :data:`PRESETS`), shipped robot file name (stem of
-        ``flexbase/data/robots/*.toml``, e.g. ``panda-mount``) or path to a robot TOML file.
-    relative_to : Path, optional
-        Folder that a relative TOML path is taken from.
-
-    Examples
-    --------
-    The paper's arm (SPEC section 2): 3 joints on a base deflecting in x with K_b = 500 N/m.
-
-    >>> robot = flexbase.load_robot("paper-3r")
-    >>> robot.k, robot.n, robot.K_b.tolist(), robot.planar.link_lengths.tolist()
-    (1, 3, [[500.0]], [0.4, 0.3, 0.2])
-    """
-    if not isinstance(spec, (str, Path)):
-        raise FlexbaseError(f"robot: must be a preset name or a path to a robot TOML, got {spec!r}")
-    spec = str(spec)
-    if spec in PRESETS:
-        return PRESETS[spec][0]()
-    from ..files import shipped_files
-    from .urdf import load_robot_toml
-
-    shipped = shipped_files("robots")
-    if spec in shipped:
-        return load_robot_toml(shipped[spec])
-    path = Path(spec)
-    if relative_to is not None and not path.is_absolute():
-        path = relative_to / path
-    if path.suffix != ".toml":
-        raise FlexbaseError(
-            f"robot: unknown preset {spec!r}; allowed: {', '.join([*PRESETS, *sorted(shipped)])} or a path to a robot "
-            ".toml"
-        )
-
-    return load_robot_toml(path)
-

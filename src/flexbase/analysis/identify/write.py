@@ -15,7 +15,7 @@ from .fit import PLATFORM_PARAMS
 
 def report(result, robot: Robot) -> str:
     """The text ``flexbase identify`` prints: estimates +- standard errors, the fit residual and how it was obtained."""
-    from ...robots.urdf import prismatic_mask
+    from ...robots.build import prismatic_mask
 
     prismatic = prismatic_mask(robot)
     units = {

@@ -12,7 +12,8 @@ from ...controllers import controllers as known_controllers
 from ...errors import FlexbaseError
 from ...files import named_or_path, read_toml, shipped_files
 from ...loop.scenario import memory_budget
-from ...robots.model import as_float_array, choice, load_robot, scalar
+from ...robots.schema import load_robot
+from ...values import as_float_array, choice, scalar
 from .plan import case_scenario, exact_rule, paths_inside, start_configurations
 
 PAPER_Q = (0.0, 0.5, 0.5)

@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 
 from ...results.store import atomic
-from ...robots.model import load_robot
-from ...robots.urdf import reach_of
+from ...robots.reach import reach_of
+from ...robots.schema import load_robot
 from .plan import axes_of
 from .table import rows_of
 
