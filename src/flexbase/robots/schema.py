@@ -213,18 +213,23 @@ def _preset_with_base(path: Path, data: dict) -> Robot:
             f"base: {data['preset']} needs {robot.k} [[base]] tables (stiffness, damping), one per base direction"
         )
     for i, b in enumerate(base):
-        for key in ("stiffness", "damping"):
-            if key not in b:
-                raise FlexbaseError(f"base[{i}].{key}: required key is missing")
-        for key in b:
-            if key not in ("stiffness", "damping"):
-                raise FlexbaseError(f"base[{i}].{key}: unknown key; allowed: stiffness, damping")
+        _check_keys(b, f"base[{i}]", ("stiffness", "damping"), ("stiffness", "damping"))
     return replace(
         robot,
         name=str(path.resolve()),
         K_b=_matrix_rows("stiffness", [b["stiffness"] for b in base], robot.k),
         D_b=_matrix_rows("damping", [b["damping"] for b in base], robot.k),
     )
+
+
+def _check_keys(table: dict, name: str, allowed: tuple, required: tuple) -> None:
+    """Raise, naming ``name.key``, for a key of ``table`` not in ``allowed`` or a key of ``required`` missing."""
+    for key in table:
+        if key not in allowed:
+            raise FlexbaseError(f"{name}.{key}: unknown key; allowed: {', '.join(allowed)}")
+    for key in required:
+        if key not in table:
+            raise FlexbaseError(f"{name}.{key}: required key is missing")
 
 
 def _matrix_rows(label: str, rows: list, k: int) -> np.ndarray:
@@ -249,12 +254,7 @@ def _base_tables(base) -> tuple[tuple, np.ndarray, np.ndarray]:
     if not isinstance(base, list) or not 1 <= len(base) <= 6 or not all(isinstance(b, dict) for b in base):
         raise FlexbaseError("base: must be 1 to 6 [[base]] tables (one per deflection direction)")
     for i, b in enumerate(base):
-        for key in b:
-            if key not in _BASE_KEYS:
-                raise FlexbaseError(f"base[{i}].{key}: unknown key; allowed: {', '.join(_BASE_KEYS)}")
-        for key in _BASE_KEYS:
-            if key not in b:
-                raise FlexbaseError(f"base[{i}].{key}: required key is missing")
+        _check_keys(b, f"base[{i}]", _BASE_KEYS, _BASE_KEYS)
         if not isinstance(b["joint"], str):
             raise FlexbaseError(f"base[{i}].joint: must be a joint name, got {b['joint']!r}")
     joints = tuple(b["joint"] for b in base)
@@ -270,12 +270,7 @@ def _mount_table(mount) -> Mount:
     caller)."""
     if not isinstance(mount, dict):
         raise FlexbaseError("mount: must be a [mount] table")
-    for key in mount:
-        if key not in _MOUNT_KEYS:
-            raise FlexbaseError(f"mount.{key}: unknown key; allowed: {', '.join(_MOUNT_KEYS)}")
-    for key in _MOUNT_REQUIRED:
-        if key not in mount:
-            raise FlexbaseError(f"mount.{key}: required key is missing")
+    _check_keys(mount, "mount", _MOUNT_KEYS, _MOUNT_REQUIRED)
     return Mount(
         axes=mount["axes"], mass=mount["mass"], inertia=mount["inertia"], origin=mount.get("origin", np.zeros(6))
     )
