@@ -35,15 +35,16 @@ def check_finite_positive(name: str, values, allow_zero: bool = False) -> np.nda
     return arr
 
 
-def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
-    """Convert ``values`` to a finite float array of magnitudes up to :data:`MAX_MAGNITUDE`, optionally of a given
-    length.
+def as_float_array(name: str, values, length: int | None = None, limit: float | None = MAX_MAGNITUDE) -> np.ndarray:
+    """Convert ``values`` to a finite float array of magnitudes up to ``limit``, optionally of a given length.
+
+    ``limit=None`` only for a value whose size does not matter (a direction, scaled before it is normalised).
 
     Raises
     ------
     FlexbaseError
         Naming ``name`` for non-numbers (true/false and strings included, which numpy would read as numbers), NaN,
-        inf or magnitudes above :data:`MAX_MAGNITUDE`, or a wrong length.
+        inf or magnitudes above ``limit``, or a wrong length.
     """
     if _holds(values, (bool, np.bool_), "b"):
         raise FlexbaseError(f"{name}: must be a number or a list of numbers, not true/false, got {values!r}")
@@ -55,8 +56,8 @@ def as_float_array(name: str, values, length: int | None = None) -> np.ndarray:
         raise FlexbaseError(f"{name}: must be a number or a list of numbers, got {values!r}") from None
     if not np.all(np.isfinite(arr)):
         raise FlexbaseError(f"{name}: must be finite (no NaN or inf), got {arr.tolist()}")
-    if np.any(np.abs(arr) > MAX_MAGNITUDE):
-        raise FlexbaseError(f"{name}: must be at most {MAX_MAGNITUDE:g} in magnitude (SI units), got {arr.tolist()}")
+    if limit is not None and np.any(np.abs(arr) > limit):
+        raise FlexbaseError(f"{name}: must be at most {limit:g} in magnitude (SI units), got {arr.tolist()}")
     if length is not None:
         if arr.ndim == 0:
             raise FlexbaseError(f"{name}: must be a list of {length} numbers, got one number")

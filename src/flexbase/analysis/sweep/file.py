@@ -13,7 +13,7 @@ from ...errors import FlexbaseError
 from ...files import named_or_path, read_toml, shipped_files
 from ...loop.scenario import memory_budget
 from ...robots.schema import load_robot
-from ...values import as_float_array, choice, scalar
+from ...values import MAX_MAGNITUDE, as_float_array, choice, scalar
 from .plan import case_scenario, exact_rule, paths_inside, start_configurations
 
 PAPER_Q = (0.0, 0.5, 0.5)
@@ -114,10 +114,11 @@ def _coordinates(robot) -> tuple:
     return ("x", "y") if robot.planar is not None else ("x", "y", "z")
 
 
-def _vector(name: str, value, robot) -> np.ndarray:
-    """A point or direction with the tip position's dimension (:func:`_coordinates`) [m]."""
+def _vector(name: str, value, robot, limit: float | None = MAX_MAGNITUDE) -> np.ndarray:
+    """A point [m] or (``limit=None``: of any size) a direction with the tip position's dimension
+    (:func:`_coordinates`)."""
     names = _coordinates(robot)
-    v = as_float_array(name, value)
+    v = as_float_array(name, value, limit=limit)
     if v.shape != (len(names),):
         raise FlexbaseError(f"{name}: must have {len(names)} values ({', '.join(names)} [m]; {robot.name} has the "
                             f"{robot.task} task), got {v.size}")
@@ -207,7 +208,7 @@ def sweep_from_dict(data: dict, name: str, relative_to: str | Path | None = None
         if key not in path:
             raise FlexbaseError(f"path.{key}: required key is missing")
     given = _nonempty("path.directions", path["directions"])
-    directions = [_unit(f"path.directions[{i}]", _vector(f"path.directions[{i}]", d, robot))
+    directions = [_unit(f"path.directions[{i}]", _vector(f"path.directions[{i}]", d, robot, limit=None))
                   for i, d in enumerate(given)]
     lengths = as_float_array("path.lengths", _nonempty("path.lengths", path["lengths"]))
     durations = as_float_array("path.durations", _nonempty("path.durations", path["durations"]))
