@@ -192,7 +192,7 @@ def check_path(scenario: Scenario, p0: np.ndarray) -> None:
     if np.any(scenario.xi0 != 0) and not inner < start < outer:
         rest = float(np.linalg.norm(joint_and_tip(np.zeros(robot.k))[1] - centre[:d]))
         if inner < rest < outer:
-            field = "initial.xi" if scenario.xi0_given else "mount.stiffness" if robot.mount else "base.stiffness"
+            field = "initial.xi" if scenario.xi0_given else f"{robot.base_table}.stiffness"
             what = "the given base deflection" if scenario.xi0_given else "the base's static deflection under gravity"
             raise FlexbaseError(
                 f"{field}: {what}, xi = {np.round(scenario.xi0, 4).tolist()} m or rad (stiffness "
