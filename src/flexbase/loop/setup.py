@@ -181,14 +181,14 @@ def check_path(scenario: Scenario, p0: np.ndarray) -> None:
     robot = scenario.robot
     centre, inner, outer = reach_of(robot)
     pm = build_pinocchio(robot)
-    d = len(p0)
+    d = min(len(p0), 3)  # the tip's position: the pose task's p0 adds its orientation's rotation vector
 
     def joint_and_tip(xi):
         """The first arm joint's position and the tip's (d,) [m] with the base at ``xi``, the arm at initial.q."""
         pin.framesForwardKinematics(pm.model, pm.data, np.concatenate([xi, scenario.q0]))
         return pm.data.oMi[pm.arm_root].translation[:d].copy(), pm.data.oMf[pm.tip_id].translation[:d].copy()
 
-    start = float(np.linalg.norm(p0 - centre[:d]))
+    start = float(np.linalg.norm(p0[:d] - centre[:d]))
     if np.any(scenario.xi0 != 0) and not inner < start < outer:
         rest = float(np.linalg.norm(joint_and_tip(np.zeros(robot.k))[1] - centre[:d]))
         if inner < rest < outer:
