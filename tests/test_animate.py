@@ -64,8 +64,8 @@ def test_summary_names_the_robot(run_dir):
 
 @pytest.mark.parametrize("args, expected", [
     (["--at", "99"], "--at: must lie in the run's time span"),
-    (["--out", "x.avi"], "--out: must end in .gif or .mp4"),
-    (["--at", "0.1", "--out", "x.gif"], "--out: a still (--at) is written as .png"),
+    (["--out", "x.avi"], "--out: an animation must end in .gif or .mp4"),
+    (["--at", "0.1", "--out", "x.gif"], "--out: a still (--at) must end in .png"),
 ])
 def test_bad_animate_arguments_fail_with_one_line(run_dir, capsys, args, expected):
     assert cli.main(["animate", str(run_dir), *args]) == 2
@@ -83,3 +83,65 @@ def test_mp4_without_ffmpeg_is_a_clear_error(run_dir, tmp_path, capsys):
 def test_folder_without_a_run_is_refused(tmp_path, capsys):
     assert cli.main(["animate", str(tmp_path)]) == 2
     assert "RESULT_DIR" in capsys.readouterr().err
+
+
+def _tiny_run(folder):
+    """A paper-3r result folder written here (not by flexbase run): 3 samples, one frame to draw."""
+    folder.mkdir()
+    (folder / "summary.json").write_text('{"robot": "paper-3r", "scenario": "s"}')
+    (folder / "timeseries.csv").write_text("t,xi_1,q_1,q_2,q_3,tip_x,tip_y,tip_des_x,tip_des_y\n" + "".join(
+        f"{t},0.001,0,0.5,0.5,0.7,0.3,0.7,0.3\n" for t in (0.0, 0.001, 0.002)))
+    return folder
+
+
+@pytest.mark.parametrize("args, name", [([], "a.gif"), (["--at", "0.001"], "a.png")])
+def test_a_full_disk_leaves_the_earlier_file_and_says_so_in_one_line(tmp_path, capsys, monkeypatch, args, name):
+    """The GIF (Pillow) and the still (matplotlib, through Pillow) on a disk that fills up while the file is written:
+    exit 2, one line naming the file, the earlier file unchanged, no temporary file left."""
+    import errno
+    import os
+
+    from flexbase.results import store
+
+    run = _tiny_run(tmp_path / "run")
+    out = tmp_path / name
+    out.write_bytes(b"an earlier file")
+
+    def full(self, fp, *rest, **kwargs):
+        with open(fp, "wb") as fh:
+            fh.write(b"half a file")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Image.Image, "save", full)
+    assert cli.main(["animate", str(run), "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err == f"flexbase: error: --out: cannot write {out}: No space left on device"
+    assert out.read_bytes() == b"an earlier file"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(store.TMP)]
+
+
+def test_ffmpeg_failing_is_one_line_and_leaves_no_partial_file(tmp_path, capsys, monkeypatch):
+    """An MP4 whose ffmpeg fails (e.g. on a full disk; ffmpeg is stood in for by a writer that fails as matplotlib's
+    does: CalledProcessError with ffmpeg's stderr): exit 2, one line with ffmpeg's last line, no partial file."""
+    import subprocess
+
+    from matplotlib import animation
+
+    from flexbase.results import animate as animate_module
+    from flexbase.results import store
+
+    class FailingFFMpeg(animation.PillowWriter):
+        def finish(self):
+            with open(self.outfile, "wb") as fh:
+                fh.write(b"half a movie")
+            raise subprocess.CalledProcessError(1, ["ffmpeg"], "", "frame=1\nav_interleaved_write_frame(): No space "
+                                                "left on device\n")
+
+    monkeypatch.setattr(animate_module.shutil, "which", lambda name: "/usr/bin/ffmpeg")
+    monkeypatch.setattr(animation, "FFMpegWriter", FailingFFMpeg)
+    run, out = _tiny_run(tmp_path / "run"), tmp_path / "a.mp4"
+    assert cli.main(["animate", str(run), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err == (f"flexbase: error: --out: cannot write {out}: ffmpeg failed (exit status 1): "
+                   "av_interleaved_write_frame(): No space left on device")
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(store.TMP)]

@@ -123,6 +123,18 @@ BROKEN_CSV = (
     "t,xi_1,vb_1,ab_1,q_1,q_2,q_3,tip_x,tip_y,tip_des_x,tip_des_y\n0,0,0,0,0,0.5,0.5,0.7,0.3,0.7,0.3\n0.001,0,0,0"
 )
 
+#: A paper-3r run folder written here (not by flexbase run): 3 rows, the base 10 mm out at the middle one.
+RUN_CSV = "t,xi_1,q_1,q_2,q_3,tip_x,tip_y,tip_des_x,tip_des_y\n" + "".join(
+    f"{t},{xi},0,0.5,0.5,0.7,0.3,0.7,0.3\n" for t, xi in ((0.0, 0.0), (0.001, 0.01), (0.002, 0.0))
+)
+RUN_SUMMARY = '{"robot": "paper-3r", "scenario": "s", "controller": "pinv-vs", "plant": "pinocchio"}'
+
+
+def _run_folder(csv: str = RUN_CSV) -> dict:
+    """The files of a result folder ``run`` with ``csv`` as its timeseries.csv."""
+    return {"run/timeseries.csv": csv, "run/summary.json": RUN_SUMMARY}
+
+
 #: A paper-3r log for flexbase identify: the arm and the base at rest (100 rows, 1 ms apart).
 STILL_LOG = "t,xi_1,q_1,q_2,q_3,dq_1,dq_2,dq_3\n" + "".join(f"{i * 1e-3:.3f},0,0,0.5,0.5,0,0,0\n" for i in range(100))
 
@@ -510,7 +522,7 @@ ROWS = [
         "animate-truncated-csv",
         {"run/timeseries.csv": BROKEN_CSV, "run/summary.json": '{"robot": "paper-3r"}'},
         ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"],
-        r"RESULT_DIR: .*timeseries\.csv cannot be read as the CSV flexbase run writes",
+        r"RESULT_DIR: .*run/timeseries\.csv: column q_1, data row 2: nan \(empty or not finite\)",
     ),
     (
         "animate-malformed-summary",
@@ -564,7 +576,159 @@ ROWS = [
         "identify-out-folder",
         {"log.csv": STILL_LOG, "ident.toml/keep": ""},
         ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--out", "{tmp}/ident.toml"],
-        r"--out: .*ident\.toml is a folder; allowed: the name of a \.toml file",
+        r"--out: .*ident\.toml is a folder; allowed: a file",
+    ),
+    (
+        "log-rate-tiny",
+        {"s.toml": PAPER + "[simulation]\nlog_rate = 1e-300\n"},
+        ["run", "{tmp}/s.toml"],
+        r"simulation\.log_rate: must be > 0 Hz, .* whole number >= 1 of samples in path\.duration \+ settle = 12 s, "
+        r"got 1e-300",
+    ),
+    (
+        "accel-noise-with-model",
+        {"s.toml": PAPER + "[simulation]\naccel_noise = 0.1\n"},
+        ["run", "{tmp}/s.toml"],
+        r"simulation\.accel_noise: 0\.1 m/s\^2 is noise on the measured base acceleration, and "
+        r"simulation\.base_acceleration = 'model' takes the model's prediction instead; allowed: "
+        r"base_acceleration = \"measured\", or accel_noise = 0",
+    ),
+    ("max-memory-not-a-size", {}, ["run", "paper-fast", "--max-memory", "."],
+     r"--max-memory: cannot read '\.' as a size"),
+    (
+        "max-memory-above-ram",
+        {},
+        ["run", "paper-fast", "--max-memory", "1e30"],
+        r"--max-memory: 1e30 is more than the RAM of this machine; allowed: a number of bytes > 0 and at most the RAM",
+    ),
+    ("run-scenario-empty", {}, ["run", ""], r"scenario: must not be empty \(see flexbase run --help\)"),
+    ("out-empty", {}, ["run", "paper-fast", "--out", ""], r"--out: must not be empty; allowed: a folder"),
+    (
+        "out-name-too-long",
+        {},
+        ["run", "paper-fast", "--out", "{tmp}/" + "x" * 300],
+        r"--out: the name x{24}\.\.\. is 300 bytes long; allowed: at most \d+ bytes per name",
+    ),
+    (
+        "out-existing-file",
+        {"taken": "a file"},
+        ["run", "paper-fast", "--out", "{tmp}/taken"],
+        r"--out: cannot create .*taken: .*taken is a file, not a folder",
+    ),
+    (
+        "out-symlink-loop",
+        {"loop-a": Path("loop-b"), "loop-b": Path("loop-a")},
+        ["run", "paper-fast", "--out", "{tmp}/loop-a/run"],
+        r"--out: cannot use .*loop-a/run: .*loop-a: Too many levels of symbolic links",
+    ),
+    (
+        "out-dangling-symlink",
+        {"gone": Path("nowhere")},
+        ["run", "paper-fast", "--out", "{tmp}/gone"],
+        r"--out: cannot use .*gone: .*gone is a symbolic link to nowhere, which does not exist",
+    ),
+    (
+        "out-file-name-too-long-with-prefix",
+        _run_folder(),
+        ["animate", "{tmp}/run", "--out", "{tmp}/" + "a" * 246 + ".gif"],  # 250 bytes: flexbase writes under a longer
+        r"--out: the name a{24}\.\.\. is 250 bytes long; allowed: at most \d+ bytes per name \(the file system's limit "
+        r"less the temporary name's prefix\)",
+    ),
+    (
+        "animate-out-missing-folder",
+        _run_folder(),
+        ["animate", "{tmp}/run", "--out", "{tmp}/missing/a.gif"],
+        r"--out: folder .*missing does not exist; allowed: a file in an existing folder",
+    ),
+    (
+        "animate-out-folder",
+        {**_run_folder(), "a.gif/keep": ""},
+        ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"],
+        r"--out: .*a\.gif is a folder; allowed: a file",
+    ),
+    ("animate-out-empty", _run_folder(), ["animate", "{tmp}/run", "--out", ""], r"--out: must not be empty"),
+    ("view-out-empty", _run_folder(), ["view", "{tmp}/run", "--out", ""], r"--out: must not be empty"),
+    (
+        "view-empty-csv",
+        _run_folder(""),
+        ["view", "{tmp}/run", "--out", "{tmp}/v.html"],
+        r"RESULT_DIR: .*run/timeseries\.csv is not a CSV table: No columns to parse from file",
+    ),
+    (
+        "animate-empty-csv",
+        _run_folder(""),
+        ["animate", "{tmp}/run", "--out", "{tmp}/a.gif"],
+        r"RESULT_DIR: .*run/timeseries\.csv is not a CSV table: No columns to parse from file",
+    ),
+    (
+        "view-header-only",
+        _run_folder(RUN_CSV.splitlines()[0] + "\n"),
+        ["view", "{tmp}/run", "--out", "{tmp}/v.html"],
+        r"RESULT_DIR: .*run/timeseries\.csv has no rows",
+    ),
+    (
+        "view-not-a-number",
+        _run_folder(RUN_CSV.replace("0.001,", "abc,")),
+        ["view", "{tmp}/run", "--out", "{tmp}/v.html"],
+        r"RESULT_DIR: .*run/timeseries\.csv: column t, data row 2: 'abc' is not a number",
+    ),
+    (
+        "view-value-1e308",
+        _run_folder(RUN_CSV.replace("0.001,0.01,", "0.001,1e308,")),
+        ["view", "{tmp}/run", "--out", "{tmp}/v.html"],
+        r"RESULT_DIR: .*run/timeseries\.csv: column xi_1, data row 2: 1e\+308 is out of range; allowed: finite numbers "
+        r"of magnitude at most 1e\+30",
+    ),
+    (
+        "view-time-not-increasing",
+        _run_folder(RUN_CSV.replace("0.002,", "0.001,")),
+        ["view", "{tmp}/run", "--out", "{tmp}/v.html"],
+        r"RESULT_DIR: .*run/timeseries\.csv: column t: must increase from row to row; data row 3 has t = 0\.001 s "
+        r"after t = 0\.001 s",
+    ),
+    (
+        "view-folder-without-timeseries",
+        {"run/summary.json": RUN_SUMMARY},
+        ["view", "{tmp}/run", "--out", "{tmp}/v.html"],
+        r"RESULT_DIR: .*run has no timeseries\.csv",
+    ),
+    *(
+        (f"view-exaggerate-{name}", _run_folder(),
+         ["view", "{tmp}/run", "--exaggerate", value, "--out", "{tmp}/v.html"], pattern)
+        for name, value, pattern in (
+            # paper-3r's reach is 0.9 m (0.4 + 0.3 + 0.2), the base's peak deflection 0.01 m: drawn within 10 reaches,
+            # at most 900 times
+            ("1e308", "1e308", r"--exaggerate: 1e\+308 draws the base's peak deflection \(0\.01 m, 0 rad\) beyond 10 "
+                               r"times the arm's reach \(0\.9 m\) or half a turn; allowed: a number > 0 up to 900$"),
+            ("901", "901", r"--exaggerate: 901 draws .* allowed: a number > 0 up to 900$"),
+            ("nan", "nan", r"--exaggerate: must be a finite number > 0 \(1 shows the true deflection\), got nan"),
+            ("inf", "inf", r"--exaggerate: must be a finite number > 0 .*got inf"),
+            ("zero", "0", r"--exaggerate: must be a finite number > 0 .*got 0"),
+            ("negative", "-2", r"--exaggerate: must be a finite number > 0 .*got -2"),
+            ("text", "big", r"--exaggerate: invalid float value: 'big' \(see flexbase view --help\)"),
+        )
+    ),
+    ("reproduce-out-file", {"taken": "a file"}, ["reproduce", "--out", "{tmp}/taken"],
+     r"--out: cannot create .*taken: .*taken is a file, not a folder"),
+    ("singularity-map-out-empty", {}, ["singularity-map", "--out", ""], r"--out: must not be empty"),
+    ("sweep-scheduler-empty", {"w.toml": SWEEP}, ["sweep", "{tmp}/w.toml", "--scheduler", ""],
+     r"--scheduler: must not be empty"),
+    ("robustness-identified-empty", {}, ["robustness", "paper-fast", "--identified", ""],
+     r"--identified: must not be empty"),
+    ("benchmark-scenario-empty", {}, ["benchmark", ""], r"SCENARIO: must not be empty"),
+    ("identify-out-empty", {"log.csv": STILL_LOG}, ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--out", ""],
+     r"--out: must not be empty; allowed: a file"),
+    (
+        "identify-out-name-too-long",
+        {"log.csv": STILL_LOG},
+        ["identify", "{tmp}/log.csv", "--robot", "paper-3r", "--out", "{tmp}/" + "i" * 300 + ".toml"],
+        r"--out: the name i{24}\.\.\. is 305 bytes long; allowed: at most \d+ bytes per name",
+    ),
+    (
+        "cli-not-a-number",
+        {},
+        ["robustness", "paper-fast", "--samples", "many"],
+        r"--samples: invalid int value: 'many' \(see flexbase robustness --help\)",
     ),
 ]
 
@@ -602,3 +766,78 @@ def test_a_urdf_joint_without_limit_is_accepted(tmp_path):
         (tmp_path / name).write_text(text)
     robot = load_robot(str(tmp_path / "robot.toml"))
     assert (robot.k, robot.n) == (1, 3)
+
+
+
+def test_names_that_become_paths_stay_inside_the_output_folder(tmp_path, capsys, monkeypatch):
+    """A result folder whose summary.json names the scenario "../../../../x": `flexbase run DIR` writes its default
+    folder results/x-pinv-vs-pinocchio (results.store.safe_name), nothing outside; the benchmark's case files of such
+    a scenario stay in its cases folder."""
+    import dataclasses
+    import json
+
+    from flexbase.analysis.benchmark import plan
+    from flexbase.loop.scenario import load_scenario
+    from flexbase.results.store import RecordStore, safe_name
+
+    assert safe_name("../../../../x") == "x" and safe_name("..") == safe_name("") == "unnamed"
+    assert safe_name("paper-fast (no gravity)") == "paper-fast_no_gravity" and safe_name("a/b c") == "a_b_c"
+    long = safe_name("y" * 300)
+    assert len(long) == 100 and long != safe_name("y" * 299)  # cut, and told apart by a hash of the whole
+    scenario = load_scenario("paper-fast").replace(duration=1.0, settle=0.1)
+    work = tmp_path / "1" / "2" / "3" / "4" / "5"  # where an escape would land: still inside tmp_path
+    run = work / "old"
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text(json.dumps({"scenario": "../../../../x", "settings": scenario.settings()}))
+    monkeypatch.chdir(work)
+    assert main(["run", str(run), "--no-plots"]) in (0, 3)
+    assert capsys.readouterr().out.strip().endswith("wrote results/x-pinv-vs-pinocchio")
+    written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert all(p.startswith("1/2/3/4/5/old/") or p.startswith("1/2/3/4/5/results/x-pinv-vs-pinocchio/")
+               for p in written), written
+    cases = plan([dataclasses.replace(scenario, name="../../x")], ["pinv"], draws=1)
+    store = RecordStore(tmp_path / "cases", "source")
+    assert all(store.path(case).parent == store.folder and "/" not in case for case in cases), list(cases)
+
+
+def test_velocity_noise_acts_with_the_model_base_acceleration():
+    """velocity_noise is accepted with base_acceleration = "model" because it takes effect there: the control law
+    reads the noisy base velocity (accel_noise is refused: row accel-noise-with-model)."""
+    import numpy as np
+
+    from flexbase.loop.scenario import load_scenario
+    from flexbase.loop.simulate import simulate
+
+    scenario = load_scenario("paper-fast").replace(duration=0.2, settle=0.0)
+    assert scenario.base_acceleration == "model"
+    clean = simulate(scenario).tau
+    noisy = [simulate(scenario.replace(velocity_noise=1e-3)).tau for _ in range(2)]
+    assert np.array_equal(noisy[0], noisy[1])  # seeded
+    assert np.abs(noisy[0] - clean).max() > 1e-3 * np.abs(clean).max()
+
+
+def test_numpy_warnings_are_not_printed_before_an_error_line(capfd, monkeypatch):
+    """A RuntimeWarning raised while a bad input is found is not shown: the error's one line is; the warnings of a
+    command that succeeds are shown after it."""
+    import numpy as np
+
+    from flexbase import cli
+    from flexbase.errors import FlexbaseError
+
+    def bad(args):
+        np.log(np.zeros(1))  # RuntimeWarning: divide by zero
+        raise FlexbaseError("--exaggerate: bad")
+
+    def good(args):
+        np.log(np.zeros(1))
+        print("done")
+        return 0
+
+    for func, code in ((bad, 2), (good, 0)):
+        monkeypatch.setattr(cli, "_list", func)
+        assert main(["list"]) == code
+        out, err = capfd.readouterr()
+        if code == 2:
+            assert err == "flexbase: error: --exaggerate: bad\n" and out == ""
+        else:
+            assert out == "done\n" and "RuntimeWarning: divide by zero" in err

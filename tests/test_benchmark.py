@@ -107,9 +107,7 @@ def test_resume_runs_nothing_again(run):
 
 
 def test_unknown_method_and_scenario_are_one_line_errors(capsys, tmp_path):
-    with pytest.raises(SystemExit) as exc:
-        main(["benchmark", "paper-fast", "--methods", "nope", "--out", str(tmp_path)])
-    assert exc.value.code == 2
+    assert main(["benchmark", "paper-fast", "--methods", "nope", "--out", str(tmp_path)]) == 2  # argparse's choice
     assert main(["benchmark", "no-such-scenario", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err and all(line.startswith("flexbase") for line in err)

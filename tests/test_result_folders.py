@@ -117,7 +117,7 @@ def test_ctrl_c_during_the_renames_waits_for_the_whole_set(tmp_path, fast, monke
         calls.append(dst)
         replace(src, dst)
 
-    monkeypatch.setattr(io.os, "replace", replace_after_ctrl_c)
+    monkeypatch.setattr(os, "replace", replace_after_ctrl_c)
     with pytest.raises(KeyboardInterrupt):
         io.write_run(result, out, plots=False, scenario=scenario)
     assert [os.path.basename(c) for c in calls] == ["timeseries.csv", "summary.json"]  # summary.json last

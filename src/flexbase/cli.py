@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import sys
+import warnings
 
 from .errors import FlexbaseError
 
@@ -16,10 +18,18 @@ def _warn(lines) -> None:
         print(f"flexbase: warning: {line}", file=sys.stderr)
 
 
+def _default_out(*names) -> str:
+    """The default output folder ``results/NAME-...`` of a command, its name made of ``names`` (a scenario's name may
+    be anything a result folder's summary.json says: :func:`flexbase.results.store.safe_name`), checked."""
+    from .results.store import check_out, safe_name
+
+    return str(check_out(os.path.join("results", safe_name("-".join(names)))))
+
+
 def _run(args) -> int:
     from .loop.scenario import load_scenario
     from .loop.simulate import print_progress, simulate
-    from .results.io import check_out, locked, start_warnings, write_run
+    from .results.io import locked, start_warnings, write_run
 
     scenario = load_scenario(args.scenario)
     changes = {k: v for k, v in (("controller", args.controller), ("plant", args.plant)) if v is not None}
@@ -27,9 +37,9 @@ def _run(args) -> int:
         changes["duration"] = args.duration
     if changes:
         scenario = scenario.replace(**changes)
-    max_memory = memory_option(args.max_memory)
+    max_memory = args.max_memory
     scenario.check_memory(max_memory)
-    out = check_out(args.out or os.path.join("results", f"{scenario.name}-{scenario.controller}-{scenario.plant}"))
+    out = args.out or _default_out(scenario.name, scenario.controller, scenario.plant)
     if scenario.robot.locked:
         print("locked joints [m or rad]: " + ", ".join(f"{j} = {v:g}" for j, v in scenario.robot.locked.items()))
     early = start_warnings(scenario)
@@ -73,17 +83,27 @@ def _run(args) -> int:
 _UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
 
 
-def memory_option(text: str | None) -> float | None:
-    """``--max-memory``: bytes, with an optional K, M, G or T suffix (powers of 1024), e.g. ``4G``; None stays None."""
-    if text is None:
-        return None
-    match = re.fullmatch(r"\s*([0-9.]+(?:[eE][+-]?[0-9]+)?)\s*([KMGT]?)(?:i?B)?\s*", text, re.IGNORECASE)
-    if not match or not float(match[1]) > 0:
+def memory_option(text: str) -> float:
+    """``--max-memory``: a size in bytes, with an optional K, M, G or T suffix (powers of 1024; ``B`` or ``iB`` may
+    follow), e.g. ``4G``, at most the machine's physical RAM.
+
+    Raises
+    ------
+    FlexbaseError
+        For text that is not such a size, a size that is not > 0 or not finite, or more than the RAM.
+    """
+    match = re.fullmatch(r"\s*((?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)\s*([KMGT]?)(?:i?B)?\s*", text,
+                         re.IGNORECASE)
+    size = float(match[1]) * _UNITS[match[2].upper()] if match else math.nan
+    ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if not 0 < size <= ram:
         raise FlexbaseError(
-            f"--max-memory: cannot read {text!r}; allowed: a number of bytes > 0 with an optional K, M, G or T "
-            "suffix (powers of 1024), e.g. 4G"
+            f"--max-memory: cannot read {text!r} as a size" if not match else
+            f"--max-memory: {text} is {'not > 0' if not size > 0 else 'more than the RAM of this machine'}"
+            + f"; allowed: a number of bytes > 0 and at most the RAM ({ram / 2**30:.3g} GiB), with an optional K, M, G "
+            "or T suffix (powers of 1024), e.g. 4G"
         )
-    return float(match[1]) * _UNITS[match[2].upper()]
+    return size
 
 
 def _animate(args) -> int:
@@ -171,7 +191,7 @@ def _sweep(args) -> int:
 
     check_workers(args.workers)
     sweep = load_sweep(args.sweep, progress=True)
-    out = args.out or os.path.join("results", f"sweep-{sweep.name}")
+    out = args.out or _default_out("sweep", sweep.name)
     summary = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, plots=not args.no_plots)
     print(
         f"{summary['cases']} cases ({summary['skipped_already_stored']} already stored, "
@@ -196,7 +216,7 @@ def _robustness(args) -> int:
 
     scenario = load_scenario(args.scenario)
     identified = load_robot(args.identified) if args.identified else None
-    out = args.out or os.path.join("results", f"robustness-{scenario.name}")
+    out = args.out or _default_out("robustness", scenario.name)
     robustness(
         scenario,
         out,
@@ -246,7 +266,7 @@ def _identify(args) -> int:
 def _benchmark(args) -> int:
     from .analysis.benchmark import benchmark
 
-    out = args.out or os.path.join("results", "benchmark")
+    out = args.out or _default_out("benchmark")
     result = benchmark(
         args.scenarios,
         args.methods,
@@ -311,11 +331,57 @@ def _add_executor_options(subparser: argparse.ArgumentParser) -> None:
     )
 
 
+def _text(text: str) -> str:
+    """A string argument: not empty (an empty one would read as "not given", or as the current folder)."""
+    if not text.strip():
+        raise FlexbaseError("must not be empty")
+    return text
+
+
+def _folder(text: str) -> str:
+    """``--out`` of a command that writes a folder (:func:`flexbase.results.store.check_out`)."""
+    from .results.store import check_out
+
+    return str(check_out(text, "folder"))
+
+
+def _file(text: str) -> str:
+    """``--out`` of a command that writes one file (its extension is checked by the command)."""
+    from .results.store import check_out
+
+    return str(check_out(text, "file"))
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error (the usage block stays in ``--help``)."""
+    """argparse with a one-line error ``flexbase: error: ARGUMENT: what is wrong (see flexbase COMMAND --help)`` (the
+    usage block stays in ``--help``), and a check of every value by its type: a FlexbaseError a type raises is the
+    message, and a string argument without a type of its own must not be empty (:func:`_text`)."""
+
+    def add_argument(self, *args, **kwargs):
+        if kwargs.get("action", "store") == "store" and "type" not in kwargs and "choices" not in kwargs:
+            kwargs["type"] = _text
+        if kwargs.get("type") not in (None, int, float):
+            kwargs["type"] = _type(kwargs["type"])
+        return super().add_argument(*args, **kwargs)
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        name, colon, what = message.partition(": ") if message.startswith("argument ") else ("", "", message)
+        name = name.removeprefix("argument ").split("/")[-1]
+        line = what if not colon or what.startswith(f"{name}: ") else f"{name}: {what}"
+        self.exit(2, f"flexbase: error: {line} (see {self.prog} --help)\n")
+
+
+def _type(check):
+    """An argparse type from ``check(text)``, which raises FlexbaseError: its message becomes argparse's."""
+
+    def convert(text):
+        try:
+            return check(text)
+        except FlexbaseError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = check.__name__
+    return convert
 
 
 def parser() -> argparse.ArgumentParser:
@@ -335,25 +401,28 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", choices=names)
     run.add_argument("--plant", choices=list(PLANTS))
     run.add_argument("--duration", type=float, help="path duration T [s] (overrides the file)")
-    run.add_argument("--out", help="output folder (default results/SCENARIO-CONTROLLER-PLANT)")
+    run.add_argument("--out", type=_folder, help="output folder (default results/SCENARIO-CONTROLLER-PLANT)")
     run.add_argument("--no-plots", action="store_true", help="skip figure.png")
     run.add_argument(
-        "--max-memory", metavar="BYTES", help="memory budget of the run, e.g. 4G (default: 25%% of the RAM)"
+        "--max-memory", metavar="BYTES", type=memory_option,
+        help="memory budget of the run, e.g. 4G (default: 25%% of the RAM)",
     )
     run.set_defaults(func=_run)
     rep = sub.add_parser(
         "reproduce", help="the paper's simulations with pinv-vs, pinv and extended-jacobian, and report.md"
     )
-    rep.add_argument("--out", default="results", help="output folder (default results)")
+    rep.add_argument("--out", type=_folder, default="results", help="output folder (default results)")
     rep.set_defaults(func=_reproduce)
     ani = sub.add_parser("animate", help="animate a run (arm, exaggerated base deflection, path, tip trace)")
     ani.add_argument("result_dir", metavar="RESULT_DIR", help="a folder written by flexbase run")
-    ani.add_argument("--out", help="FILE.gif or FILE.mp4 (default RESULT_DIR/animation.gif); FILE.png with --at")
+    ani.add_argument(
+        "--out", type=_file, help="FILE.gif or FILE.mp4 (default RESULT_DIR/animation.gif); FILE.png with --at"
+    )
     ani.add_argument("--at", type=float, metavar="T", help="write a PNG still of time T [s] instead")
     ani.set_defaults(func=_animate)
     viw = sub.add_parser("view", help="a self-contained HTML page replaying a run in 3-D (meshes, slider, play)")
     viw.add_argument("result_dir", metavar="RESULT_DIR", help="a folder written by flexbase run")
-    viw.add_argument("--out", help="FILE.html (default RESULT_DIR/view.html)")
+    viw.add_argument("--out", type=_file, help="FILE.html (default RESULT_DIR/view.html)")
     viw.add_argument("--exaggerate", type=float, metavar="F", help="base deflection drawn F times (default: visible)")
     viw.set_defaults(func=_view)
     smap = sub.add_parser(
@@ -381,7 +450,7 @@ def parser() -> argparse.ArgumentParser:
         default=1.0e4,
         help="pinv-vs's switching threshold for the band, robots other than planar 3R without --scenario (default 1e4)",
     )
-    smap.add_argument("--out", default=os.path.join("results", "singularity-map"), help="output folder")
+    smap.add_argument("--out", type=_folder, default=os.path.join("results", "singularity-map"), help="output folder")
     smap.add_argument("--resolution", type=int, default=361, help="joint-space grid points per axis (default 361)")
     smap.add_argument(
         "--workspace-resolution", type=int, default=61, help="workspace grid points per axis (default 61)"
@@ -391,7 +460,9 @@ def parser() -> argparse.ArgumentParser:
     swp.add_argument(
         "sweep", metavar="SPEC.toml", help="a sweep file, or a shipped one: paper-3r-workspace, xarm7-mount-workspace"
     )
-    swp.add_argument("--out", help="output folder (default results/sweep-NAME); finished cases there are skipped")
+    swp.add_argument(
+        "--out", type=_folder, help="output folder (default results/sweep-NAME); finished cases there are skipped"
+    )
     _add_executor_options(swp)
     swp.add_argument("--no-plots", action="store_true", help="skip the map figures")
     swp.set_defaults(func=_sweep)
@@ -435,7 +506,7 @@ def parser() -> argparse.ArgumentParser:
         metavar="ROBOT.toml",
         help="the controllers' model: this robot (e.g. what flexbase identify --out wrote), perturbed by --model-error",
     )
-    rob.add_argument("--out", help="output folder (default results/robustness-SCENARIO)")
+    rob.add_argument("--out", type=_folder, help="output folder (default results/robustness-SCENARIO)")
     _add_executor_options(rob)
     rob.add_argument("--no-plots", action="store_true", help="skip distributions.png")
     rob.set_defaults(func=_robustness)
@@ -445,7 +516,7 @@ def parser() -> argparse.ArgumentParser:
     )
     idf.add_argument("--robot", required=True, help="the arm's model: preset or robot TOML (its K_b, D_b are not used)")
     idf.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
-    idf.add_argument("--out", metavar="FILE.toml", help="write the robot TOML with the identified K_b, D_b")
+    idf.add_argument("--out", type=_file, metavar="FILE.toml", help="write the robot TOML with the identified K_b, D_b")
     idf.add_argument("--diagonal", action="store_true", help="fit diagonal K_b, D_b only")
     idf.add_argument("--platform", action="store_true",
                      help="also fit the [mount] platform's mass and inertia that the base rows see")
@@ -476,7 +547,9 @@ def parser() -> argparse.ArgumentParser:
     ben.add_argument(
         "--draws", type=int, help="robustness draws (+-10 %% model error) per method and scenario (default 5)"
     )
-    ben.add_argument("--out", help="output folder (default results/benchmark); finished cases there are skipped")
+    ben.add_argument(
+        "--out", type=_folder, help="output folder (default results/benchmark); finished cases there are skipped"
+    )
     _add_executor_options(ben)
     ben.add_argument("--no-plots", action="store_true", help="skip benchmark.png")
     ben.set_defaults(func=_benchmark)
@@ -488,9 +561,23 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point; returns the exit status (0 ok, 2 bad input, 3 diverged run, 130 interrupted, 1 other error)."""
+    with warnings.catch_warnings(record=True) as caught:  # numpy's RuntimeWarnings, shown after the command
+        try:
+            code = _command(argv)
+        finally:
+            shown = list(caught)
+    for w in shown if code != 2 else ():  # a bad input is said in its one line alone
+        sys.stderr.write(warnings.formatwarning(w.message, w.category, w.filename, w.lineno))
+    return code
+
+
+def _command(argv) -> int:
+    """Read the command line ``argv`` and run the command it asks for; its exit status (:func:`main`)."""
     try:
         args = parser().parse_args(argv)  # the parser lists the controllers: loading them may fail (an entry point)
         return args.func(args)
+    except SystemExit as exc:  # a bad argument, said in one line by argparse (exit 2), or --help (0)
+        return int(exc.code or 0)
     except FlexbaseError as exc:
         print(f"flexbase: error: {exc}", file=sys.stderr)
         return 2

@@ -20,9 +20,9 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
 MAX_INPUT_BYTES = 16 * 2**20
 
 
-def read_input(path: Path, field: str, kind: str) -> bytes:
+def read_input(path: Path, field: str, kind: str, max_bytes: int | None = MAX_INPUT_BYTES) -> bytes:
     """The bytes of the input file ``path`` (a ``kind`` file, e.g. ``.toml``), refused unless it is a regular file of
-    at most :data:`MAX_INPUT_BYTES`.
+    at most ``max_bytes`` (None: any size, for a table such as a log, whose length only the disk bounds).
 
     A FIFO, a device (``/dev/zero``) or a folder is refused before anything is read (the file is opened without
     blocking and checked), so nothing waits for a writer or reads without end.
@@ -46,13 +46,13 @@ def read_input(path: Path, field: str, kind: str) -> bytes:
         raise FlexbaseError(f"{field}: {path} is {what}; allowed: a {kind} file")
     with os.fdopen(fd, "rb") as fh:
         try:
-            data = fh.read(MAX_INPUT_BYTES + 1)
+            data = fh.read() if max_bytes is None else fh.read(max_bytes + 1)
         except OSError as exc:
             raise FlexbaseError(f"{field}: cannot read {path}: {exc.strerror or exc}") from None
-    if len(data) > MAX_INPUT_BYTES:
+    if max_bytes is not None and len(data) > max_bytes:
         raise FlexbaseError(
-            f"{field}: {path} is larger than {MAX_INPUT_BYTES // 2**20} MiB; allowed: a {kind} file of at most "
-            f"{MAX_INPUT_BYTES // 2**20} MiB"
+            f"{field}: {path} is larger than {max_bytes / 2**20:g} MiB; allowed: a {kind} file of at most "
+            f"{max_bytes / 2**20:g} MiB"
         )
     return data
 

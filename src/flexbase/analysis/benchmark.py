@@ -39,7 +39,7 @@ from ..loop.scenario import builtin_scenarios, load_scenario
 from ..loop.simulate import simulate
 from ..progress import Progress
 from ..results.metrics import RESIDUAL_WINDOW_S, translational
-from ..results.store import RecordStore, atomic, conforms, prepare_dir, write_json, write_text
+from ..results.store import RecordStore, atomic, conforms, prepare_dir, safe_name, write_json, write_text
 from .execute import check_workers, run_stored
 from .robustness import perturb
 
@@ -165,7 +165,7 @@ def plan(scenarios: list, methods: list, draws: int) -> dict[str, dict]:
         for label, variant in variants(scenario).items():
             for method in methods:
                 for plant in ("pinocchio", "mujoco") if method == best else ("pinocchio",):
-                    case_id = f"{label}--{method}--{plant}".replace(" ", "_").replace("(", "").replace(")", "")
+                    case_id = f"{safe_name(label)}--{method}--{plant}"
                     cases[case_id] = {
                         "case_id": case_id,
                         "scenario": variant.replace(controller=method, plant=plant),
@@ -177,7 +177,7 @@ def plan(scenarios: list, methods: list, draws: int) -> dict[str, dict]:
                     }
         for method in methods:
             for i, robot in enumerate(robots):
-                case_id = f"{scenario.name}--{method}--draw{i}"
+                case_id = f"{safe_name(scenario.name)}--{method}--draw{i}"
                 cases[case_id] = {
                     "case_id": case_id,
                     "scenario": scenario.replace(controller=method),

@@ -8,9 +8,9 @@ import numpy as np
 
 from ..loop.scenario import load_scenario
 from ..loop.simulate import print_progress, simulate
-from ..results.io import check_out, write_run
+from ..results.io import write_run
 from ..results.plots import comparison_figure
-from ..results.store import prepare_dir, write_text
+from ..results.store import check_out, prepare_dir, write_text
 
 SCENARIOS = ("paper-slow", "paper-fast")
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")

@@ -76,9 +76,11 @@ class Scenario:
         ``model`` (predicted, the algebraic loop solved exactly) or
         ``measured`` (the last sample's plant value plus noise).
     accel_noise : float
-        Standard deviation of the measured base acceleration's noise [m/s^2].
+        Standard deviation of the measured base acceleration's noise [m/s^2];
+        > 0 only with ``base_acceleration = "measured"``.
     velocity_noise : float
-        Standard deviation of noise on the measured base velocity [m/s].
+        Standard deviation of noise on the measured base velocity [m/s]
+        (the control law reads it with either ``base_acceleration``).
     torque_limit : ndarray, shape (n,), or None
         Joint torque saturation [N m]; None for none.
     seed : int
@@ -169,6 +171,12 @@ class Scenario:
             "controller_gains", {name: scalar(f"gains.{name}", value) for name, value in self.controller_gains.items()}
         )
         check_gains(get_controller(self.controller), self.controller_gains)  # unknown gains: a one-line error now
+        if self.accel_noise > 0 and self.base_acceleration != "measured":
+            raise FlexbaseError(
+                f"simulation.accel_noise: {self.accel_noise:g} m/s^2 is noise on the measured base acceleration, and "
+                f"simulation.base_acceleration = {self.base_acceleration!r} takes the model's prediction instead; "
+                "allowed: base_acceleration = \"measured\", or accel_noise = 0"
+            )
         if self.torque_limit is not None:
             set_(
                 "torque_limit",
@@ -202,12 +210,13 @@ class Scenario:
                 and stride >= 1 - 1e-9
                 and abs(stride - round(stride)) <= 1e-9 * stride
                 and abs(samples - round(samples)) <= 1e-6 * max(1.0, samples)
+                and round(samples) >= 1
             ):
                 raise FlexbaseError(
                     f"simulation.log_rate: must be > 0 Hz, divide control_rate = {self.control_rate:g} Hz a whole "
                     "number of "
-                    f"times and give a whole number of samples in path.duration + settle = {self.t_total:g} s, got "
-                    f"{self.log_rate!r}"
+                    f"times and give a whole number >= 1 of samples in path.duration + settle = {self.t_total:g} s, "
+                    f"got {self.log_rate!r}"
                 )
             set_("log_rate", rate)
 

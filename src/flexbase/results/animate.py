@@ -12,7 +12,9 @@ x-y plane, others in a 3-D view.
 
 from __future__ import annotations
 
+import logging
 import shutil
+import subprocess
 from pathlib import Path
 
 import matplotlib
@@ -29,24 +31,34 @@ from ..progress import Progress  # noqa: E402
 from ..robots.build import prismatic_mask  # noqa: E402
 from ..robots.reach import reach_of  # noqa: E402
 from ..robots.schema import load_robot  # noqa: E402
-from .io import atomic, read_summary  # noqa: E402
+from .io import atomic, increasing, numbers, read_csv, read_summary  # noqa: E402
+from .store import check_out  # noqa: E402
 
 #: Exaggerated peak translational deflection, as a share of the arm's outer reach.
 SHOWN_SHARE = 0.05
 #: Largest exaggerated base rotation drawn [rad].
 MAX_SHOWN_ROTATION = 0.2
+#: Largest exaggerated peak translational deflection a chosen factor may draw, in arm reaches (beyond it the arm is a
+#: speck beside its base's excursion, and large factors overflow the drawn positions).
+MAX_SHOWN_REACHES = 10.0
 #: Half-length of the bars that show the base frame's x and y axes [m].
 BASE_BAR = 0.1
+
+
+def _peaks(xi: np.ndarray, robot) -> tuple[float, float, float]:
+    """The peak translation [m] and rotation [rad] of the base deflection ``xi`` (N, k), and the arm's outer reach
+    [m] (1 where it is not known)."""
+    prismatic = prismatic_mask(robot)
+    trans = float(np.linalg.norm(xi[:, prismatic], axis=1).max()) if prismatic.any() else 0.0
+    rot = float(np.abs(xi[:, ~prismatic]).max()) if (~prismatic).any() else 0.0
+    reach = reach_of(robot)[2]
+    return trans, rot, reach if np.isfinite(reach) else 1.0
 
 
 def exaggeration(xi: np.ndarray, robot, share: float = SHOWN_SHARE) -> float:
     """A round factor (1, 2, 5, 10, 20, 50, ...) for the base deflection ``xi`` (N, k) [m or rad]: peak translation
     shown as at most ``share`` of the arm's reach, base rotations at most MAX_SHOWN_ROTATION; never below 1."""
-    prismatic = prismatic_mask(robot)
-    trans = np.linalg.norm(xi[:, prismatic], axis=1).max() if prismatic.any() else 0.0
-    rot = np.abs(xi[:, ~prismatic]).max() if (~prismatic).any() else 0.0
-    reach = reach_of(robot)[2]
-    reach = reach if np.isfinite(reach) else 1.0
+    trans, rot, reach = _peaks(xi, robot)
     factor = share * reach / trans if trans > 0 else 1.0
     if rot > 0:
         factor = min(factor, MAX_SHOWN_ROTATION / rot)
@@ -54,6 +66,30 @@ def exaggeration(xi: np.ndarray, robot, share: float = SHOWN_SHARE) -> float:
         return 1.0
     decade = 10 ** np.floor(np.log10(factor))
     return float(decade * max(step for step in (1, 2, 5) if step <= factor / decade))
+
+
+def check_exaggeration(factor, xi: np.ndarray, robot, field: str = "--exaggerate") -> float:
+    """A factor the base deflection ``xi`` (N, k) is drawn multiplied by, checked: finite, > 0, and drawing the peak
+    translation within :data:`MAX_SHOWN_REACHES` of the arm's reach and the peak rotation within half a turn.
+
+    Raises
+    ------
+    FlexbaseError
+        Naming ``field`` and the largest factor allowed.
+    """
+    factor = float(factor)
+    if not (np.isfinite(factor) and factor > 0):
+        raise FlexbaseError(f"{field}: must be a finite number > 0 (1 shows the true deflection), got {factor:g}")
+    trans, rot, reach = _peaks(xi, robot)
+    with np.errstate(divide="ignore", over="ignore"):
+        largest = min(MAX_SHOWN_REACHES * reach / trans if trans > 0 else np.inf, np.pi / rot if rot > 0 else np.inf)
+    if factor > largest:
+        raise FlexbaseError(
+            f"{field}: {factor:g} draws the base's peak deflection ({trans:.3g} m, {rot:.3g} rad) beyond "
+            f"{MAX_SHOWN_REACHES:g} times the arm's reach ({reach:.3g} m) or half a turn; allowed: a number > 0 up to "
+            f"{largest:.4g}"
+        )
+    return factor
 
 
 def _robot_of(folder: Path, summary: dict):
@@ -72,6 +108,16 @@ def _robot_of(folder: Path, summary: dict):
     return load_robot(spec)
 
 
+def run_folder(folder: str | Path) -> Path:
+    """``RESULT_DIR`` checked to be a folder (checked before an output inside it)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FlexbaseError(
+            f"RESULT_DIR: {folder} does not exist or is not a folder (a folder written by flexbase run)"
+        )
+    return folder
+
+
 def load_run(folder: str | Path):
     """The robot and the columns of a result folder.
 
@@ -82,11 +128,7 @@ def load_run(folder: str | Path):
         The columns of ``timeseries.csv``.
     summary : dict
     """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise FlexbaseError(
-            f"RESULT_DIR: {folder} does not exist or is not a folder (a folder written by flexbase run)"
-        )
+    folder = run_folder(folder)
     for name in ("timeseries.csv", "summary.json"):
         if not (folder / name).is_file():
             raise FlexbaseError(f"RESULT_DIR: {folder} has no {name} (a folder written by flexbase run)")
@@ -104,27 +146,17 @@ def load_run(folder: str | Path):
 
 def _columns(path: Path) -> dict:
     """The columns of a ``timeseries.csv``, checked: a header with ``t``, ``tip_*``, ``tip_des_*``, at least one row,
-    every value a finite number."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = np.genfromtxt(fh, delimiter=",", names=True, ndmin=1, invalid_raise=True)
-    except (ValueError, UnicodeDecodeError) as exc:  # a row with too few or too many values: truncated or edited
-        raise FlexbaseError(f"RESULT_DIR: {path} cannot be read as the CSV flexbase run writes: "
-                            f"{str(exc).strip().splitlines()[-1].strip()}") from None
-    names = data.dtype.names or ()
-    missing = [c for c in ("t", "tip_x", "tip_y", "tip_des_x", "tip_des_y") if c not in names]
+    every value a finite number (:func:`flexbase.results.io.numbers`), ``t`` increasing."""
+    raw = read_csv(path, "RESULT_DIR")
+    missing = [c for c in ("t", "tip_x", "tip_y", "tip_des_x", "tip_des_y") if c not in raw]
     if missing:
         raise FlexbaseError(
             f"RESULT_DIR: {path} has no column {missing[0]!r}; allowed: a timeseries.csv written by flexbase run"
         )
-    cols = {name: np.atleast_1d(data[name]).astype(float) for name in names}
+    cols = {name: numbers(values, name, f"RESULT_DIR: {path}") for name, values in raw.items()}
     if len(cols["t"]) < 1:
         raise FlexbaseError(f"RESULT_DIR: {path} has no rows")
-    bad = [name for name, values in cols.items() if not np.all(np.isfinite(values))]
-    if bad:
-        raise FlexbaseError(
-            f"RESULT_DIR: {path} has missing or non-numeric values in column {bad[0]!r} (a truncated file?)"
-        )
+    increasing(cols["t"], f"RESULT_DIR: {path}")
     return cols
 
 
@@ -249,10 +281,9 @@ def _title(summary: dict, factor: float) -> str:
 
 def still(folder: str | Path, at: float, out: str | Path) -> Path:
     """A PNG of the run at time ``at`` [s] (the sample nearest to it)."""
+    run_folder(folder)  # RESULT_DIR first: the default --out is inside it
+    out = check_out(out, "file", (".png",), "a still (--at)")
     robot, cols, summary = load_run(folder)
-    out = Path(out)
-    if out.suffix.lower() != ".png":
-        raise FlexbaseError(f"--out: a still (--at) is written as .png, got {out.name!r}")
     t = cols["t"]
     if not t[0] <= at <= t[-1]:
         raise FlexbaseError(f"--at: must lie in the run's time span [{t[0]:g}, {t[-1]:g}] s, got {at:g}")
@@ -278,10 +309,9 @@ def animate(
     frames : int
         Number of frames written.
     """
-    out = Path(out)
+    run_folder(folder)  # RESULT_DIR first: the default --out is inside it
+    out = check_out(out, "file", (".gif", ".mp4"), "an animation")
     suffix = out.suffix.lower()
-    if suffix not in (".gif", ".mp4"):
-        raise FlexbaseError(f"--out: must end in .gif or .mp4 (or .png with --at), got {out.name!r}")
     if suffix == ".mp4" and shutil.which("ffmpeg") is None:
         raise FlexbaseError("--out: .mp4 needs ffmpeg on PATH, which is not installed; allowed without it: .gif")
     robot, cols, summary = load_run(folder)
@@ -291,7 +321,17 @@ def animate(
     anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
     writer = animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
     bar = Progress(f"animate {out.name}", len(frames)) if progress else None
-    with atomic(out) as tmp:
-        anim.save(tmp, writer=writer, progress_callback=(lambda i, n: bar.update(False)) if bar else None)
-    plt.close(fig)
+    log = logging.getLogger("matplotlib.animation")  # it logs ffmpeg's whole stderr when ffmpeg fails: said below
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        with atomic(out) as tmp:
+            anim.save(tmp, writer=writer, progress_callback=(lambda i, n: bar.update(False)) if bar else None)
+    except subprocess.CalledProcessError as exc:  # ffmpeg failed (a full disk): atomic() removed its partial file
+        why = str(exc.stderr or "").strip().splitlines()
+        raise FlexbaseError(f"--out: cannot write {out}: ffmpeg failed (exit status {exc.returncode})"
+                            + (f": {why[-1]}" if why else "")) from None
+    finally:
+        log.setLevel(level)
+        plt.close(fig)
     return out, len(frames)

@@ -9,13 +9,14 @@ is refused with a one-line error naming the folder.
 
 from __future__ import annotations
 
+import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import FlexbaseError
+from ..files import read_input
 from .store import atomic as atomic  # re-exported: writers of one file import it from here too
 from .store import locked, publish
 
@@ -27,19 +28,10 @@ TIP_ERROR_SHARE = 0.01
 CSV_WARN_BYTES = 100 * 2**20
 #: Characters per CSV value (17 significant digits, sign, exponent, comma), for the size estimate.
 CSV_CHARS = 24
-
-
-def check_out(out: str | Path) -> Path:
-    """Check, without creating anything, that folder ``out`` can be created or written; a one-line error if not."""
-    path = Path(out)
-    probe = path
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise FlexbaseError(f"--out: cannot create {path}: {probe} is a file, not a folder")
-    if not os.access(probe, os.W_OK):
-        raise FlexbaseError(f"--out: cannot create {path}: {probe} is not writable")
-    return path
+#: Largest magnitude of a value read from a CSV (a run's ``timeseries.csv``, a measured log; SI units): far beyond
+#: any run or measurement, and small enough that identification's products of up to four values (its covariance),
+#: with the filter's 1 / dt^2 and summed over the rows, stay finite in double precision.
+MAX_ABS = 1e30
 
 
 def write_timeseries(result, path: Path) -> None:
@@ -137,6 +129,9 @@ def read_summary(path: str | Path, field: str = "RESULT_DIR") -> dict:
     path = Path(path)
     try:
         summary = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:  # no permission, a folder in its place
+        raise FlexbaseError(f"{field}: cannot read {path}: {exc.strerror or exc}; allowed: a summary.json written by "
+                            "flexbase run") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise FlexbaseError(
             f"{field}: {path} is not valid JSON ({exc}); allowed: a summary.json written by flexbase run"
@@ -147,3 +142,62 @@ def read_summary(path: str | Path, field: str = "RESULT_DIR") -> dict:
             "flexbase run"
         )
     return summary
+
+
+def read_csv(path: str | Path, field: str) -> dict[str, np.ndarray]:
+    """The columns of a CSV file with a header row (``timeseries.csv``'s layout), by name, as read (not yet numbers:
+    :func:`numbers` checks a column).
+
+    Raises
+    ------
+    FlexbaseError
+        Naming ``field``: a missing or unreadable file, one that is not a regular file (a folder; a pipe, which
+        would wait for a writer; a device such as /dev/zero, which never ends), or not a CSV table (empty, a row
+        with more values than the header).
+    """
+    import pandas as pd
+
+    data = read_input(Path(path), field, "CSV", max_bytes=None)
+    try:
+        frame = pd.read_csv(io.BytesIO(data))
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise FlexbaseError(f"{field}: {path} is not a CSV table: {str(exc).strip().splitlines()[0]}") from None
+    return {str(c).strip(): frame[c].to_numpy() for c in frame.columns}
+
+
+def numbers(values, name: str, field: str) -> np.ndarray:
+    """A column (N,) as finite floats of magnitude at most :data:`MAX_ABS`, or a one-line error naming ``field``,
+    the column and its first bad row (row 1 = the first data row; an empty value is what a truncated file leaves)."""
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        bad = next(i for i, v in enumerate(values) if not _is_number(v))
+        raise FlexbaseError(f"{field}: column {name}, data row {bad + 1}: {values[bad]!r} is not a number") from None
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argmax(~np.isfinite(arr)))
+        raise FlexbaseError(
+            f"{field}: column {name}, data row {bad + 1}: {arr[bad]} (empty or not finite); allowed: finite numbers"
+        )
+    if np.any(np.abs(arr) > MAX_ABS):
+        bad = int(np.argmax(np.abs(arr) > MAX_ABS))
+        raise FlexbaseError(f"{field}: column {name}, data row {bad + 1}: {arr[bad]:.6g} is out of range; allowed: "
+                            f"finite numbers of magnitude at most {MAX_ABS:g} (SI units)")
+    return arr
+
+
+def increasing(t: np.ndarray, field: str) -> None:
+    """Check that the times ``t`` (N,) [s] of a table's rows increase; a one-line error naming ``field`` and the first
+    row that does not."""
+    step = np.diff(t)
+    if np.any(step <= 0):
+        i = int(np.argmax(step <= 0)) + 1
+        raise FlexbaseError(f"{field}: column t: must increase from row to row; data row {i + 1} has t = {t[i]:.9g} s "
+                            f"after t = {t[i - 1]:.9g} s")
+
+
+def _is_number(value) -> bool:
+    try:
+        float(value)
+        return True
+    except (TypeError, ValueError):
+        return False

@@ -17,6 +17,13 @@ This is the one place where flexbase writes to disk safely; every command's outp
   process closes it or dies.  :func:`locked` holds a folder's
   ``.flexbase.lock`` (a second writer is refused with a one-line error);
   :class:`RecordStore` holds one lock per case.
+* **Output paths** (:func:`check_out`): every ``--out`` (a folder or a file)
+  checked before anything is computed: not empty, names and the whole path
+  within the file system's limits (a file's name with the temporary prefix
+  :func:`atomic` adds), an existing folder above it that can be written, no
+  folder where a file belongs and no file where a folder belongs.  Names that
+  become part of a path (a scenario's, a controller's) pass
+  :func:`safe_name`.
 * **Leftovers** (:func:`clean_stale`): temporary names carry the writer's
   host and process id; a process that was killed (``kill -9``) leaves them
   behind, and every output folder prepared later (:func:`prepare_dir`:
@@ -33,12 +40,16 @@ This is the one place where flexbase writes to disk safely; every command's outp
 
 from __future__ import annotations
 
+import errno
 import fcntl
+import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import socket
+import stat
 import threading
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -69,6 +80,129 @@ def _alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+#: Bytes a folder output's path leaves for what is written inside it (``cases/<id>.json`` under a temporary name).
+_INSIDE = 160
+#: Longest name :func:`safe_name` returns (characters; ASCII, so bytes too).
+MAX_NAME = 100
+
+
+def safe_name(name) -> str:
+    """``name`` as one harmless path component: ASCII letters, digits and ``._+-`` (every other run of characters
+    becomes ``_``), no leading or trailing ``.`` or ``_`` (so never ``..`` or a hidden name), at most :data:`MAX_NAME`
+    characters (a longer one is cut and ends in a hash of the whole), ``unnamed`` if nothing is left.
+
+    The one function through which names (a scenario's, which a result folder's ``summary.json`` may set to
+    anything, a controller's, a plant's) become part of an output path.
+
+    Examples
+    --------
+    >>> safe_name("../../../../x"), safe_name("paper-fast (no gravity)"), safe_name("..")
+    ('x', 'paper-fast_no_gravity', 'unnamed')
+    """
+    text = re.sub(r"[^A-Za-z0-9._+-]+", "_", str(name)).strip("._") or "unnamed"
+    if len(text) > MAX_NAME:
+        text = f"{text[:MAX_NAME - 9]}-{hashlib.sha1(str(name).encode('utf-8', 'surrogateescape')).hexdigest()[:8]}"
+    return text
+
+
+def _nearest(path: Path, field: str) -> tuple[Path, os.stat_result]:
+    """The nearest of ``path`` and its parents that exists (links followed), with its status; a one-line error for a
+    link loop, a link to nothing, a folder that cannot be searched."""
+    probe = path
+    while True:
+        try:
+            return probe, os.stat(probe)
+        except OSError as exc:
+            if exc.errno == errno.ENOENT and os.path.islink(probe):
+                raise FlexbaseError(f"{field}: cannot use {path}: {probe} is a symbolic link to {os.readlink(probe)}, "
+                                    "which does not exist") from None
+            if exc.errno not in (errno.ENOENT, errno.ENOTDIR, errno.ENAMETOOLONG):  # a link loop, no search permission
+                while _fails(probe.parent, exc.errno):  # name the link of the loop, the folder that cannot be searched
+                    probe = probe.parent
+                raise FlexbaseError(f"{field}: cannot use {path}: {probe}: {exc.strerror}") from None
+            # missing, a file on the way, or a name too long (the caller checks the lengths): look further up
+        if probe.parent == probe:  # the current folder is gone
+            raise FlexbaseError(f"{field}: cannot use {path}: no folder above it exists")
+        probe = probe.parent
+
+
+def _fails(path: Path, code: int) -> bool:
+    """Whether ``os.stat(path)`` fails with error number ``code``."""
+    try:
+        os.stat(path)
+    except OSError as exc:
+        return exc.errno == code
+    return False
+
+
+def check_out(out, kind: str = "folder", suffixes: tuple = (), what: str = "", field: str = "--out") -> Path:
+    """Check an output path before anything is computed or written (nothing is created).
+
+    Parameters
+    ----------
+    out : str or Path
+        The path given.
+    kind : str
+        ``folder`` (created with its parents when written) or ``file`` (written by :func:`atomic` into a folder
+        that exists).
+    suffixes : tuple of str
+        A file's allowed extensions (lower case, e.g. ``(".gif", ".mp4")``); empty: any.
+    what : str
+        What the file is, for the message (e.g. ``a still (--at)``).
+    field : str
+        The option named in the message.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    FlexbaseError
+        ``FIELD: what is wrong; allowed: ...``: an empty path or one with a NUL character; a name or the whole path
+        longer than the file system takes (a file's name with the temporary prefix of :func:`atomic`); a wrong
+        extension; a file where a folder belongs or a folder (or a pipe, a device) where a file belongs; a missing
+        folder for a file; a link loop or a dangling link on the way; a folder above it that cannot be written.
+    """
+    text = os.fspath(out)
+    allowed = f"a {kind}" + (f" name ending in {' or '.join(suffixes)}" if suffixes else "")
+    if not str(text).strip():
+        raise FlexbaseError(f"{field}: must not be empty; allowed: {allowed}")
+    if "\0" in str(text):
+        raise FlexbaseError(f"{field}: {str(text)!r} contains a NUL character; allowed: {allowed}")
+    path = Path(text)
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise FlexbaseError(f"{field}: {what + ' ' if what else ''}must end in {' or '.join(suffixes)}, got "
+                            f"{path.name!r}")
+    top, status = _nearest(path, field)
+    if not stat.S_ISDIR(status.st_mode) and (top != path or kind == "folder"):
+        raise FlexbaseError(f"{field}: cannot create {path}: {top} is a file, not a folder")
+    if kind == "file" and top == path and not stat.S_ISREG(status.st_mode):
+        what_is = "a folder" if stat.S_ISDIR(status.st_mode) else "not a regular file (a pipe, socket or device)"
+        raise FlexbaseError(f"{field}: {path} is {what_is}; allowed: {allowed}")
+    if kind == "file" and top not in (path, path.parent):
+        raise FlexbaseError(f"{field}: folder {path.parent} does not exist; allowed: a file in an existing folder")
+    name_max, path_max = (os.pathconf(top, key) for key in ("PC_NAME_MAX", "PC_PATH_MAX"))
+    prefix = len(os.fsencode(f"{_tag()}-{2**64}-")) if kind == "file" else 0  # atomic()'s temporary name
+    inside = prefix if kind == "file" else _INSIDE
+    for part in path.parts:
+        size = len(os.fsencode(part))
+        if size + (prefix if part == path.name else 0) > name_max:
+            limit = name_max - (prefix if part == path.name else 0)
+            raise FlexbaseError(f"{field}: the name {part[:24]}... is {size} bytes long; allowed: at most {limit} "
+                                "bytes per name" + (" (the file system's limit less the temporary name's prefix)"
+                                                    if part == path.name and prefix else ""))
+    if len(os.fsencode(os.path.abspath(path))) + inside >= path_max:
+        raise FlexbaseError(f"{field}: the path {str(path)[:40]}... is too long; allowed: at most "
+                            f"{path_max - inside - 1} bytes (the file system's limit less room for the files inside "
+                            "and their temporary names)" if kind == "folder" else
+                            f"{path_max - inside - 1} bytes (the file system's limit less the temporary name's "
+                            "prefix)")
+    if stat.S_ISDIR(status.st_mode) and not os.access(top, os.W_OK | os.X_OK):
+        raise FlexbaseError(f"{field}: cannot create {path}: {top} is not writable")
+    return path
 
 
 def clean_stale(folder: Path) -> int:

@@ -51,8 +51,8 @@ import pinocchio as pin
 from ..errors import FlexbaseError
 from ..robots.reach import reach_of
 from ..values import as_float_array
-from .animate import Scene, exaggeration, load_run, sample_indices
-from .store import write_text
+from .animate import Scene, check_exaggeration, exaggeration, load_run, run_folder, sample_indices
+from .store import check_out, write_text
 
 #: Default exaggeration: the peak base translation is shown as this share of the arm's reach.
 SHOWN_SHARE = 0.1
@@ -350,16 +350,13 @@ def view_data(folder: str | Path, exaggerate: float | None = None) -> dict:
         drawn, exaggerated arm), ``tip`` and ``tipDesired`` (F, 3) [m] as simulated, ``unresolved`` (the mesh
         file names that did not resolve).
     """
-    if exaggerate is not None and not (np.isfinite(exaggerate) and exaggerate > 0):
-        raise FlexbaseError(
-            f"--exaggerate: must be a finite number > 0 (1 shows the true deflection), got {exaggerate:g}"
-        )
     robot, cols, summary = load_run(folder)
     scene = Scene(robot, cols)
     rest = as_float_array(
         "RESULT_DIR: summary.json base_equilibrium", summary.get("base_equilibrium", np.zeros(robot.k)), robot.k
     )
-    factor = exaggeration(scene.xi - rest, robot, SHOWN_SHARE) if exaggerate is None else float(exaggerate)
+    factor = (exaggeration(scene.xi - rest, robot, SHOWN_SHARE) if exaggerate is None
+              else check_exaggeration(exaggerate, scene.xi - rest, robot))
     reach = reach_of(robot)[2]
     reach = reach if np.isfinite(reach) else 1.0
     pm = scene.pm
@@ -405,12 +402,8 @@ def write_view(folder: str | Path, out: str | Path | None = None, exaggerate: fl
     data : dict
         As :func:`view_data` returns it.
     """
-    out = Path(out) if out is not None else Path(folder) / "view.html"
-    if out.suffix.lower() != ".html":
-        raise FlexbaseError(f"--out: the page is written as .html, got {out.name!r}")
+    out = check_out(run_folder(folder) / "view.html" if out is None else out, "file", (".html",), "the page")
     data = view_data(folder, exaggerate)
-    if not out.parent.is_dir():
-        raise FlexbaseError(f"--out: folder {out.parent} does not exist")
     viewer = resources.files("flexbase") / "data" / "viewer"
     page = (viewer / "view.html").read_text()
     page = page.replace("FLEXBASE_TITLE", data["title"].replace("&", "&amp;").replace("<", "&lt;"))

@@ -6,7 +6,6 @@ The columns it reads are declared once, in :func:`log_columns`.
 from __future__ import annotations
 
 import re
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,12 +13,8 @@ import numpy as np
 
 from ...errors import FlexbaseError
 from ...loop.log import log_columns as timeseries_columns
+from ...results.io import increasing, numbers, read_csv
 from ...robots.model import Robot
-
-#: Largest magnitude of a logged value (SI units): far beyond any measurement, and small enough that the fit's
-#: products of up to four values (its covariance), with the filter's 1 / dt^2 and summed over the rows, stay finite in
-#: double precision.
-MAX_ABS = 1e30
 
 
 def log_columns(robot: Robot) -> tuple[dict[str, tuple[str, int, bool]], set[str]]:
@@ -82,24 +77,7 @@ def read_log(path, robot: Robot) -> MeasuredLog:
         that do not match the robot's k and n, text or NaN values, and time
         that does not increase evenly.
     """
-    import pandas as pd
-
-    path = Path(path)
-    try:
-        mode = path.stat().st_mode
-    except FileNotFoundError:
-        raise FlexbaseError(f"LOG: file not found: {path}") from None
-    except OSError as exc:  # a symlink loop, a name too long, a folder that cannot be searched
-        raise FlexbaseError(f"LOG: cannot read {path}: {exc.strerror}; allowed: a readable CSV file") from None
-    if not stat.S_ISREG(mode):  # a folder, a FIFO (would wait for a writer), a device (/dev/zero never ends)
-        raise FlexbaseError(f"LOG: {path} is not a regular file; allowed: a readable CSV file")
-    try:
-        frame = pd.read_csv(path)
-    except OSError as exc:
-        raise FlexbaseError(f"LOG: cannot read {path}: {exc.strerror}; allowed: a readable CSV file") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise FlexbaseError(f"LOG: {path} is not a CSV table: {str(exc).splitlines()[0]}") from None
-    return log_from_columns({str(c).strip(): frame[c].to_numpy() for c in frame.columns}, robot, str(path))
+    return log_from_columns(read_csv(path, "LOG"), robot, str(path))
 
 
 def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> MeasuredLog:
@@ -126,48 +104,15 @@ def log_from_columns(columns: dict, robot: Robot, source: str = "log") -> Measur
             have = ", ".join(groups[prefix][i] for i in got) or "none"
             raise FlexbaseError(f"LOG: columns {prefix}_*: the robot {Path(robot.name).name} has {size} = {want} "
                                 f"({prefix}_1..{prefix}_{want}), the log has {have}")
-        arrays[prefix] = np.column_stack([_numbers(columns[groups[prefix][i]], groups[prefix][i]) for i in got])
-    t = _numbers(columns["t"], "t")
+        arrays[prefix] = np.column_stack([numbers(columns[groups[prefix][i]], groups[prefix][i], "LOG") for i in got])
+    t = numbers(columns["t"], "t", "LOG")
     if t.size < 2:
         raise FlexbaseError(f"LOG: {source} has {t.size} rows; allowed: at least 2")
+    increasing(t, "LOG")
     step = np.diff(t)
-    if np.any(step <= 0):
-        i = int(np.argmax(step <= 0)) + 1
-        raise FlexbaseError(
-            f"t: must increase from row to row; row {i + 1} has t = {t[i]:.9g} s after t = {t[i - 1]:.9g} s"
-        )
     if np.max(np.abs(step - step.mean())) > 1e-6 * step.mean():
         raise FlexbaseError(
             f"t: the samples must be evenly spaced (the filter assumes it); steps from {step.min():.6g} "
             f"to {step.max():.6g} s"
         )
     return MeasuredLog(t=t, source=source, **arrays)
-
-
-def _numbers(values, name: str) -> np.ndarray:
-    """A column as finite floats of magnitude at most :data:`MAX_ABS`, or a one-line error naming the first bad row
-    (row 1 = first data row)."""
-    try:
-        arr = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        bad = next(i for i, v in enumerate(values) if not _is_number(v))
-        raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {values[bad]!r} is not a number") from None
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.argmax(~np.isfinite(arr)))
-        raise FlexbaseError(
-            f"LOG: column {name}, data row {bad + 1}: {arr[bad]} (empty or not finite); allowed: finite numbers"
-        )
-    if np.any(np.abs(arr) > MAX_ABS):
-        bad = int(np.argmax(np.abs(arr) > MAX_ABS))
-        raise FlexbaseError(f"LOG: column {name}, data row {bad + 1}: {arr[bad]:.6g} is out of range; allowed: finite "
-                            f"numbers of magnitude at most {MAX_ABS:g} (SI units)")
-    return arr
-
-
-def _is_number(value) -> bool:
-    try:
-        float(value)
-        return True
-    except (TypeError, ValueError):
-        return False
-

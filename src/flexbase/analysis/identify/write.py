@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FlexbaseError
+from ...results import store
 from ...robots.model import PRESETS, Robot
 from .decay import FreeDecay
 from .fit import PLATFORM_PARAMS
@@ -71,15 +72,9 @@ def report(result, robot: Robot) -> str:
 
 
 def check_out(out) -> Path:
-    """``--out`` checked before anything is fitted: a ``.toml`` file name (not a folder) in an existing folder."""
-    out = Path(out)
-    if out.suffix != ".toml":
-        raise FlexbaseError(f"--out: {out} must be a .toml file (a robot TOML)")
-    if out.is_dir():
-        raise FlexbaseError(f"--out: {out} is a folder; allowed: the name of a .toml file (a robot TOML)")
-    if not out.parent.is_dir():
-        raise FlexbaseError(f"--out: the folder {out.parent} does not exist")
-    return out
+    """``--out`` checked before anything is fitted: a ``.toml`` file (a robot TOML) in an existing folder
+    (:func:`flexbase.results.store.check_out`)."""
+    return store.check_out(out, "file", (".toml",), "a robot TOML")
 
 
 def write_identified(robot: Robot, result, out, command: str = "flexbase identify") -> Path:
