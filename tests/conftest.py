@@ -59,12 +59,13 @@ def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None, w=None, tau_0=None, tau
 
 
 def resolve(name, J, H_bm, H_m, vb, dq, params):
-    """Controller ``name``'s resolve on these matrices; ``params = (G_b, threshold)``, its own gains at their
-    defaults."""
+    """Controller ``name``'s resolve on these matrices; ``params = (G_b, threshold)`` (the paper's switching
+    rule alone) or ``(G_b, threshold, vs_cutoff)``, its own gains at their defaults."""
     from flexbase.controllers import control_params, get_controller
 
     law = get_controller(name)
-    return law.resolve(control_input(J, H_bm, H_m, vb, dq), control_params(law, *params))
+    G_b, threshold, cutoff = (*params, 0.0)[:3]
+    return law.resolve(control_input(J, H_bm, H_m, vb, dq), control_params(law, G_b, threshold, cutoff))
 
 
 if os.environ.get("FLEXBASE_COMPILE_REPORT"):  # numba's compile seconds per test and fixture, appended to this file

@@ -57,7 +57,8 @@ def test_bounded_term_is_the_damped_least_squares(planar_robot, k_s):
     G_b = G * np.eye(planar_robot.k)
     for x in random_states(planar_robot, 10, seed=53):
         J, H_bm, H_m, vb, dq = blocks(planar_robot, x)
-        _, r, _, _, _ = bounded_vs(control_input(J, H_bm, H_m, vb, dq), ControlParams(G_b, 0.0, np.zeros(0)), 0.2, k_s)
+        p = ControlParams(G_b, 0.0, 0.0, np.zeros(0))
+        _, r, _, _, _ = bounded_vs(control_input(J, H_bm, H_m, vb, dq), p, 0.2, k_s)
         np.testing.assert_allclose(r, _lstsq_reference(J, H_bm, vb, dq, G_b, 0.2, k_s), atol=1e-9)
 
 
@@ -69,7 +70,7 @@ def test_small_damping_gives_the_papers_constraint_away_from_singularities():
         if abs(np.linalg.det(np.vstack([J, H_bm]))) < 1e-2:
             continue
         _, r, det, b_b, _ = bounded_vs(
-            control_input(J, H_bm, H_m, vb, dq), ControlParams(G_b, 0.0, np.zeros(0)), 1e-6, 0.0
+            control_input(J, H_bm, H_m, vb, dq), ControlParams(G_b, 0.0, 0.0, np.zeros(0)), 1e-6, 0.0
         )
         np.testing.assert_allclose(H_bm @ r, G_b @ vb, rtol=1e-6)  # eq. (5) met, as pinv-vs does
         assert b_b == pytest.approx(1.0 / det, rel=1e-6)
@@ -81,7 +82,7 @@ def test_at_the_singularity_the_term_is_bounded_and_damps_the_self_motion():
     J, H_bm, H_m, vb, dq = blocks(robot, random_states(robot, 1, seed=56)[0])
     H_sing = (rng.normal(size=2) @ J)[None, :]  # H_bm in the row space of J: det J_vs = 0
     _, r, det, b_b, _ = bounded_vs(
-        control_input(J, H_sing, H_m, vb, dq), ControlParams(G * np.eye(1), 0.0, np.zeros(0)), 0.2, 3.0
+        control_input(J, H_sing, H_m, vb, dq), ControlParams(G * np.eye(1), 0.0, 0.0, np.zeros(0)), 0.2, 3.0
     )
     assert det == pytest.approx(0.0, abs=1e-12)
     N = np.eye(3) - np.linalg.pinv(J) @ J

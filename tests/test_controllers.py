@@ -128,7 +128,7 @@ def _tip_acceleration_against_eq_17(law, scale_of=lambda det: 1.0):
     modes = base_modes(
         pinocchio_terms(np.zeros(2 * robot.nv), pm).M[:1, :1], robot.K_b, robot.D_b
     )  # gains left to the rule
-    params = control_params(law, G * np.eye(1), THRESHOLD, modes=modes)
+    params = control_params(law, G * np.eye(1), THRESHOLD, 0.0, modes=modes)
     kp, kv = np.full(2, 2e4), np.full(2, 200.0)
     cfg = LoopConfig(
         dt=1e-3,

@@ -131,7 +131,7 @@ def _composite_reference(J, H_bm, vb, dq, w, G_b, rho, k_s):
 def _composite(J, H_bm, H_m, vb, dq, G_b, rho, k_s):
     law = get_controller("rns-composite")
     return law.resolve(
-        control_input(J, H_bm, H_m, vb, dq), control_params(law, G_b, 1e4, {"rho": rho, "k_s": k_s})
+        control_input(J, H_bm, H_m, vb, dq), control_params(law, G_b, 1e4, 0.0, {"rho": rho, "k_s": k_s})
     )
 
 

@@ -53,7 +53,7 @@ def case(request):
 def _resolve(d, G_b, tau_max):
     out = QP.resolve(control_input(d["J"], d["H_bm"], d["H_m"], d["vb"], d["dq"], d["xi"], d["q"], d["w"],
                                    d["tau_0"], tau_max),
-                     control_params(QP, G_b, 1e9, {"rho": RHO, "k_s": K_S}))
+                     control_params(QP, G_b, 1e9, 0.0, {"rho": RHO, "k_s": K_S}))
     return out.L @ d["w"] + out.r
 
 

@@ -169,7 +169,11 @@ class ControlParams(NamedTuple):
     G_b : ndarray, shape (k, k)
         Vibration-suppression gain [kg/s].
     threshold : float
-        Vibration suppression is off while ``|b_b|`` exceeds it [1/(kg m^3)].
+        The paper's rule: vibration suppression is off while ``|b_b| = 1/|det J_vs|`` exceeds it
+        [1/(kg m^3) for paper-3r]; inf: never.
+    cutoff : float
+        The scale-free rule: vibration suppression acts in the base directions whose normalised coupling to
+        the self-motion is at least this (dimensionless, in [0, 1); 0: every direction).
     gains : ndarray, shape (g,)
         The controller's own gains, in the order of its declaration's ``gains``
         (:class:`flexbase.controllers.base.ControlLaw`: names, units and defaults;
@@ -179,6 +183,7 @@ class ControlParams(NamedTuple):
 
     G_b: np.ndarray
     threshold: float
+    cutoff: float
     gains: np.ndarray
 
 

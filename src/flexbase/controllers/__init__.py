@@ -59,7 +59,7 @@ def check_law(law, where: str) -> ControlLaw:
         raise bad("name", f"must be lower case letters, digits and '-', got {law.name!r}")
     if not isinstance(law.description, str) or not law.description.strip() or "\n" in law.description:
         raise bad("description", "must be one non-empty line")
-    for field in ("tracks_exactly", "respects_limits", "recommended"):
+    for field in ("tracks_exactly", "respects_limits", "recommended", "switches_vs"):
         if not isinstance(getattr(law, field), bool):
             raise bad(field, f"must be true or false, got {getattr(law, field)!r}")
     if law.kind not in KINDS:
@@ -138,8 +138,8 @@ def resolved_gains(law: ControlLaw, gains: dict | None = None, modes=None) -> di
     return {g.name: float(gains.get(g.name, g.default)) for g in law.gains}
 
 
-def control_params(law: ControlLaw, G_b: np.ndarray | None, b_b_threshold: float, gains: dict | None = None,
-                   modes=None) -> ControlParams:
+def control_params(law: ControlLaw, G_b: np.ndarray | None, b_b_threshold: float | None, vs_cutoff: float,
+                   gains: dict | None = None, modes=None) -> ControlParams:
     """The :class:`~flexbase.structs.ControlParams` of ``law`` (what its compiled function receives by default).
 
     Parameters
@@ -147,8 +147,11 @@ def control_params(law: ControlLaw, G_b: np.ndarray | None, b_b_threshold: float
     law : ControlLaw
     G_b : ndarray, shape (k, k), or None
         Vibration-suppression gain [kg/s]; None: :func:`flexbase.controllers.gain_rule.g_b`.
-    b_b_threshold : float
-        Vibration suppression is off while ``|b_b| = 1/|det J_vs|`` exceeds it [1/(kg m^3)].
+    b_b_threshold : float or None
+        The paper's rule: vibration suppression is off while ``|b_b| = 1/|det J_vs|`` exceeds it
+        [1/(kg m^3) for paper-3r]; None: no such rule.
+    vs_cutoff : float
+        The scale-free rule (:func:`flexbase.controllers.nullspace.coupled_directions`; 0: none).
     gains : dict, optional
         Values of the controller's own gains by name; missing ones take their defaults or the rule's.
     modes : BaseModes, optional
@@ -161,7 +164,8 @@ def control_params(law: ControlLaw, G_b: np.ndarray | None, b_b_threshold: float
         if modes is None:
             raise ValueError("control_params: G_b comes from the gain rule; pass the base modes")
         G_b = gain_rule.g_b(modes)
-    return ControlParams(np.ascontiguousarray(G_b, dtype=float), float(b_b_threshold),
+    threshold = np.inf if b_b_threshold is None else float(b_b_threshold)
+    return ControlParams(np.ascontiguousarray(G_b, dtype=float), threshold, float(vs_cutoff),
                          np.array(list(values.values()), dtype=float))
 
 

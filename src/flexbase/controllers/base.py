@@ -61,7 +61,7 @@ list to edit), or, outside it, a module that calls
 A gain comes either with a ``default`` or from the gain rule (``rule=True``,
 :mod:`flexbase.controllers.gain_rule`, which sets ``rho`` and ``k_s``); a
 scenario's ``[gains]`` table sets any of them by name.  ``G_b`` and the
-switching threshold are every controller's (``[gains] g_b``,
+switching rules are every controller's (``[gains] g_b``; ``vs_cutoff``, scale-free, and the paper's
 ``b_b_threshold``); G_b comes from the rule when a scenario sets none.
 
 This module imports nothing of the package at its top: it is in the cache
@@ -77,7 +77,12 @@ from dataclasses import dataclass
 #: The kinds of controller (module docstring).
 KINDS = ("acceleration", "torque")
 #: Gains every scenario sets for every controller (``[gains]``); a controller's own gain may not be called so.
-SCENARIO_GAINS = ("kp", "kv", "g_b", "b_b_threshold")
+SCENARIO_GAINS = ("kp", "kv", "g_b", "b_b_threshold", "vs_cutoff")
+#: Default ``[gains] vs_cutoff`` (dimensionless): vibration suppression acts in the base directions whose normalised
+#: coupling to the self-motion is at least this (where a scenario gives no ``b_b_threshold``).  The smallest value
+#: of those tried (1e-3 to 0.1) with which pinv-vs completes every shipped scenario, a UR5 and a Kinova arm on
+#: 3-axis mounts (docs/beyond-the-paper.md "The scale-free switch"; at 0.02 it diverges on panda-mount-line).
+VS_CUTOFF = 0.05
 
 
 @dataclass(frozen=True)
@@ -140,6 +145,9 @@ class ControlLaw:
         :mod:`flexbase.loop.paths`; ``modes`` the base modes at the start, which input shaping reads).
     recommended : bool
         The one recommended default (``flexbase list``; exactly one controller says so).
+    switches_vs : bool
+        Its vibration-suppression term switches off near algorithmic singularities (``vs_on``): the run's
+        summary warns when it never switched on or was off for most of the run.
     """
 
     name: str
@@ -153,6 +161,7 @@ class ControlLaw:
     prepare: Callable | None = None
     reference: Callable | None = None
     recommended: bool = False
+    switches_vs: bool = False
 
     @property
     def compiled_function(self) -> Callable:

@@ -11,9 +11,14 @@ scalars are the damped reciprocal
 
     b = det / (det^2 + eps^2),   |b| <= 1 / (2 eps),
 
-with eps = 1 / b_b_threshold, i.e. the same neighbourhood of the singularity
-that ``pinv-vs`` switches in.  Away from it (|det| >> eps) b = (1/det)(1 -
-O(eps^2/det^2)), so the controller agrees with ``extended-jacobian``; at the
+with eps = 1 / b_b_threshold where a scenario gives it, i.e. the same
+neighbourhood of the singularity that ``pinv-vs`` switches in by the paper's
+rule; otherwise the scale-free eps = vs_cutoff vol(J) prod_i |H_bm,i| (vol(J) =
+sqrt(det J J^T), |H_bm,i| the row norms).  Since det J_vs = vol(J) prod_i
+|H_bm,i| prod_i s_i, with s_i the normalised couplings of
+:func:`flexbase.controllers.nullspace.coupled_directions`, |det J_vs| = eps where
+prod_i s_i = vs_cutoff: for k = 1, where ``pinv-vs``'s default rule switches.
+Away from it (|det| >> eps) b = (1/det)(1 - O(eps^2/det^2)), so the controller agrees with ``extended-jacobian``; at the
 singularity b passes through 0 continuously: tip acceleration along the path
 and vibration suppression are given up there, and stability is kept (the
 Singularity-Consistent trade).
@@ -24,9 +29,10 @@ least-squares solution map), so that b adj -> X away from a rank loss and
 -> 0 at one, as in the square case.
 """
 
+import numpy as np
 
 from .._jit import jit
-from ..dynamics.linalg import extended_jacobian, mv
+from ..dynamics.linalg import det_small, extended_jacobian, mm, mv
 from ..structs import ControlOutput
 from .base import ControlLaw
 
@@ -34,8 +40,13 @@ from .base import ControlLaw
 @jit
 def resolve(inp, p):
     m = inp.J.shape[0]
-    eps = 1.0 / p.threshold
     _, det, adj = extended_jacobian(inp.J, inp.H_bm)
+    if p.threshold < np.inf:
+        eps = 1.0 / p.threshold
+    else:
+        eps = p.cutoff * np.sqrt(max(det_small(mm(inp.J, inp.J.T)), 0.0))
+        for i in range(inp.H_bm.shape[0]):
+            eps *= np.sqrt(np.sum(inp.H_bm[i] * inp.H_bm[i]))
     b = det / (det * det + eps * eps)
     return ControlOutput(b * adj[:, :m], b * mv(adj[:, m:], mv(p.G_b, inp.vb)), det, b, True)
 

@@ -44,7 +44,8 @@ class Controller:
     xi0 : array_like, shape (k,), optional
         Base deflection at the start [m or rad] (default: the scenario's rule, rest at equilibrium).
     gains : dict, optional
-        The ``[gains]`` table of a scenario: kp, kv, g_b, b_b_threshold and the controller's own.
+        The ``[gains]`` table of a scenario: kp, kv, g_b, vs_cutoff or b_b_threshold and the controller's
+        own.
     **options
         Further :class:`~flexbase.loop.scenario.Scenario` fields: ``control_rate``,
         ``base_acceleration`` (``model`` or ``measured``), ``torque_limit``.

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import check_gains, control_params, get_controller
+from ..controllers.base import VS_CUTOFF
 from ..errors import FlexbaseError
 from ..files import named_or_path, read_toml, shipped_files
 from ..plants import PLANTS
@@ -63,8 +64,14 @@ class Scenario:
     G_b : ndarray, shape (k, k), or None
         Vibration-suppression gain [kg/s]; None (``gains.g_b`` not set): the
         gain rule's (:mod:`flexbase.controllers.gain_rule`) on the controller's model at the start.
-    b_b_threshold : float
-        Vibration suppression off while ``|b_b|`` exceeds it [1/(kg m^3)].
+    b_b_threshold : float or None
+        The paper's switching rule: vibration suppression off while ``|b_b| = 1/|det J_vs|`` exceeds it
+        [1/(kg m^3) for paper-3r; its unit depends on the robot]; None: not used.
+    vs_cutoff : float
+        The scale-free switching rule: vibration suppression acts in every base direction whose coupling to
+        the self-motion, normalised, is at least this (dimensionless, 0 to 1;
+        :func:`flexbase.controllers.nullspace.coupled_directions`); 0: every direction (the paper's rule alone).
+        Default :data:`~flexbase.controllers.base.VS_CUTOFF`, or 0 where ``b_b_threshold`` is given.
     controller_gains : dict
         The controller's own gains by name (its declaration's ``gains``; the
         others take their defaults, or the gain rule's), from the scenario's ``[gains]`` table.
@@ -110,7 +117,8 @@ class Scenario:
     kp: np.ndarray | float = 20000.0
     kv: np.ndarray | float = 200.0
     G_b: np.ndarray | float | None = None
-    b_b_threshold: float = 1.0e4
+    b_b_threshold: float | None = None
+    vs_cutoff: float | None = None
     controller_gains: dict = field(default_factory=dict)
     substeps: int = 1
     max_joint_speed: float = 1000.0
@@ -124,6 +132,7 @@ class Scenario:
     path_keys: dict = field(default_factory=dict)
     xi_eq: np.ndarray = field(init=False)
     xi0_given: bool = field(init=False)
+    vs_cutoff_given: bool = field(init=False)
 
     def __post_init__(self):
         r = self.robot
@@ -141,7 +150,6 @@ class Scenario:
         for name, label in (
             ("duration", "path.duration"),
             ("control_rate", "control_rate"),
-            ("b_b_threshold", "gains.b_b_threshold"),
             ("max_joint_speed", "simulation.max_joint_speed"),
         ):
             value = scalar(label, getattr(self, name))
@@ -157,6 +165,19 @@ class Scenario:
             if value < 0:
                 raise FlexbaseError(f"{label}: must be >= 0, got {value}")
             set_(name, value)
+        if self.b_b_threshold is not None:
+            threshold = scalar("gains.b_b_threshold", self.b_b_threshold)
+            if threshold <= 0:
+                raise FlexbaseError(f"gains.b_b_threshold: must be > 0, got {threshold}")
+            set_("b_b_threshold", threshold)
+        set_("vs_cutoff_given", self.vs_cutoff is not None)
+        if self.vs_cutoff_given:
+            cutoff = scalar("gains.vs_cutoff", self.vs_cutoff)
+            if not 0 <= cutoff < 1:
+                raise FlexbaseError(f"gains.vs_cutoff: must be from 0 to below 1 (dimensionless), got {cutoff}")
+            set_("vs_cutoff", cutoff)
+        else:  # the paper's rule alone where a scenario gives the paper's threshold (SPEC section 3), else scale-free
+            set_("vs_cutoff", 0.0 if self.b_b_threshold is not None else VS_CUTOFF)
         for name in ("kp", "kv"):
             gains = per_axis(f"gains.{name}", getattr(self, name), r.m)
             if np.any(gains <= 0):
@@ -263,9 +284,8 @@ class Scenario:
         ``modes`` (:class:`flexbase.controllers.gain_rule.BaseModes`, the
         controller's model at the start) gives the gains the scenario leaves to the rule.
         """
-        return control_params(
-            get_controller(self.controller), self.G_b, self.b_b_threshold, self.controller_gains, modes
-        )
+        return control_params(get_controller(self.controller), self.G_b, self.b_b_threshold, self.vs_cutoff,
+                              self.controller_gains, modes)
 
     @property
     def steps(self) -> int:
@@ -341,9 +361,12 @@ class Scenario:
         return _plain(values)
 
     def replace(self, **changes) -> Scenario:
-        """A copy with some fields changed (validated again; a defaulted xi0 is the new equilibrium)."""
+        """A copy with some fields changed (validated again; a defaulted xi0 is the new equilibrium, a defaulted
+        vs_cutoff the new default)."""
         if not self.xi0_given:
             changes.setdefault("xi0", None)
+        if not self.vs_cutoff_given:
+            changes.setdefault("vs_cutoff", None)
         return dataclasses.replace(self, **changes)
 
 
@@ -387,7 +410,7 @@ _TOP = {"robot": None, "controller": "controller", "plant": "plant", "settle": "
 _TABLES = {
     "initial": {"q": "q0", "xi": "xi0", "vb": "vb0"},
     "path": {"type": "path_type", "duration": "duration"},  # and the path types' own keys (loop/paths.py)
-    "gains": {"kp": "kp", "kv": "kv", "g_b": "G_b", "b_b_threshold": "b_b_threshold"},
+    "gains": {"kp": "kp", "kv": "kv", "g_b": "G_b", "b_b_threshold": "b_b_threshold", "vs_cutoff": "vs_cutoff"},
     "simulation": {
         "substeps": "substeps",
         "max_joint_speed": "max_joint_speed",

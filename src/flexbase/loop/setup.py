@@ -57,7 +57,9 @@ class RunInfo:
     G_b : ndarray, shape (k, k)
         The vibration-suppression gain that ran [kg/s] (the scenario's or the gain rule's).
     b_b_threshold : float
-        The switching threshold that ran [1/(kg m^3) for paper-3r].
+        The paper's switching threshold that ran [1/(kg m^3) for paper-3r] (inf: none).
+    vs_cutoff : float
+        The scale-free switching cutoff that ran (dimensionless; 0: none).
     gains : dict
         The controller's own gains that ran, name -> value (SI; the scenario's, the defaults, the rule's).
     """
@@ -77,6 +79,7 @@ class RunInfo:
     path: dict
     G_b: np.ndarray
     b_b_threshold: float
+    vs_cutoff: float
     gains: dict
 
     @property
@@ -284,6 +287,6 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
         robot=robot.name, k=k, n=robot.n, m=m, dt=scenario.dt, duration=scenario.duration, t_total=scenario.t_total,
         prismatic=prismatic_mask(robot), xi_eq=scenario.xi_eq.copy(), locked_joints=dict(robot.locked),
         path_type=scenario.path_type, path_start=p0[:m].copy(), path=scenario.path_values(), G_b=params.G_b.copy(),
-        b_b_threshold=params.threshold, gains=gains,
+        b_b_threshold=params.threshold, vs_cutoff=params.cutoff, gains=gains,
     )
     return RunSetup(law, model, x0, step, ref_p, ctrl_p, loop_config(scenario, ctrl_robot, noise), info)

@@ -63,8 +63,9 @@ def start_warnings(scenario) -> list[str]:
 
 
 def end_warnings(scenario, result, summary: dict) -> list[str]:
-    """Warnings about a finished run: a tip error above :data:`TIP_ERROR_SHARE` of the path length, saturated
-    torques."""
+    """Warnings about a finished run: a tip error above :data:`TIP_ERROR_SHARE` of the path length, vibration
+    suppression that was off for most of the run (a controller that switches it), saturated torques."""
+    from ..controllers import get_controller
     from ..loop.paths import path_length
 
     out = []
@@ -73,6 +74,13 @@ def end_warnings(scenario, result, summary: dict) -> list[str]:
     if length > 0 and summary["max_tip_error_m"] > tolerance:
         out.append(f"max_tip_error_m: {summary['max_tip_error_m']:.4g} m is above {100 * TIP_ERROR_SHARE:g} % of the "
                    f"path length ({tolerance:.4g} m): the tip did not follow the path")
+    if get_controller(scenario.controller).switches_vs and len(result.t):
+        on = float(np.mean(result.vs_active > 0))
+        if on == 0.0:
+            out.append("vs_cutoff: vibration suppression never switched on (the self-motion's coupling to the base "
+                       "stayed below the switching rule's bound): the run is pinv's")
+        elif on < 0.5:
+            out.append(f"vs_cutoff: vibration suppression was off for {100 * (1 - on):.0f} % of the run")
     if scenario.torque_limit is not None and len(result.t):
         saturated = np.isclose(np.abs(result.tau), scenario.torque_limit[None, :], rtol=1e-12, atol=0).any(axis=1)
         if saturated.any():
