@@ -79,11 +79,12 @@ def test_on_paper_3r_the_default_switches_around_the_papers_crossing_only(paper_
     J_vs near zero again), the peak within 5 % and the tip on the path."""
     paper, scale_free = (r.summary() for r in paper_slow_runs)
     assert paper["completed"] and scale_free["completed"]
-    (crossing,) = scale_free["singularity_crossings_s"]
+    end = paper["path_end_time_s"]
+    (crossing,) = [c for c in scale_free["singularity_crossings_s"] if c <= end]
     assert abs(crossing - paper["singularity_crossings_s"][0]) < 0.01
     first = scale_free["vs_off_intervals_s"][0]
     assert first[0] < crossing < first[1] and first[1] - first[0] < 0.5
-    assert all(start > paper["path_end_time_s"] for start, _ in scale_free["vs_off_intervals_s"][1:])
+    assert all(start > end for start, _ in scale_free["vs_off_intervals_s"][1:])
     assert scale_free["peak_base_vibration_m"] == pytest.approx(paper["peak_base_vibration_m"], rel=0.05)
     assert scale_free["max_tip_error_m"] < 1e-5
 

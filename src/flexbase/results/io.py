@@ -76,11 +76,12 @@ def end_warnings(scenario, result, summary: dict) -> list[str]:
                    f"path length ({tolerance:.4g} m): the tip did not follow the path")
     if get_controller(scenario.controller).switches_vs and len(result.t):
         on = float(np.mean(result.vs_active > 0))
+        rule = "gains.vs_cutoff" if scenario.vs_cutoff > 0 else "gains.b_b_threshold"
         if on == 0.0:
-            out.append("vs_cutoff: vibration suppression never switched on (the self-motion's coupling to the base "
+            out.append(f"{rule}: vibration suppression never switched on (the self-motion's coupling to the base "
                        "stayed below the switching rule's bound): the run is pinv's")
         elif on < 0.5:
-            out.append(f"vs_cutoff: vibration suppression was off for {100 * (1 - on):.0f} % of the run")
+            out.append(f"{rule}: vibration suppression was off for {100 * (1 - on):.0f} % of the run")
     if scenario.torque_limit is not None and len(result.t):
         saturated = np.isclose(np.abs(result.tau), scenario.torque_limit[None, :], rtol=1e-12, atol=0).any(axis=1)
         if saturated.any():
