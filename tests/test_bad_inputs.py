@@ -166,6 +166,18 @@ ROWS = [
         r"simulation\.seed: must be a whole number >= 0, got -1",
     ),
     (
+        "vs-cutoff-above-1",
+        {"s.toml": PAPER + "[gains]\nvs_cutoff = 1.5\n"},
+        ["run", "{tmp}/s.toml"],
+        r"gains\.vs_cutoff: must be from 0 to below 1 \(dimensionless\), got 1\.5",
+    ),
+    (
+        "b-b-threshold-zero",
+        {"s.toml": PAPER + "[gains]\nb_b_threshold = 0.0\n"},
+        ["run", "{tmp}/s.toml"],
+        r"gains\.b_b_threshold: must be > 0, got 0\.0",
+    ),
+    (
         "robustness-seed-negative",
         {},
         ["robustness", "paper-fast", "--seed", "-5", "--out", "{tmp}/out"],
