@@ -59,6 +59,7 @@ def test_settings_say_the_scenario_file_and_rerunning_a_folder_reproduces_it(tmp
         "kv": [200.0, 200.0],
         "g_b": [[30.0]],
         "b_b_threshold": 1.0e4,
+        "vs_cutoff": 0.0,  # the paper's rule alone, as the file gives b_b_threshold
     }
     assert settings["simulation"] == SPEC_DEFAULTS["simulation"]
     assert (first / "figure.png").exists()
@@ -317,7 +318,7 @@ def test_every_controllers_result_folder_reruns_bit_for_bit(tmp_path, name):
     first = json.loads((tmp_path / "a" / "summary.json").read_text())
     gains = first["settings"]["gains"]
     law = controllers()[name]
-    assert set(gains) == {"kp", "kv", "g_b", "b_b_threshold", *(g.name for g in law.gains)}
+    assert set(gains) == {"kp", "kv", "g_b", "b_b_threshold", "vs_cutoff", *(g.name for g in law.gains)}
     assert all(np.isfinite(v).all() for v in map(np.asarray, gains.values())), gains
     assert gains["g_b"] == result.info.G_b.tolist() and np.all(np.asarray(gains["g_b"]) > 0)  # the rule's, k x k
     assert main(["run", str(tmp_path / "a"), "--out", str(tmp_path / "b"), "--no-plots"]) in (0, 3)

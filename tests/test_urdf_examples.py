@@ -33,9 +33,11 @@ def test_plants_agree_on_peak_base_deflection(runs):
 
 
 def test_example_meets_an_algorithmic_singularity(runs):
-    """Both paths were chosen to cross det J_vs = 0; vibration suppression is switched off there and back on."""
-    _, results = runs
-    summary = results["pinocchio"].summary()
+    """Both paths were chosen to cross det J_vs = 0 under the paper's rule (the thresholds these files had, 1e4 and,
+    for flex7's 7x7 J_vs of order 1e-5, 1e6): vibration suppression is switched off there and back on."""
+    scenario, _ = runs
+    threshold = {"planar-4r-xy": 1e4, "flex7-line": 1e6}[scenario.name]
+    summary = simulate(scenario.replace(b_b_threshold=threshold, vs_cutoff=0.0)).summary()
     assert len(summary["singularity_crossings_s"]) >= 1
     off = summary["vs_off_intervals_s"]
     assert off and all(b - a < 0.5 for a, b in off)
