@@ -68,7 +68,8 @@ def test_own_gains_are_set_by_name_and_checked():
     assert not np.allclose(default, flexbase.Controller(scenario.robot, law, gains={"rho": 2.0}, **kw).step(*state))
     with pytest.raises(
         FlexbaseError,
-        match=r"gains\.rho: unknown key; allowed: kp, kv, g_b, b_b_threshold, vs_cutoff \(the gains of controller 'pinv'\)",
+        match=r"gains\.rho: unknown key; allowed: kp, kv, g_b, b_b_threshold, vs_cutoff "
+        r"\(the gains of controller 'pinv'\)",
     ):
         flexbase.Controller(scenario.robot, "pinv", gains={"rho": 0.5}, **kw)
     ctrl = flexbase.Controller(scenario.robot, "pinv-vs", base_acceleration="measured", **kw)
