@@ -154,7 +154,7 @@ def test_cli_any_other_robot_gets_the_sampled_distribution(tmp_path, capsys):
 def test_any_robot_conditioning_against_pinocchio_and_the_runs_switching(tmp_path):
     """Beyond planar 3R: det J_vs of the samples is det [J; H_bm] from Pinocchio's own Jacobian and mass matrix,
     sigma_min(H_bm P) that of H_bm times a null-space basis of J, and the share of a run's path in the band is the
-    share of its samples where pinv-vs had switched vibration suppression off."""
+    share of its samples where pinv-vs had switched vibration suppression off (by the paper's rule, 1e4)."""
     import pinocchio as pin
     from scipy.linalg import null_space
 
@@ -163,7 +163,7 @@ def test_any_robot_conditioning_against_pinocchio_and_the_runs_switching(tmp_pat
     from flexbase.robots.model import planar_4r_xy
 
     robot = planar_4r_xy()
-    scenario = load_scenario("planar-4r-xy")
+    scenario = load_scenario("planar-4r-xy").replace(b_b_threshold=1.0e4)
     summary = conditioning_statistics(robot, tmp_path, samples=200, seed=3, scenario=scenario)
     frame = pd.read_csv(tmp_path / "samples.csv")
     pm = build_pinocchio(robot)

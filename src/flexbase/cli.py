@@ -447,8 +447,8 @@ def parser() -> argparse.ArgumentParser:
     smap.add_argument(
         "--b-b-threshold",
         type=float,
-        default=1.0e4,
-        help="pinv-vs's switching threshold for the band, robots other than planar 3R without --scenario (default 1e4)",
+        default=1.0e4,  # singularity_map.PAPER_THRESHOLD (not imported to build the parser)
+        help="the paper's switching threshold for the band, where --scenario gives none (default 1e4)",
     )
     smap.add_argument("--out", type=_folder, default=os.path.join("results", "singularity-map"), help="output folder")
     smap.add_argument("--resolution", type=int, default=361, help="joint-space grid points per axis (default 361)")

@@ -74,6 +74,9 @@ from .ik import TipIK, sampling_ranges
 from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
 
 #: Most joint-space grid points per axis (0.25 degree steps; each panel then has 2.1 million points).
+#: The band |det J_vs| < 1/PAPER_THRESHOLD the maps draw where a scenario gives no b_b_threshold: the paper's
+#: (its unit is that of 1/det J_vs; pinv-vs's default switch, vs_cutoff, is not a band of det J_vs).
+PAPER_THRESHOLD = 1.0e4
 MAX_RESOLUTION = 1441
 #: Most workspace grid points per axis (each point computes a self-motion manifold).
 MAX_WORKSPACE_RESOLUTION = 201
@@ -115,7 +118,7 @@ def _arc_weights(loop: np.ndarray) -> np.ndarray:
     return 0.5 * (seg + np.roll(seg, 1))
 
 
-def manifold_stats(robot: Robot, tip, q_ref, b_b_threshold: float = 1.0e4, samples: int = 181) -> dict:
+def manifold_stats(robot: Robot, tip, q_ref, b_b_threshold: float = PAPER_THRESHOLD, samples: int = 181) -> dict:
     """Where the algorithmic singularities lie on the self-motion manifold of one tip position.
 
     Parameters
@@ -161,7 +164,7 @@ def manifold_stats(robot: Robot, tip, q_ref, b_b_threshold: float = 1.0e4, sampl
 
 
 def workspace_map(
-    robot: Robot, q_ref, resolution: int = 61, b_b_threshold: float = 1.0e4, samples: int = 181
+    robot: Robot, q_ref, resolution: int = 61, b_b_threshold: float = PAPER_THRESHOLD, samples: int = 181
 ) -> pd.DataFrame:
     """:func:`manifold_stats` for every tip position of a square grid over the outer reach.
 
@@ -365,7 +368,7 @@ def singularity_map(robot: Robot, scenario: Scenario, out, resolution: int = 361
     result = simulate(scenario)
     det_jvs_map = singularity_measures(robot, result.q)[0]
     crossings = _crossings(result, det_jvs_map)
-    threshold = scenario.b_b_threshold
+    threshold = PAPER_THRESHOLD if scenario.b_b_threshold is None else scenario.b_b_threshold
     q_fixed = [q for _, q, _ in crossings[:3]] or [result.q[0]]
     say(f"joint-space map: {len(q_fixed)} panel(s) of {resolution} x {resolution} points")
     frames = [joint_space_map(robot, q, resolution) for q in q_fixed]
@@ -477,8 +480,9 @@ def workspace_samples(robot: Robot, q_ref, samples: int, rng: np.random.Generato
     return frame.join(pd.DataFrame(Q, columns=[f"q_{j + 1}" for j in range(robot.n)]))
 
 
-def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 0, b_b_threshold: float = 1.0e4,
-                            scenario: Scenario | None = None, workspace: int = WORKSPACE_SAMPLES) -> dict:
+def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 0,
+                            b_b_threshold: float = PAPER_THRESHOLD, scenario: Scenario | None = None,
+                            workspace: int = WORKSPACE_SAMPLES) -> dict:
     """Sample the joint space and the workspace of any robot and write the conditioning's distribution (module
     docstring).
 
@@ -514,7 +518,7 @@ def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 
     rng = np.random.default_rng(seed)
     Q = ranges[:, 0] + rng.random((samples, robot.n)) * (ranges[:, 1] - ranges[:, 0])
     det, smin = conditioning(robot, Q)
-    threshold = scenario.b_b_threshold if scenario is not None else b_b_threshold
+    threshold = b_b_threshold if scenario is None or scenario.b_b_threshold is None else scenario.b_b_threshold
     frame = pd.DataFrame(Q, columns=[f"q_{j + 1}" for j in range(robot.n)]).assign(det_jvs=det, sigma_min=smin)
     _write_csv(frame, root / "samples.csv")
     summary = {
