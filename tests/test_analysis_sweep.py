@@ -274,9 +274,10 @@ def test_interrupted_and_resumed_equals_uninterrupted(reference, tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "SWEEP_CASES_SECONDS": "0.3"}
     proc = subprocess.Popen([sys.executable, "-c", INTERRUPTED, str(spec), str(out)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
+    deadline = time.time() + 1800  # the child may compile first (a cold cache): no timing decides the outcome
     while len(list((out / "cases").glob("*.json"))) < 3 and time.time() < deadline and proc.poll() is None:
         time.sleep(0.02)
+    assert proc.poll() is None and len(list((out / "cases").glob("*.json"))) >= 3, "the sweep never stored 3 cases"
     proc.send_signal(signal.SIGINT)  # Ctrl-C
     _, err = proc.communicate(timeout=120)
     stored = sorted((out / "cases").glob("*.json"))
