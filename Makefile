@@ -38,7 +38,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 # -n auto: one pytest worker per CPU (pytest-xdist); the simulations are single-threaded.  The browser tests
-# (tests/test_view.py) are skipped, with one line saying so, where no Chromium is installed: `make browser`.
+# (tests/results/test_view.py) are skipped, with one line saying so, where no Chromium is installed: `make browser`.
 test: lint
 	$(BIN)/python -m pytest -q -n auto
 
@@ -49,7 +49,7 @@ docs: $(STAMP)
 
 # --- browser and viewer assets --------------------------------------------------------------------------
 
-# Headless Chromium and its driver for tests/test_view.py: Debian's packages (apt, as root; elsewhere install
+# Headless Chromium and its driver for tests/results/test_view.py: Debian's packages (apt, as root; elsewhere install
 # Chromium or Chrome and a matching chromedriver on PATH).  Nothing to do where they are installed.
 browser:
 	@command -v chromedriver >/dev/null && { command -v chromium || command -v google-chrome; } >/dev/null || { \

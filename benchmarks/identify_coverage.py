@@ -1,8 +1,8 @@
 """How often the truth lies within 3 of ``flexbase identify``'s standard errors, over seeded draws (docs/identify.md).
 
 Run: ``PYTHONPATH=src .venv/bin/python benchmarks/identify_coverage.py [--draws 30]`` (on an older checkout too: its
-``src`` on PYTHONPATH).  The cases of ``tests/test_identify.py``'s honest-error test: 2.5 s runs of paper-3r, the
-coupled planar 4R mount (full fits) and the diagonal planar 4R mount (diagonal fits), ``pinv``, each released from a
+``src`` on PYTHONPATH).  The cases of ``tests/analysis/test_identify.py``'s honest-error test: 2.5 s runs of paper-3r,
+the coupled planar 4R mount (full fits) and the diagonal planar 4R mount (diagonal fits), ``pinv``, each released from a
 seeded random deflection; each log clean and with seeded Gaussian noise (NOISE, per column); the model given is 20 %
 off.  Prints, per case, the share of draws with every fitted entry within 3 std and the largest |error| / std.
 """

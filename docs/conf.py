@@ -25,7 +25,7 @@ autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types and
 numpydoc_show_class_members = False
 numpydoc_xref_param_type = False
 
-# Examples in pages and docstrings run with `make docs` and tests/test_docs.py.
+# Examples in pages and docstrings run with `make docs` and tests/cli/test_docs.py.
 doctest_global_setup = "import numpy as np\nimport flexbase"
 
 smartquotes_action = "qe"  # quotes and ellipses only: "--at" in the CLI's help stays two hyphens

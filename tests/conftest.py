@@ -1,10 +1,16 @@
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
+from flexbase.files import shipped_files
 from flexbase.robots.model import paper_3r, planar_4r_xy
+
+ROOT = Path(__file__).resolve().parents[1]  # the repository
+DATA = ROOT / "tests" / "data"  # the tests' own robots
+FLEX7_URDF = shipped_files("robots")["flex7"].with_suffix(".urdf")
 
 
 @pytest.fixture(params=["paper-3r", "planar-4r-xy"])
@@ -66,6 +72,16 @@ def resolve(name, J, H_bm, H_m, vb, dq, params):
     law = get_controller(name)
     G_b, threshold, cutoff = (*params, 0.0)[:3]
     return law.resolve(control_input(J, H_bm, H_m, vb, dq), control_params(law, G_b, threshold, cutoff))
+
+
+def write_flex7_pose(folder, tip_frame="tool"):
+    """The shipped flex7 arm (n = 7, its 4-direction mount: k = 4) given the 6-D pose task; returns the robot TOML."""
+    text = (f'urdf = "{FLEX7_URDF.as_posix()}"\ntip_frame = "{tip_frame}"\ntask = "pose"\n'
+            + "".join(f'[[base]]\njoint = "mount_{j}"\nstiffness = {s}\ndamping = 2.0\n'
+                      for j, s in (("x", 3000.0), ("y", 3000.0), ("rx", 4000.0), ("ry", 4000.0))))
+    path = folder / "flex7_pose.toml"
+    path.write_text(text)
+    return path
 
 
 if os.environ.get("FLEXBASE_COMPILE_REPORT"):  # numba's compile seconds per test and fixture, appended to this file

@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- tilt7: a test robot for tests/test_chain.py. A mount that translates in x and y and tilts about an
+<!-- tilt7: a test robot for tests/dynamics/test_chain.py. A mount that translates in x and y and tilts about an
      unaligned axis (0.6 0.8 0), then 7 arm joints: revolute about x, y, z and an unaligned axis (1 0 1, not unit
      as written), one prismatic about an unaligned axis, rotated joint origins, inertias with products of inertia
      in rotated inertial frames, a fixed link merged into its parent and a rotated tool frame. SI units. -->

@@ -1,7 +1,7 @@
 """Compiled rigid-body dynamics of any kinematic tree of 1-DoF joints: the fast path for URDF robots.
 
 The tree is read once from a Pinocchio model (:func:`chain_params`), which
-stays the reference of record: ``tests/test_chain.py`` holds every term here
+stays the reference of record: ``tests/dynamics/test_chain.py`` holds every term here
 equal to :func:`flexbase.dynamics.pinocchio.pinocchio_terms` and
 :func:`~flexbase.dynamics.pinocchio.pinocchio_forward` to 1e-10.
 

@@ -1,6 +1,6 @@
 """Compiled dynamics of a planar chain: the fast special path for :class:`PlanarChain` robots.
 
-Pinocchio (:mod:`flexbase.dynamics.pinocchio`) is the reference; ``tests/test_planar.py``
+Pinocchio (:mod:`flexbase.dynamics.pinocchio`) is the reference; ``tests/dynamics/test_planar.py``
 holds every term computed here equal to it to 1e-10.  The chain is small
 enough that the terms follow from Kane's form of the equations of motion,
 

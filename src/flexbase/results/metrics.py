@@ -3,7 +3,7 @@
 :data:`SUMMARY_KEYS` declares each key of ``summary.json`` once, with its
 unit and meaning: :func:`summarize` makes the first ones,
 :func:`flexbase.results.io.write_run` adds the rest; the tables of the README
-and the docs are checked against it (``tests/test_result_folders.py``).
+and the docs are checked against it (``tests/results/test_result_folders.py``).
 """
 
 from __future__ import annotations

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from scipy.integrate import solve_ivp
 
 from flexbase.analysis.identify import free_decay, identify, log_from_columns
@@ -24,7 +25,7 @@ from flexbase.robots.schema import load_robot
 
 #: Standard deviation of the measurement noise per column prefix (SI: m or rad, m/s, rad, rad/s, N m).
 NOISE = {"xi": 1e-5, "vb": 1e-4, "q": 1e-5, "dq": 1e-3, "tau": 1e-2}
-FLEX7 = Path(__file__).parents[1] / "src" / "flexbase" / "data" / "robots" / "flex7.toml"
+FLEX7 = ROOT / "src" / "flexbase" / "data" / "robots" / "flex7.toml"
 
 
 def noisy_log(result, seed, with_vb=False):
@@ -282,7 +283,7 @@ def test_platform_mass_and_inertia_recovered(panda_fast, tmp_path, capsys):
     # the CLI: --json keys and the written robot TOML carries the identified platform
     log, model_file, out = tmp_path / "log.csv", tmp_path / "light.toml", tmp_path / "identified.toml"
     _write(log, noisy_log(result, 0))
-    shipped = Path(__file__).parents[1] / "src" / "flexbase" / "data" / "robots" / "panda-mount.toml"
+    shipped = ROOT / "src" / "flexbase" / "data" / "robots" / "panda-mount.toml"
     model_file.write_text(shipped.read_text().replace("mass = 12.0", "mass = 8.4"))
     capsys.readouterr()
     assert main(["identify", str(log), "--robot", str(model_file), "--platform", "--json", "--out", str(out)]) == 0

@@ -8,14 +8,13 @@ import textwrap
 import mujoco
 import numpy as np
 import pytest
-from conftest import random_states, resolve
+from conftest import random_states, resolve, write_flex7_pose
 from scipy.linalg import null_space
 from scipy.spatial.transform import Rotation
 
 from flexbase import cli
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
 from flexbase.errors import FlexbaseError
-from flexbase.files import shipped_files
 from flexbase.loop.scenario import builtin_scenarios, load_scenario
 from flexbase.plants.mujoco_model import build_mujoco, mass_and_bias
 from flexbase.robots.reach import reach_of
@@ -23,17 +22,6 @@ from flexbase.robots.schema import load_robot, load_robot_toml
 
 SHIPPED_URDF_ROBOTS = sorted({load_scenario(name).robot.name for name in builtin_scenarios()
                               if load_scenario(name).robot.urdf is not None})
-FLEX7_URDF = shipped_files("robots")["flex7"].with_suffix(".urdf")
-
-
-def write_flex7_pose(folder, tip_frame="tool"):
-    """The shipped flex7 arm (n = 7, its 4-direction mount: k = 4) given the 6-D pose task; returns the robot TOML."""
-    text = (f'urdf = "{FLEX7_URDF.as_posix()}"\ntip_frame = "{tip_frame}"\ntask = "pose"\n'
-            + "".join(f'[[base]]\njoint = "mount_{j}"\nstiffness = {s}\ndamping = 2.0\n'
-                      for j, s in (("x", 3000.0), ("y", 3000.0), ("rx", 4000.0), ("ry", 4000.0))))
-    path = folder / "flex7_pose.toml"
-    path.write_text(text)
-    return path
 
 
 def _link(name, mass=1.0, com=0.15, inertia=0.01):

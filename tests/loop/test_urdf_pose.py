@@ -9,8 +9,8 @@ import mujoco
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import write_flex7_pose
 from scipy.spatial.transform import Rotation
-from test_urdf import write_flex7_pose
 
 from flexbase import cli
 from flexbase.dynamics.linalg import exp3, log3

@@ -24,6 +24,7 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
+from conftest import ROOT
 from packaging.markers import Marker
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
@@ -31,7 +32,6 @@ from uv import find_uv_bin
 
 from flexbase.files import tomllib
 
-ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "flexbase"
 
 

@@ -1,16 +1,14 @@
 """flexbase.Controller: the simulator's control law outside the simulator."""
 
 import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 import flexbase
 from flexbase.errors import FlexbaseError
 from flexbase.loop.simulate import simulate
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _replay(scenario, result):

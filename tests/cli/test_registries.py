@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import short_scenario
+from conftest import ROOT, short_scenario
 
 from flexbase.cli import main
 from flexbase.controllers.trajectory import line
@@ -25,7 +25,6 @@ from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.values import as_float_array
 
-ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "flexbase"
 DEVELOPING = (ROOT / "DEVELOPING.md").read_text()
 #: The modification time given to the files a recipe edits: numba's cache index checks a source's time, so the

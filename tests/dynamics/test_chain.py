@@ -9,13 +9,11 @@ balance along an RK4 trajectory of ``chain_forward``.
 """
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import random_states
-from test_urdf import write_flex7_pose
+from conftest import DATA, ROOT, random_states, write_flex7_pose
 
 from flexbase.dynamics.chain import chain_forward, chain_params, chain_terms
 from flexbase.dynamics.pinocchio import (
@@ -32,8 +30,8 @@ from flexbase.robots.model import paper_3r, planar_4r_xy
 from flexbase.robots.schema import load_robot_toml
 from flexbase.structs import Terms
 
-SHIPPED = sorted((Path(__file__).resolve().parents[1] / "src/flexbase/data/robots").glob("*.toml"))
-TILT7 = Path(__file__).parent / "data" / "tilt7.toml"
+SHIPPED = sorted((ROOT / "src/flexbase/data/robots").glob("*.toml"))
+TILT7 = DATA / "tilt7.toml"
 GRAVITY = {"off": np.zeros(3), "on": np.array([0.3, -0.2, -9.81])}
 
 

@@ -10,12 +10,12 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import tomllib
+from conftest import ROOT
 
 import flexbase
 from flexbase.cli import main
@@ -349,7 +349,7 @@ def test_summary_keys_are_the_declared_ones_and_both_tables_list_each_with_its_u
     scenario = load_scenario("paper-fast").replace(duration=0.2, settle=0.1)
     summary = io.write_run(simulate(scenario), tmp_path, plots=False, scenario=scenario)
     assert list(summary) == list(SUMMARY_KEYS)
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     for doc, table in (("README.md", _readme_table), ("docs/formats.rst", _formats_table)):
         rows = table((root / doc).read_text())
         keys = [k for row_keys, _ in rows for k in row_keys]

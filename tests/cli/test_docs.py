@@ -11,11 +11,12 @@ import re
 from pathlib import Path
 
 import pytest
+from conftest import ROOT
 from sphinx.cmd.build import build_main
 
 from flexbase.cli import parser
 
-DOCS = Path(__file__).resolve().parents[1] / "docs"
+DOCS = ROOT / "docs"
 
 
 @pytest.fixture(scope="module")

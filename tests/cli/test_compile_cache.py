@@ -15,13 +15,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+from conftest import ROOT
+
 from flexbase._cache import dependencies
 from flexbase.loop.kernels import make_loop
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.setup import setup_run
 from flexbase.plants import make_plant
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "flexbase"
+SRC = ROOT / "src" / "flexbase"
 RUN = """
 import flexbase
 s = flexbase.load_scenario("paper-fast").replace(duration=0.2, settle=0.0)

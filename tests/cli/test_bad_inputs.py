@@ -9,6 +9,7 @@ import re
 from pathlib import Path
 
 import pytest
+from conftest import ROOT
 
 from flexbase.cli import main
 from flexbase.files import MAX_INPUT_BYTES
@@ -207,7 +208,7 @@ ROWS = [
         {},
         ["run", "paper-fast", "--duration", "2000", "--max-memory", "100M"],
         # 2003001 samples x (values logged + 2 x CSV columns) x 8 bytes, about 1.1 GiB (Scenario.memory_estimate,
-        # tested against what a run allocates in tests/test_result_folders.py)
+        # tested against what a run allocates in tests/results/test_result_folders.py)
         r"--max-memory: the run needs about 1\.[0-9]+ GiB \(2003001 control samples, 2003001 logged\), above the "
         r"budget of 0\.0977 GiB",
     ),
@@ -766,7 +767,7 @@ def test_bad_input_is_one_line_exit_2_naming_the_field(tmp_path, capfd, monkeypa
 
 
 def test_the_table_in_the_docs_has_a_row_for_every_case():
-    table = (Path(__file__).parents[1] / "docs" / "bad-inputs.md").read_text()
+    table = (ROOT / "docs" / "bad-inputs.md").read_text()
     ids = re.findall(r"^\| `([a-z0-9-]+)` \|", table, re.MULTILINE)
     assert ids == [r[0] for r in ROWS]
 
