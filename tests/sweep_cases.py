@@ -2,7 +2,7 @@
 resuming, sharing a folder, Dask): no physics, no compiled code, so a worker process starts in a second.
 
 ``fake_case(case)`` makes the record ``run_case`` would make, with a summary of every key and kind of
-:data:`flexbase.results.metrics.SUMMARY_KINDS`, its numbers drawn from the case's id: the same case gives the same
+:data:`flexbase.loop.metrics.SUMMARY_KINDS`, its numbers drawn from the case's id: the same case gives the same
 record wherever and however often it runs, and different cases differ (some meet the tiny sweep's criteria, some
 do not).  Two environment variables (read in the worker, inherited from the test) shape its timing:
 ``SWEEP_CASES_SECONDS`` makes each case take that long; ``SWEEP_CASES_BARRIER`` (a folder) makes each case wait, up
@@ -16,7 +16,7 @@ import os
 import time
 
 from flexbase._jit import source_hash
-from flexbase.results.metrics import SUMMARY_KINDS
+from flexbase.loop.metrics import SUMMARY_KINDS
 
 #: Case ids run in this process, in order.
 RAN: list[str] = []

@@ -1,7 +1,9 @@
-"""Input files: TOML reading and the files shipped in ``flexbase/data`` (robots, scenarios and sweeps read them)."""
+"""Input files: TOML reading, a run's summary.json and the files shipped in ``flexbase/data`` (robots, scenarios and
+sweeps read them)."""
 
 from __future__ import annotations
 
+import json
 import os
 import stat
 from importlib import resources
@@ -70,6 +72,26 @@ def read_toml(path: Path, field: str) -> dict:
             f"{field}: {path} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
             "allowed: a TOML file in UTF-8"
         ) from None
+
+
+def read_summary(path: str | Path, field: str = "RESULT_DIR") -> dict:
+    """A run's summary.json (a JSON object); a one-line error naming ``field`` and the file if it is not one."""
+    path = Path(path)
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:  # no permission, a folder in its place
+        raise FlexbaseError(f"{field}: cannot read {path}: {exc.strerror or exc}; allowed: a summary.json written by "
+                            "flexbase run") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FlexbaseError(
+            f"{field}: {path} is not valid JSON ({exc}); allowed: a summary.json written by flexbase run"
+        ) from None
+    if not isinstance(summary, dict):
+        raise FlexbaseError(
+            f"{field}: {path} holds {type(summary).__name__}, not a JSON object; allowed: a summary.json written by "
+            "flexbase run"
+        )
+    return summary
 
 
 def shipped_files(folder: str) -> dict[str, Path]:

@@ -25,7 +25,7 @@ from flexbase._jit import source_hash
 from flexbase.analysis.sweep import builtin_sweeps, load_sweep, plan, reachable, run_case, run_sweep, sweep_from_dict
 from flexbase.cli import main
 from flexbase.errors import FlexbaseError
-from flexbase.results.metrics import is_summary
+from flexbase.results.io import is_summary
 
 #: A tiny sweep: 3 x 2 start points near the paper's, a 0.3 m path in -x, T = 1 s, settle 0.5 s.
 TINY = """# tiny test sweep

@@ -74,7 +74,7 @@ def test_editing_python_modules_recompiles_nothing_and_a_controller_only_its_own
     tree = tmp_path / "src"
     shutil.copytree(SRC, tree / "flexbase", ignore=shutil.ignore_patterns("__pycache__"))
     before = _entries(_run(tree))  # the copy shares the user's cache (the same package-relative files)
-    for edited in ("cli.py", "analysis/identify/fit.py", "results/metrics.py", "loop/simulate.py", "loop/scenario.py"):
+    for edited in ("cli.py", "analysis/identify/fit.py", "loop/metrics.py", "loop/simulate.py", "loop/scenario.py"):
         with open(tree / "flexbase" / edited, "a") as f:
             f.write("\n# an edit that changes no compiled code\n")
     after = _entries(_run(tree))  # a warm run lists what Python calls: the loop, the terms for the start

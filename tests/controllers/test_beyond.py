@@ -17,9 +17,9 @@ from flexbase.analysis.robustness import robustness
 from flexbase.controllers.pinv_bvs import bounded_vs
 from flexbase.controllers.trajectory import WARP, warped_line
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
+from flexbase.loop.metrics import path_deviation
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
-from flexbase.results.metrics import path_deviation
 from flexbase.robots.model import paper_3r
 from flexbase.structs import ControlParams
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from flexbase.loop.log import log_columns
+from flexbase.loop.metrics import translational
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.results.io import write_run
-from flexbase.results.metrics import translational
 
 EXAMPLES = ["planar-4r-xy", "flex7-line"]
 

@@ -21,10 +21,10 @@ import flexbase
 from flexbase.cli import main
 from flexbase.controllers import controllers
 from flexbase.files import shipped_files
+from flexbase.loop.metrics import SUMMARY_KEYS
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.results import io, store
-from flexbase.results.metrics import SUMMARY_KEYS
 
 #: SPEC section 6's defaults of the keys paper-fast.toml does not give (the scenario file's own layout).
 SPEC_DEFAULTS = {"initial": {"xi": [0.0], "vb": [0.0]},

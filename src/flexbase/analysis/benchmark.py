@@ -19,7 +19,7 @@ and cases stored by other code run again.  ``OUT/benchmark.md`` (the tables,
 
 Metrics (per case, :func:`case_metrics`): completion; peak and residual
 vibration (the translational base deflection about the start's equilibrium,
-SPEC section 7; the residual over the last :data:`flexbase.results.metrics.RESIDUAL_WINDOW_S`);
+SPEC section 7; the residual over the last :data:`flexbase.loop.metrics.RESIDUAL_WINDOW_S`);
 settling time (the last time the vibration is above 5 % of its peak; None if
 it still is at the end); max tip error and max distance from the path; peak
 |tau|; the actuator energy integral sum |tau . dq| dt.
@@ -35,10 +35,10 @@ import numpy as np
 from .._jit import source_hash
 from ..controllers import controllers
 from ..errors import FlexbaseError
+from ..loop.metrics import RESIDUAL_WINDOW_S, translational
 from ..loop.scenario import builtin_scenarios, load_scenario
 from ..loop.simulate import simulate
 from ..progress import Progress
-from ..results.metrics import RESIDUAL_WINDOW_S, translational
 from ..results.store import RecordStore, atomic, conforms, prepare_dir, safe_name, write_json, write_text
 from .execute import check_workers, run_stored
 from .robustness import perturb

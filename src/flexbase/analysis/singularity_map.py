@@ -62,9 +62,9 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FlexbaseError
+from ..loop.metrics import sign_changes
 from ..loop.scenario import Scenario
 from ..loop.simulate import simulate
-from ..results.metrics import sign_changes
 from ..results.store import atomic, prepare_dir, write_json
 from ..robots.model import Robot
 from ..robots.reach import reach_of

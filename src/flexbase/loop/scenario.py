@@ -12,7 +12,7 @@ import numpy as np
 from ..controllers import check_gains, control_params, get_controller
 from ..controllers.base import VS_CUTOFF
 from ..errors import FlexbaseError
-from ..files import named_or_path, read_toml, shipped_files
+from ..files import named_or_path, read_summary, read_toml, shipped_files
 from ..plants import PLANTS
 from ..robots.model import Robot
 from ..robots.schema import load_robot
@@ -493,8 +493,6 @@ def load_scenario(spec: str | Path) -> Scenario:
 
 def scenario_from_run(folder: str | Path) -> Scenario:
     """The scenario that made a result folder, from its ``summary.json`` ``settings`` (named as the run was)."""
-    from ..results.io import read_summary
-
     summary = read_summary(Path(folder) / "summary.json", "scenario")
     if not isinstance(summary.get("settings"), dict):
         raise FlexbaseError(

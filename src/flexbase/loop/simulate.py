@@ -90,7 +90,7 @@ class SimulationResult:
 
     def summary(self) -> dict:
         """The metrics of ``summary.json`` (SPEC section 5)."""
-        from ..results.metrics import summarize
+        from .metrics import summarize
 
         return summarize(self)
 

@@ -1,1 +1,1 @@
-"""What a run leaves: metrics, result files, figures and animations."""
+"""What a run leaves: result files, figures and animations."""

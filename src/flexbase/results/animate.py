@@ -27,11 +27,12 @@ from matplotlib import animation  # noqa: E402
 
 from ..dynamics.pinocchio import build_pinocchio  # noqa: E402
 from ..errors import FlexbaseError  # noqa: E402
+from ..files import read_summary  # noqa: E402
 from ..progress import Progress  # noqa: E402
 from ..robots.build import prismatic_mask  # noqa: E402
 from ..robots.reach import reach_of  # noqa: E402
 from ..robots.schema import load_robot  # noqa: E402
-from .io import atomic, increasing, numbers, read_csv, read_summary  # noqa: E402
+from .io import atomic, increasing, numbers, read_csv  # noqa: E402
 from .store import check_out  # noqa: E402
 
 #: Exaggerated peak translational deflection, as a share of the arm's outer reach.

@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import FlexbaseError
 from ..files import read_input
 from .store import atomic as atomic  # re-exported: writers of one file import it from here too
-from .store import locked, publish
+from .store import conforms, locked, publish
 
 #: The files of a ``flexbase run`` folder: each run writes a subset and removes the rest.
 RUN_FILES = ("timeseries.csv", "figure.png", "summary.json")
@@ -48,7 +48,7 @@ def csv_size(scenario) -> int:
 
 def start_warnings(scenario) -> list[str]:
     """Warnings known before a run: a residual window reaching into the path, a CSV above :data:`CSV_WARN_BYTES`."""
-    from .metrics import RESIDUAL_WINDOW_S
+    from ..loop.metrics import RESIDUAL_WINDOW_S
 
     out = []
     if scenario.settle < RESIDUAL_WINDOW_S:
@@ -133,24 +133,13 @@ def write_run(result, out: str | Path, plots: bool = True, scenario=None) -> dic
     return summary
 
 
-def read_summary(path: str | Path, field: str = "RESULT_DIR") -> dict:
-    """A run's summary.json (a JSON object); a one-line error naming ``field`` and the file if it is not one."""
-    path = Path(path)
-    try:
-        summary = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:  # no permission, a folder in its place
-        raise FlexbaseError(f"{field}: cannot read {path}: {exc.strerror or exc}; allowed: a summary.json written by "
-                            "flexbase run") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise FlexbaseError(
-            f"{field}: {path} is not valid JSON ({exc}); allowed: a summary.json written by flexbase run"
-        ) from None
-    if not isinstance(summary, dict):
-        raise FlexbaseError(
-            f"{field}: {path} holds {type(summary).__name__}, not a JSON object; allowed: a summary.json written by "
-            "flexbase run"
-        )
-    return summary
+def is_summary(summary) -> bool:
+    """Whether ``summary`` is one that :func:`flexbase.loop.metrics.summarize` makes: its keys, each value of its
+    kind (:data:`flexbase.loop.metrics.SUMMARY_KINDS`); a stored case's check
+    (:class:`flexbase.results.store.RecordStore`)."""
+    from ..loop.metrics import SUMMARY_KINDS
+
+    return conforms(summary, SUMMARY_KINDS)
 
 
 def read_csv(path: str | Path, field: str) -> dict[str, np.ndarray]:

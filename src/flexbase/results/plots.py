@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .metrics import off_intervals, translational  # noqa: E402
+from ..loop.metrics import off_intervals, translational  # noqa: E402
 from .store import atomic  # noqa: E402
 
 #: Most points a line of :func:`run_figure` draws: a longer series is drawn as the minimum and maximum of each of

@@ -9,7 +9,7 @@ from ..._jit import source_hash
 from ...loop.scenario import scenario_from_dict
 from ...loop.simulate import simulate
 from ...progress import Progress
-from ...results.metrics import is_summary
+from ...results.io import is_summary
 from ...results.store import RecordStore, atomic, prepare_dir, write_json
 from ..execute import check_workers, run_stored
 from .file import Sweep

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..loop.paths import PATH_TYPES
+from .paths import PATH_TYPES
 
 #: Length of the final window of ``residual_base_deflection_m`` [s].
 RESIDUAL_WINDOW_S = 1.0
@@ -144,11 +144,3 @@ def summarize(result) -> dict:
         "wall_time_s": float(result.wall_time_s),
         "compile_time_s": float(result.compile_time_s),
     }
-
-
-def is_summary(summary) -> bool:
-    """Whether ``summary`` is one that :func:`summarize` makes: its keys, each value of its kind
-    (:data:`SUMMARY_KINDS`); a stored case's check (:class:`flexbase.results.store.RecordStore`)."""
-    from .store import conforms
-
-    return conforms(summary, SUMMARY_KINDS)
