@@ -209,8 +209,8 @@ ROWS = [
         ["run", "paper-fast", "--duration", "2000", "--max-memory", "100M"],
         # 2003001 samples x (values logged + 2 x CSV columns) x 8 bytes, about 1.1 GiB (Scenario.memory_estimate,
         # tested against what a run allocates in tests/results/test_result_folders.py)
-        r"--max-memory: the run needs about 1\.[0-9]+ GiB \(2003001 control samples, 2003001 logged\), above the "
-        r"budget of 0\.0977 GiB",
+        r"--max-memory: the run needs about 1\.[0-9]+ GiB \(2003001 control samples, 2003001 logged\) beside the "
+        r"0\.[0-9]+ GiB this process holds, above the budget of 0\.0977 GiB",
     ),
     ("max-memory-unreadable", {}, ["run", "paper-fast", "--max-memory", "lots"], r"--max-memory: cannot read 'lots'"),
     (

@@ -322,7 +322,8 @@ class Scenario:
         return 8 * (self.log_rows * (log_width(r.k, r.n, r.m) + 2 * self.log_columns) + noise)
 
     def check_memory(self, max_memory: float | None = None) -> None:
-        """Raise a one-line error, before anything is allocated, if :meth:`memory_estimate` exceeds the budget.
+        """Raise a one-line error, before anything is allocated, if :meth:`memory_estimate` and what the process
+        already holds (:func:`resident_memory`: the loaded libraries, ~0.2 GiB) exceed the budget together.
 
         Parameters
         ----------
@@ -330,11 +331,12 @@ class Scenario:
             The budget [bytes]; default :data:`MEMORY_SHARE` of the machine's RAM (:func:`memory_budget`).
         """
         budget = memory_budget(max_memory)
-        need = self.memory_estimate()
-        if need > budget:
+        need, held = self.memory_estimate(), resident_memory()
+        if need + held > budget:
             raise FlexbaseError(
                 f"--max-memory: the run needs about {need / 2**30:.3g} GiB ({self.steps + 1} control samples, "
-                f"{self.log_rows} logged), above the budget of {budget / 2**30:.3g} GiB; allowed: a shorter run "
+                f"{self.log_rows} logged) beside the {held / 2**30:.3g} GiB this process holds, above the budget of "
+                f"{budget / 2**30:.3g} GiB; allowed: a shorter run "
                 "(path.duration, settle), a lower control_rate or [simulation] log_rate, or a larger --max-memory"
             )
 
@@ -389,6 +391,20 @@ def _plain(value):
     if isinstance(value, (np.ndarray, np.generic)):
         return value.tolist()
     return value
+
+
+def resident_memory() -> float:
+    """The memory this process holds now [bytes]: its resident set (Linux's /proc/self/statm), elsewhere its peak
+    resident set so far (``getrusage``)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return float(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:
+        import resource
+        import sys
+
+        peak = float(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+        return peak if sys.platform == "darwin" else 1024.0 * peak  # bytes on macOS, KiB elsewhere
 
 
 def memory_budget(max_memory: float | None = None) -> float:
