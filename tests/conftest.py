@@ -52,16 +52,20 @@ def blocks(robot, x):
 
 
 
-def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None, w=None, tau_0=None, tau_max=None):
+def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None, w=None, tau_0=None, tau_max=None, q_min=None, q_max=None,
+                  dq_max=None, dt=1e-3):
     """A :class:`flexbase.structs.ControlInput` (base undeflected and arm at zero unless ``xi``, ``q`` are given;
-    no task acceleration, torque bias or torque limit unless ``w``, ``tau_0``, ``tau_max`` are given)."""
+    no task acceleration, torque bias, torque, position or speed limit unless ``w``, ``tau_0``, ``tau_max``,
+    ``q_min``, ``q_max``, ``dq_max`` are given; a 1 ms step)."""
     from flexbase.structs import ControlInput
 
     m, (k, n) = J.shape[0], H_bm.shape
+    inf = np.full(n, np.inf)
     return ControlInput(np.ascontiguousarray(J), np.ascontiguousarray(H_bm), np.ascontiguousarray(H_m),
                         np.zeros(k) if xi is None else xi, np.zeros(n) if q is None else q, vb, dq,
                         np.zeros(m) if w is None else w, np.zeros(n) if tau_0 is None else tau_0,
-                        np.full(n, np.inf) if tau_max is None else tau_max)
+                        inf if tau_max is None else tau_max, -inf if q_min is None else q_min,
+                        inf if q_max is None else q_max, inf if dq_max is None else dq_max, float(dt))
 
 
 def resolve(name, J, H_bm, H_m, vb, dq, params):

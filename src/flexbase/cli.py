@@ -75,7 +75,8 @@ def _run(args) -> int:
         )
         return 130
     if not result.completed:
-        print(f"flexbase: run diverged: {result.message}", file=sys.stderr)
+        print(f"flexbase: run {'stopped' if result.status == 'limit' else 'diverged'}: {result.message}",
+              file=sys.stderr)
         return 3
     return 0
 
@@ -560,7 +561,8 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point; returns the exit status (0 ok, 2 bad input, 3 diverged run, 130 interrupted, 1 other error)."""
+    """Entry point; returns the exit status (0 ok, 2 bad input, 3 diverged run or one stopped at a joint limit, 130
+    interrupted, 1 other error)."""
     with warnings.catch_warnings(record=True) as caught:  # numpy's RuntimeWarnings, shown after the command
         try:
             code = _command(argv)

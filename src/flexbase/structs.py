@@ -79,6 +79,12 @@ class ControlInput(NamedTuple):
         so that tau = H_m ddq + tau_0.
     tau_max : ndarray, shape (n,)
         Joint torque limit [N m] (inf: none).
+    q_min, q_max : ndarray, shape (n,)
+        Joint position limits [rad] (-inf, inf: none).
+    dq_max : ndarray, shape (n,)
+        Joint speed limits [rad/s] (inf: none).
+    dt : float
+        Control step [s] (the torque is held over it).
     """
 
     J: np.ndarray
@@ -91,6 +97,10 @@ class ControlInput(NamedTuple):
     w: np.ndarray
     tau_0: np.ndarray
     tau_max: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    dq_max: np.ndarray
+    dt: float
 
 
 class ControlOutput(NamedTuple):
@@ -204,6 +214,12 @@ class LoopConfig(NamedTuple):
         Arm joint damping [N m s/rad].
     tau_max : ndarray, shape (n,)
         Joint torque saturation [N m] (inf: none).
+    q_min, q_max : ndarray, shape (n,)
+        Joint position limits [rad] (-inf, inf: none; :class:`flexbase.loop.limits.RunLimits`).
+    dq_max : ndarray, shape (n,)
+        Joint speed limits [rad/s] (inf: none).
+    stop_at_limit : bool
+        End the run at the first sample outside the position or speed limits (status 4).
     qd_max : float
         Divergence bound on ``|dq|`` [rad/s].
     measured : bool
@@ -225,6 +241,10 @@ class LoopConfig(NamedTuple):
     D_b: np.ndarray
     D_m: np.ndarray
     tau_max: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    dq_max: np.ndarray
+    stop_at_limit: bool
     qd_max: float
     measured: bool
     noise: np.ndarray

@@ -115,6 +115,35 @@ def per_axis(name: str, value, length: int) -> np.ndarray:
     return as_float_array(name, value, length)
 
 
+def inertia_matrix(name: str, value, definite: bool = True) -> np.ndarray:
+    """A rotational inertia (3, 3) [kg m^2] from 3 principal values or a 3x3 list, checked symmetric positive
+    definite (``definite=False``: semi-definite, a point mass's zero allowed) and a body's: each principal
+    moment at most the sum of the other two.
+
+    Raises
+    ------
+    FlexbaseError
+        Naming ``name`` for another shape, an asymmetric matrix, a negative (or, if ``definite``, zero)
+        principal moment, or moments that break the triangle inequality.
+    """
+    inertia = as_float_array(name, value)
+    if inertia.shape == (3,):
+        inertia = np.diag(inertia)
+    if inertia.shape != (3, 3):
+        raise FlexbaseError(f"{name}: must be 3 principal values or a 3x3 list [kg m^2], got shape {inertia.shape}")
+    principal = np.linalg.eigvalsh((inertia + inertia.T) / 2) if np.allclose(inertia, inertia.T) else None
+    if principal is None or np.any(principal <= 0 if definite else principal < 0):
+        raise FlexbaseError(f"{name}: must be symmetric positive {'' if definite else 'semi-'}definite, got "
+                            f"{inertia.tolist()}")
+    if principal[2] > (principal[0] + principal[1]) * (1 + 1e-9):  # ascending: the largest vs the sum of the others
+        raise FlexbaseError(
+            f"{name}: principal moments {principal.tolist()} kg m^2 break the triangle inequality (the "
+            "largest exceeds the sum of the other two), which no body's mass distribution gives; allowed: "
+            "moments with each at most the sum of the other two"
+        )
+    return inertia
+
+
 def square_matrix(name: str, value, size: int) -> np.ndarray:
     """A scalar (times identity), a list of ``size`` diagonal values, or a size-by-size matrix."""
     arr = as_float_array(name, value)

@@ -12,7 +12,7 @@ An attempt has two stages.  *Reach*: damped least squares (closed-loop
 inverse kinematics), ``dq = J^T (J J^T + lambda^2 I)^-1 e`` with
 ``lambda = min(|e|, DAMPING)`` (exact near the solution), each step limited
 to :data:`MAX_STEP` and the joints clipped to their URDF limits
-(:func:`flexbase.robots.urdf_xml.joint_limits`), until ``|e|`` <
+(:func:`flexbase.robots.build.joint_limits`), until ``|e|`` <
 :data:`TOLERANCE`.  *Slide*: steps along the self-motion manifold towards
 ``q_ref``, ``(I - J^+ J)(q_ref - q)``, each taken back onto the manifold by
 the reach stage and halved until the distance to ``q_ref`` falls, until the
@@ -41,10 +41,9 @@ import pinocchio as pin
 
 from ..dynamics.pinocchio import base_equilibrium, build_pinocchio
 from ..errors import FlexbaseError
-from ..robots.build import joint_kind
+from ..robots.build import joint_kind, joint_limits
 from ..robots.model import Robot
 from ..robots.reach import reach_of
-from ..robots.urdf_xml import joint_limits
 
 #: Reached: the tip within this distance of the point [m].
 TOLERANCE = 1e-9
@@ -94,7 +93,7 @@ class TipIK:
         self.robot = robot
         self.pm = build_pinocchio(robot)
         self.dim = 2 if robot.planar is not None else 3
-        self.limits = joint_limits(robot)
+        self.limits = joint_limits(robot).position
         k, model = robot.k, self.pm.model
         self.revolute = np.array([joint_kind(model, j) == "revolute" for j in range(k + 1, model.njoints)])
         self.gravity = bool(np.any(robot.gravity))

@@ -66,9 +66,9 @@ from ..loop.metrics import sign_changes
 from ..loop.scenario import Scenario
 from ..loop.simulate import simulate
 from ..results.store import atomic, prepare_dir, write_json
+from ..robots.build import joint_limits
 from ..robots.model import Robot
 from ..robots.reach import reach_of
-from ..robots.urdf_xml import joint_limits
 from ..values import scalar
 from .ik import TipIK, sampling_ranges
 from .self_motion import nearest_configuration, require_planar, self_motion, singularity_measures, wrap
@@ -514,7 +514,7 @@ def conditioning_statistics(robot: Robot, out, samples: int = 2000, seed: int = 
     b_b_threshold = check_sampling(samples, workspace, seed, b_b_threshold)
     scenario = None if scenario is None else _on(robot, scenario)
     root = prepare_dir(out)
-    ranges = sampling_ranges(joint_limits(robot))
+    ranges = sampling_ranges(joint_limits(robot).position)
     rng = np.random.default_rng(seed)
     Q = ranges[:, 0] + rng.random((samples, robot.n)) * (ranges[:, 1] - ranges[:, 0])
     det, smin = conditioning(robot, Q)

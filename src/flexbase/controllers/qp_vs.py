@@ -14,7 +14,7 @@ paper (eq. 5, H_bm ddq_n = G_b vb; the base-velocity damping of Nenchev et
 al.'s reaction null-space control, IEEE T-RA 15(6), 1999) in the damped
 least-squares form of ``pinv-bvs-sd`` (this project's,
 :func:`flexbase.controllers.pinv_bvs.vs_problem`).  It follows none of these
-papers exactly: it is ``pinv-bvs-sd`` with torque limits.  Solver: ProxQP
+papers exactly: it is ``pinv-bvs-sd`` with joint limits.  Solver: ProxQP
 (A. Bambade, S. El-Kazdadi, A. Taylor, J. Carpentier, "PROX-QP: Yet another
 quadratic programming solver for robotics and beyond", RSS 2022; the
 ``proxsuite`` package, dense backend).
@@ -54,8 +54,23 @@ the one-sample change of the base acceleration, H_m J^+ J_b (ab' - ab) +
 H_bm^T (ab - ab'), which the loop's saturation then clips.
 
 Gains: G_b, rho and k_s from the gain rule (:mod:`flexbase.controllers.gain_rule`)
-unless the scenario sets them; the limits are the scenario's
-``[simulation] torque_limit``.
+unless the scenario sets them; the limits are the run's (``[limits]``: the URDF's
+effort, position and speed limits, ``[simulation] torque_limit`` first for the torques).
+
+Position and velocity limits (SPEC section 8) are rows of the same kind on
+the joint accelerations, the velocity damper of Faverjon & Tournassoud
+(B. Faverjon, P. Tournassoud, "A local based approach for path planning of
+manipulators with a high number of degrees of freedom", ICRA 1987) in the
+form of QP-based control (O. Kanoun, F. Lamiraux, P.-B. Wieber, "Kinematic
+control of redundant manipulators: generalizing the task-priority framework
+to inequality tasks", IEEE Trans. Robotics 27(4):785-792, 2011), stated for
+the speed after the step, dq' = dq + dt ddq:
+
+    max(-dq_max, -k_l (q - q_min)) <= dq + dt (J^+ w' + U beta) <= min(dq_max, k_l (q_max - q)),
+
+so a joint comes to a limit no faster than exponentially at the rate k_l
+(the gain ``limit_rate``), its speed reaching zero there, and its speed stays
+within its limit; the rows are scaled by |U_j| and carry slacks like the torque rows.
 """
 
 import numpy as np
@@ -65,18 +80,19 @@ from numba import objmode
 from .._jit import jit
 from ..dynamics.linalg import mv, right_pinv
 from ..structs import ControlOutput
-from .base import ControlLaw, gain_index
+from .base import ControlLaw, Gain, gain_index
 from .pinv_bvs import vs_problem
 from .pinv_bvs_sd import GAINS_FROM_RULE
 
-#: pinv-bvs-sd's gains (rho [-], k_s [1/s]), from the gain rule.
-GAINS = GAINS_FROM_RULE
-RHO, K_S = gain_index(GAINS, "rho"), gain_index(GAINS, "k_s")
-#: Weight of the squared torque-limit violation relative to the objective's mean curvature (module docstring).
+#: pinv-bvs-sd's gains (rho [-], k_s [1/s]), from the gain rule, and the velocity damper's rate.
+GAINS = (*GAINS_FROM_RULE, Gain("limit_rate", "1/s", "the velocity damper's rate k_l at the position limits",
+                                 default=10.0))
+RHO, K_S, LIMIT_RATE = gain_index(GAINS, "rho"), gain_index(GAINS, "k_s"), gain_index(GAINS, "limit_rate")
+#: Weight of a squared limit violation relative to the objective's mean curvature (module docstring).
 SLACK_WEIGHT = 1e6
 
 
-def solve_limited(A, g, C, tau_p, tau_max):
+def solve_limited(A, g, C, lower, upper):
     """The QP of the module docstring with ProxQP: beta (d,), or NaNs if the solver did not converge.
 
     Parameters
@@ -85,18 +101,16 @@ def solve_limited(A, g, C, tau_p, tau_max):
         Hessian of the objective (d = n - m); ``g`` (d,) its linear part: the objective is
         beta^T A beta - 2 g^T beta (+ const).
     C : ndarray, shape (l, d)
-        H_m U for the l joints with a finite limit [kg m^2].
-    tau_p : ndarray, shape (l,)
-        Their torque at beta = 0 [N m].
-    tau_max : ndarray, shape (l,)
-        Their limits [N m].
+        The l limit rows: H_m U for a torque limit [kg m^2], U for a joint acceleration bound.
+    lower, upper : ndarray, shape (l,)
+        Their bounds on C beta (-inf, inf: none on that side) [N m, rad/s^2].
     """
     d = A.shape[0]
     norm = np.sqrt(np.sum(C * C, axis=1))
-    keep = norm > 1e-9 * norm.max(initial=0.0)  # joints whose torque the self-motion can change
+    keep = norm > 1e-9 * norm.max(initial=0.0)  # rows that the self-motion can change
     if not keep.any():
         return np.linalg.solve(A, g)
-    C, norm, tau_p, tau_max = C[keep] / norm[keep, None], norm[keep], tau_p[keep], tau_max[keep]
+    C, norm, lower, upper = C[keep] / norm[keep, None], norm[keep], lower[keep], upper[keep]
     n_lim = C.shape[0]
     H = np.zeros((d + n_lim, d + n_lim))
     H[:d, :d] = A
@@ -104,12 +118,11 @@ def solve_limited(A, g, C, tau_p, tau_max):
     I = np.eye(n_lim)  # noqa: E741
     Cq = np.block([[C, -I], [C, I], [np.zeros((n_lim, d)), I]])
     inf = np.full(n_lim, np.inf)
-    lower = np.concatenate([-inf, (-tau_max - tau_p) / norm, np.zeros(n_lim)])
-    upper = np.concatenate([(tau_max - tau_p) / norm, inf, inf])
     qp = proxsuite.proxqp.dense.QP(d + n_lim, 0, 3 * n_lim)
     qp.settings.eps_abs = 1e-9
     qp.settings.eps_rel = 0.0
-    qp.init(H, np.concatenate([-g, np.zeros(n_lim)]), None, None, Cq, lower, upper)
+    qp.init(H, np.concatenate([-g, np.zeros(n_lim)]), None, None, Cq,
+            np.concatenate([-inf, lower / norm, np.zeros(n_lim)]), np.concatenate([upper / norm, inf, inf]))
     qp.solve()
     if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
         return np.full(d, np.nan)
@@ -117,27 +130,45 @@ def solve_limited(A, g, C, tau_p, tau_max):
 
 
 @jit
+def acceleration_bounds(inp, rate):
+    """The joint acceleration bounds (n,), (n,) [rad/s^2] of the velocity damper (module docstring) at rate
+    ``rate`` [1/s]; -inf, inf for a joint without position or speed limits."""
+    n = inp.q.shape[0]
+    lo, hi = np.empty(n), np.empty(n)
+    for j in range(n):
+        q, dq = inp.q[j], inp.dq[j]
+        hi[j] = (min(inp.dq_max[j], rate * (inp.q_max[j] - q)) - dq) / inp.dt
+        lo[j] = (max(-inp.dq_max[j], -rate * (q - inp.q_min[j])) - dq) / inp.dt
+    return lo, hi
+
+
+@jit
 def resolve(inp, p):
     U, A, g, b_b, det = vs_problem(inp, p, p.gains[RHO], p.gains[K_S])
     Jp = right_pinv(inp.J)
     beta = np.linalg.solve(A, g)
+    lo, hi = acceleration_bounds(inp, p.gains[LIMIT_RATE])
     lim = np.flatnonzero(np.isfinite(inp.tau_max))
-    if lim.size:
-        C = np.ascontiguousarray((inp.H_m @ U)[lim])
-        tau_p = (inp.tau_0 + mv(inp.H_m, mv(Jp, inp.w)))[lim]
-        tau_max = inp.tau_max[lim]
-        if np.any(np.abs(tau_p + mv(C, beta)) > tau_max):  # else the unconstrained optimum is the QP's
+    acc = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
+    if lim.size or acc.size:
+        a_p = mv(Jp, inp.w)  # ddq at beta = 0
+        C = np.vstack((np.ascontiguousarray((inp.H_m @ U)[lim]), np.ascontiguousarray(U[acc])))
+        at_zero = np.concatenate(((inp.tau_0 + mv(inp.H_m, a_p))[lim], a_p[acc]))  # torques, accelerations
+        lower = np.concatenate((-inp.tau_max[lim], lo[acc])) - at_zero
+        upper = np.concatenate((inp.tau_max[lim], hi[acc])) - at_zero
+        row = mv(C, beta)
+        if np.any(row < lower) or np.any(row > upper):  # else the unconstrained optimum is the QP's
             with objmode(beta="float64[::1]"):
-                beta = solve_limited(A, g, C, tau_p, tau_max)
+                beta = solve_limited(A, g, C, lower, upper)
     return ControlOutput(Jp, U @ beta, det, b_b, True)
 
 
 CONTROLLER = ControlLaw(
     name="qp-vs",
-    description="pinv-bvs-sd as a QP per step (ProxQP) with the joint torque limits as constraints, "
-                "G_b, rho, k_s from the gain rule (beyond the paper)",
+    description="pinv-bvs-sd as a QP per step (ProxQP) with the joint torque, position and speed limits as "
+                "constraints, G_b, rho, k_s from the gain rule (beyond the paper)",
     resolve=resolve,
     gains=GAINS,
     tracks_exactly=True,  # J U = 0: the tip has priority over the limits
-    respects_limits=True,  # the torque limits (module docstring; position and velocity limits: SPEC section 8)
+    respects_limits=True,  # torque limits, and position and speed limits by the velocity damper (module docstring)
 )

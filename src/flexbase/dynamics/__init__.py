@@ -45,13 +45,15 @@ class Model:
     work_fields: int = 1
 
 
-def model_for(robot, compiled: bool = True) -> Model:
+def model_for(robot, compiled: bool = True, loads: bool = False) -> Model:
     """The dynamics of ``robot``: compiled when ``compiled``, else Pinocchio from Python.
 
     Compiled: planar chains without gravity by :mod:`flexbase.dynamics.planar`, every other
     robot by :mod:`flexbase.dynamics.chain` (both held equal to Pinocchio by the tests).
+    ``loads``: a model that can carry payloads and external forces (:mod:`flexbase.dynamics.loads`):
+    a planar chain then runs on the compiled tree too.
     """
-    if compiled and robot.planar is not None and not robot.gravity.any():
+    if compiled and robot.planar is not None and not robot.gravity.any() and not loads:
         from .planar import WORK_FIELDS, planar_forward, planar_params, planar_terms, planar_with_work
 
         return Model(planar_terms, planar_forward, planar_params(robot), True, None, planar_with_work, WORK_FIELDS)

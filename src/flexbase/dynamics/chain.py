@@ -133,6 +133,10 @@ class ChainParams(NamedTuple):
         Orientation the pose task's rotation vector is measured from: the
         Pinocchio model's own ``R0`` array, shared, so that
         :func:`flexbase.dynamics.pinocchio.set_orientation_origin` sets it for both.
+    load : ndarray, shape (k + 3,)
+        External forces :func:`chain_forward` applies: a generalized force on the k base coordinates [N or
+        N m], then a force at the tip point, world frame [N] (the Pinocchio model's own ``load`` array, shared:
+        :func:`flexbase.dynamics.loads.apply` sets it for both).
     work : ChainWork
     """
 
@@ -155,6 +159,7 @@ class ChainParams(NamedTuple):
     D_m: np.ndarray
     m: int
     R0: np.ndarray
+    load: np.ndarray
     work: ChainWork
 
 
@@ -220,7 +225,7 @@ def chain_params(pm) -> ChainParams:
         tip_joint=int(frame.parentJoint) - 1, tip_R=np.array(frame.placement.rotation, order="C"),
         tip_p=np.array(frame.placement.translation), com_src=com_src, arm_root=arm,
         K_b=np.ascontiguousarray(pm.K_b, dtype=float), D_b=np.ascontiguousarray(pm.D_b, dtype=float),
-        D_m=np.array(pm.D_m, dtype=float), m=int(pm.m), R0=pm.R0, work=work,
+        D_m=np.array(pm.D_m, dtype=float), m=int(pm.m), R0=pm.R0, load=pm.load, work=work,
     )
 
 
@@ -413,8 +418,38 @@ def _mass_bias(x, p, M, nle):
 
 
 @jit(inline="always")
+def _external(p, nle):
+    """Subtract the generalized force of ``p.load`` from the bias forces ``nle`` (nv,), after :func:`_kinematics`.
+
+    The base part acts on the first k coordinates as it is; the tip force F (world frame) at the tip point
+    p_t gives joint j on the tip's support u_j . ((p_t - p_j) x F) (revolute) or u_j . F (prismatic): J^T F.
+    """
+    f = p.load
+    k = f.shape[0] - 3
+    for c in range(k):
+        nle[c] -= f[c]
+    fx, fy, fz = f[k], f[k + 1], f[k + 2]
+    if fx == 0.0 and fy == 0.0 and fz == 0.0:
+        return
+    w = p.work
+    Rw, pw, uw, t, tp = w.R, w.p, w.u, p.tip_joint, p.tip_p
+    px = pw[t, 0] + Rw[t, 0, 0] * tp[0] + Rw[t, 0, 1] * tp[1] + Rw[t, 0, 2] * tp[2]
+    py = pw[t, 1] + Rw[t, 1, 0] * tp[0] + Rw[t, 1, 1] * tp[1] + Rw[t, 1, 2] * tp[2]
+    pz = pw[t, 2] + Rw[t, 2, 0] * tp[0] + Rw[t, 2, 1] * tp[1] + Rw[t, 2, 2] * tp[2]
+    j = t
+    while j >= 0:
+        if p.kind[j] == REVOLUTE:
+            m0, m1, m2 = _cross(px - pw[j, 0], py - pw[j, 1], pz - pw[j, 2], fx, fy, fz)
+            nle[j] -= uw[j, 0] * m0 + uw[j, 1] * m1 + uw[j, 2] * m2
+        else:
+            nle[j] -= uw[j, 0] * fx + uw[j, 1] * fy + uw[j, 2] * fz
+        j = p.parent[j]
+
+
+@jit(inline="always")
 def chain_forward(x, tau, p, out):
-    """Forward dynamics of eq. (1): accelerations ``[ab; ddq]`` (nv,) [m/s^2, rad/s^2].
+    """Forward dynamics of eq. (1) with the external forces ``p.load``: accelerations ``[ab; ddq]`` (nv,)
+    [m/s^2, rad/s^2].
 
     Parameters
     ----------
@@ -428,6 +463,7 @@ def chain_forward(x, tau, p, out):
     """
     w = p.work
     _mass_bias(x, p, w.M, w.nle)
+    _external(p, w.nle)
     net_force(x, tau, w.nle, p.K_b, p.D_b, p.D_m, out)
     cholesky_solve_inplace(w.M, out)
     return out

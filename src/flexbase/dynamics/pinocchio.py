@@ -52,6 +52,14 @@ class PinocchioModel:
     R0 : ndarray, shape (3, 3)
         Tip orientation the pose task's rotation vector is measured from
         (see :func:`set_orientation_origin`; identity until set).
+    load : ndarray, shape (k + 3,)
+        External forces that :func:`pinocchio_forward` applies (a plant's disturbances, zero for a
+        controller's model): a generalized force on the k base coordinates [N or N m], then a force at the
+        tip point, world frame [N] (:func:`flexbase.dynamics.loads.apply`; compiled models built from this
+        one share the array).
+    tip_body : pinocchio.Inertia or None
+        The inertia of the body that carries the tip frame as built, payloads left out
+        (:func:`flexbase.dynamics.loads.carry` adds them to it).
     """
 
     model: pin.Model
@@ -65,6 +73,14 @@ class PinocchioModel:
     D_b: np.ndarray
     D_m: np.ndarray
     R0: np.ndarray = field(default_factory=lambda: np.eye(3))
+    load: np.ndarray | None = None
+    tip_body: pin.Inertia | None = None
+
+    def __post_init__(self):
+        if self.load is None:
+            self.load = np.zeros(self.k + 3)
+        if self.tip_body is None:
+            self.tip_body = pin.Inertia(self.model.inertias[self.model.frames[self.tip_id].parentJoint])
 
 
 def planar_bodies(robot: Robot):
@@ -182,7 +198,7 @@ def set_orientation_origin(pm: PinocchioModel, x: np.ndarray) -> None:
 
 
 def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel, out: np.ndarray | None = None) -> np.ndarray:
-    """Forward dynamics of eq. (1) by Pinocchio's ABA.
+    """Forward dynamics of eq. (1) by Pinocchio's ABA, with the external forces ``pm.load``.
 
     Parameters
     ----------
@@ -194,10 +210,21 @@ def pinocchio_forward(x: np.ndarray, tau: np.ndarray, pm: PinocchioModel, out: n
     out : ndarray, shape (nv,), optional
         Receives the accelerations ``[ab; ddq]`` [m/s^2, rad/s^2] (default: a new array); returned.
     """
-    nv = pm.model.nv
+    nv, k = pm.model.nv, pm.k
     f = np.zeros(nv)
     net_force(x, tau, f, pm.K_b, pm.D_b, pm.D_m, f)
-    acc = pin.aba(pm.model, pm.data, x[:nv], x[nv:], f)
+    f[:k] += pm.load[:k]
+    if np.any(pm.load[k:]):  # the tip force as a force on the tip's joint: its frame, moment about its origin
+        frame = pm.model.frames[pm.tip_id]
+        pin.framesForwardKinematics(pm.model, pm.data, x[:nv])
+        local = pm.data.oMi[frame.parentJoint].rotation.T @ pm.load[k:]
+        fext = pin.StdVec_Force()
+        for j in range(pm.model.njoints):
+            fext.append(pin.Force(local, np.cross(frame.placement.translation, local)) if j == frame.parentJoint
+                        else pin.Force.Zero())
+        acc = pin.aba(pm.model, pm.data, x[:nv], x[nv:], f, fext)
+    else:
+        acc = pin.aba(pm.model, pm.data, x[:nv], x[nv:], f)
     if out is None:
         return acc.copy()
     out[:] = acc

@@ -14,8 +14,11 @@ Given the states a simulation logged, ``step`` returns exactly the torques it ap
 
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 
+from ..dynamics.loads import carry
 from ..errors import FlexbaseError
 from ..values import as_float_array
 from .kernels import _only, make_call
@@ -54,7 +57,10 @@ class Controller:
     -----
     ``step`` is compiled (numba) wherever the robot's dynamics are and reuses one
     state buffer; the torques are new arrays.  With ``base_acceleration =
-    "measured"`` every call needs ``ab``, the measured base acceleration.
+    "measured"`` every call needs ``ab``, the measured base acceleration.  A
+    scenario's ``known`` payloads (``[[payload]]``) are in the model from their
+    attach time to their release time: ``step`` at time ``t`` uses the model
+    that carries those attached at ``t``.
     """
 
     def __init__(self, robot, name: str = "pinv-vs", *, q0, displacement, duration: float, xi0=None, gains=None,
@@ -89,6 +95,10 @@ class Controller:
             self._call = make_call(run.step, model.with_work, type(run.ctrl_p), True)
             self._model_p = tuple(model.params)[: -model.work_fields]
         self._ctrl_p = tuple(run.ctrl_p)
+        stretches = run.stretches  # where the known payloads change (the model carries the first's)
+        changes = [s for i, s in enumerate(stretches) if i == 0 or s.controller != stretches[i - 1].controller]
+        self._model, self._carried, self._carrying = model, [s.controller for s in changes], 0
+        self._switches = [s.start * scenario.dt for s in changes] if len(changes) > 1 else None
         self._measured = run.cfg.measured
         self._cfg = tuple(run.cfg)
         self._no_ab = np.zeros(robot.k)
@@ -128,6 +138,11 @@ class Controller:
             k, n = self.k, self.n
             xi, q, vb, dq = (as_float_array("xi", xi, k), as_float_array("q", q, n), as_float_array("vb", vb, k),
                              as_float_array("dq", dq, n))
+        if self._switches is not None:  # known payloads change: the model carries those attached at t
+            i = max(bisect_right(self._switches, t) - 1, 0)
+            if i != self._carrying:
+                carry(self._model, self._carried[i])
+                self._carrying = i
         if self._measured:
             if ab is None:
                 raise FlexbaseError("ab: this controller uses the measured base acceleration; pass ab (k values)")

@@ -116,7 +116,8 @@ def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
         for c in range(k):
             w0[r] -= Jt[r, c] * ab_meas[c]
     tau_0 = _rest_torque(H_bm, ab_meas, dq, nle, cfg.D_m)
-    out = resolve(ControlInput(J, H_bm, H_m, x[:k], x[k:nv], vb, dq, w0, tau_0, cfg.tau_max), ctrl_p)
+    out = resolve(ControlInput(J, H_bm, H_m, x[:k], x[k:nv], vb, dq, w0, tau_0, cfg.tau_max, cfg.q_min, cfg.q_max,
+                               cfg.dq_max, cfg.dt), ctrl_p)
     # ddq = A - B ab with A = L w + r and B = L J_b (J_b = Jt's base columns)
     L = out.L
     A = out.r.copy()
@@ -184,13 +185,25 @@ def _torque_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
                        terms, z_next)
 
 
+@jit(inline="always")
+def _outside(x, k, cfg):
+    """Whether state ``x`` has a joint outside its position limits or above its speed limit (``cfg``)."""
+    n = cfg.q_min.shape[0]
+    for j in range(n):
+        q, dq = x[k + j], x[2 * k + n + j]
+        if not cfg.q_min[j] <= q <= cfg.q_max[j] or abs(dq) > cfg.dq_max[j]:
+            return True
+    return False
+
+
 def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
     """Control samples i0 <= i < i1 from ``state``, logging every ``cfg.log_stride``-th one (row i // log_stride).
 
     Bound by :func:`make_loop`: ``control_step``, ``plant_fn``.  Returns
     (rows done, status, state), status 0 ok, 1 non-finite state, 2 joint
-    speed above ``cfg.qd_max``, 3 non-finite torque from the controller;
-    after a plant step the state is the one it reached.
+    speed above ``cfg.qd_max``, 3 non-finite torque from the controller, 4 a
+    joint outside its limits at the last sample done (``cfg.stop_at_limit``;
+    the state returned is that sample's); after a plant step the state is the one it reached.
     """
     k = cfg.k
     x, ab_meas, z = state
@@ -201,6 +214,8 @@ def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
         step = control_step(i * cfg.dt, x, z, ab_meas, noise[k:], cfg, model_p, ctrl_p, ref_p)
         if not all_finite(step.tau):
             return i, 3, LoopState(x, ab_meas, z)
+        stop = cfg.stop_at_limit and _outside(x, k, cfg)
+        x_stop = x.copy() if stop else x  # before the plant step, which may overwrite x
         logged = i % cfg.log_stride == 0  # every log_stride-th sample
         row = i // cfg.log_stride
         if logged:  # before the plant step: x may be the plant's own array, which the step overwrites
@@ -226,6 +241,8 @@ def _loop(i0, i1, state, cfg, model_p, plant_p, ctrl_p, ref_p, log):
                     s += Jc[r, j] * acc[j]
                 log.arm_com_acc[row, r] = s
         ab_meas = acc[:k] + noise[:k]
+        if stop:
+            return i + 1, 4, LoopState(x_stop, ab_meas, z)
         if i == last:
             return i + 1, 0, LoopState(x_next, ab_meas, z)
         if not all_finite(x_next):

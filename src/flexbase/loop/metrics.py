@@ -33,7 +33,7 @@ SUMMARY_KEYS = {
     "controller": SummaryKey("", "the controller's name", "string"),
     "plant": SummaryKey("", "the plant's name", "string"),
     "completed": SummaryKey("", "true when the whole simulated time ran without divergence", "bool"),
-    "status": SummaryKey("", "ok, diverged or interrupted", "string"),
+    "status": SummaryKey("", "ok, diverged, limit (stopped at a joint limit) or interrupted", "string"),
     "message": SummaryKey("", "why the run did not complete (empty when it did)", "string"),
     "t_end": SummaryKey("s", "last simulated time", "number"),
     "peak_base_deflection_m": SummaryKey("m", "max over time of the norm of the translational base deflection",
@@ -49,6 +49,10 @@ SUMMARY_KEYS = {
                                    "number"),
     "path_end_time_s": SummaryKey("s", "when the reference reaches the path's end (null if never)", "number or null"),
     "max_joint_speed_rad_s": SummaryKey("rad/s", "max over time and joints of |dq|", "number"),
+    "joint_limits": SummaryKey("s, rad", "per joint with a limit that applied: seconds outside its position limits "
+                               "(position_violations), above its speed limit (velocity_violations), and the smallest "
+                               "signed distance to a position limit (min_position_margin_rad, < 0: outside)",
+                               "tables of named numbers"),
     "singularity_crossings_s": SummaryKey("s", "times where det J_vs changes sign", "numbers"),
     "vs_off_intervals_s": SummaryKey("s", "[start, end] of each interval where vibration suppression is off",
                                      "intervals"),
@@ -111,6 +115,28 @@ def path_deviation(result) -> tuple[np.ndarray, float | None]:
     return dist, path.end_time(result.t, result.tip_des, info.path, p0)
 
 
+def joint_limit_summary(result) -> dict:
+    """``joint_limits`` of summary.json (SPEC section 8) from the logged samples and the run's limits.
+
+    Each logged sample counts for one log interval; only joints with a finite
+    limit of the kind appear (planar chains and ``[limits] ... = "none"``:
+    empty tables).
+    """
+    lim = result.info.limits
+    q, dq = result.q, result.dq
+    interval = float(result.t[1] - result.t[0]) if len(result.t) > 1 else 0.0
+    out = {"position_violations": {}, "velocity_violations": {}, "min_position_margin_rad": {}}
+    for j, name in enumerate(lim.names):
+        if np.isfinite(lim.q_min[j]) or np.isfinite(lim.q_max[j]):
+            margin = np.minimum(q[:, j] - lim.q_min[j], lim.q_max[j] - q[:, j])
+            out["position_violations"][name] = interval * int(np.sum(margin < 0))
+            if len(margin):
+                out["min_position_margin_rad"][name] = float(margin.min())
+        if np.isfinite(lim.dq_max[j]):
+            out["velocity_violations"][name] = interval * int(np.sum(np.abs(dq[:, j]) > lim.dq_max[j]))
+    return out
+
+
 def summarize(result) -> dict:
     """The summary.json object of SPEC section 5."""
     t = result.t
@@ -139,6 +165,7 @@ def summarize(result) -> dict:
         "max_path_error_m": float(path_err.max()) if not empty else 0.0,
         "path_end_time_s": t_arrive,
         "max_joint_speed_rad_s": float(np.abs(result.dq).max()) if not empty else 0.0,
+        "joint_limits": joint_limit_summary(result),
         "singularity_crossings_s": sign_changes(t, result.det_jvs),
         "vs_off_intervals_s": off_intervals(t, result.vs_active),
         "wall_time_s": float(result.wall_time_s),

@@ -17,6 +17,8 @@ from ..plants import PLANTS
 from ..robots.model import Robot
 from ..robots.schema import load_robot
 from ..values import as_float_array, check_finite_positive, choice, per_axis, scalar, square_matrix
+from .events import carried_at_start, check_times, disturbance_table, payload_table, read_disturbances, read_payloads
+from .limits import LimitSettings
 from .log import log_columns, log_width
 from .paths import PATH_TYPES, path_keys
 
@@ -101,6 +103,13 @@ class Scenario:
         The ``[path] type``, a name of :data:`flexbase.loop.paths.PATH_TYPES`.
     path_keys : dict
         The path type's own ``[path]`` keys that are no field here, by name (checked).
+    disturbances : tuple of Disturbance
+        The ``[[disturbance]]`` tables (:class:`flexbase.loop.events.Disturbance`; dicts are read and checked).
+    payloads : tuple of CarriedPayload
+        The ``[[payload]]`` tables (:class:`flexbase.loop.events.CarriedPayload`; dicts are read and checked).
+    limits : LimitSettings
+        The ``[limits]`` table (:class:`flexbase.loop.limits.LimitSettings`; a dict is read and checked;
+        default: the URDF's limits, reported).
     """
 
     name: str
@@ -130,6 +139,9 @@ class Scenario:
     log_rate: float | None = None
     path_type: str = "line"
     path_keys: dict = field(default_factory=dict)
+    disturbances: tuple = ()
+    payloads: tuple = ()
+    limits: LimitSettings | dict | None = None
     xi_eq: np.ndarray = field(init=False)
     xi0_given: bool = field(init=False)
     vs_cutoff_given: bool = field(init=False)
@@ -144,9 +156,10 @@ class Scenario:
         set_("q0", as_float_array("initial.q", self.q0, r.n))
         set_("xi0_given", self.xi0 is not None)
         xi0 = as_float_array("initial.xi", self.xi0, r.k) if self.xi0_given else None
-        set_("xi_eq", _equilibrium(r, self.q0, xi0))
-        set_("xi0", self.xi_eq.copy() if xi0 is None else xi0)
         set_("vb0", np.zeros(r.k) if self.vb0 is None else as_float_array("initial.vb", self.vb0, r.k))
+        set_("disturbances", read_disturbances(self.disturbances, r.k))
+        set_("payloads", read_payloads(self.payloads))
+        set_("limits", LimitSettings.from_table(self.limits))
         for name, label in (
             ("duration", "path.duration"),
             ("control_rate", "control_rate"),
@@ -223,6 +236,9 @@ class Scenario:
                 f"control_rate: {self.control_rate:g} Hz must give at least one control step in path.duration and a "
                 f"whole number of steps in path.duration + settle = {self.t_total:g} s"
             )
+        check_times(self.disturbances, self.payloads, self.dt, self.t_total)
+        set_("xi_eq", _equilibrium(r, self.q0, xi0, carried_at_start(self.payloads, self.dt)))
+        set_("xi0", self.xi_eq.copy() if xi0 is None else xi0)
         if self.log_rate is not None:
             rate = scalar("simulation.log_rate", self.log_rate)
             stride, samples = self.control_rate / rate if rate > 0 else 0.0, self.t_total * rate
@@ -360,6 +376,11 @@ class Scenario:
         law = get_controller(self.controller)
         values["gains"].update({g.name: g.default for g in law.gains if not g.rule})
         values["gains"].update({**self.controller_gains, **(gains or {})})
+        values["limits"] = self.limits.table()
+        if self.disturbances:
+            values["disturbance"] = [disturbance_table(d) for d in self.disturbances]
+        if self.payloads:
+            values["payload"] = [payload_table(p) for p in self.payloads]
         return _plain(values)
 
     def replace(self, **changes) -> Scenario:
@@ -375,13 +396,18 @@ class Scenario:
 _FIELDS = {f.name for f in dataclasses.fields(Scenario)}
 
 
-def _equilibrium(robot: Robot, q0: np.ndarray, xi_start: np.ndarray | None) -> np.ndarray:
-    """The base's static equilibrium (k,) under gravity with the arm at ``q0``; zero without gravity."""
+def _equilibrium(robot: Robot, q0: np.ndarray, xi_start: np.ndarray | None, payloads: tuple) -> np.ndarray:
+    """The base's static equilibrium (k,) under gravity with the arm at ``q0`` carrying ``payloads``
+    (:class:`flexbase.dynamics.loads.Payload`); zero without gravity."""
     if not np.any(robot.gravity):
         return np.zeros(robot.k)
-    from ..dynamics.pinocchio import base_equilibrium, build_pinocchio
+    from ..dynamics import model_for
+    from ..dynamics.loads import carry
+    from ..dynamics.pinocchio import base_equilibrium
 
-    return base_equilibrium(build_pinocchio(robot), q0, xi_start)
+    model = model_for(robot, compiled=False, loads=True)
+    carry(model, payloads)
+    return base_equilibrium(model.pinocchio, q0, xi_start)
 
 
 def _plain(value):
@@ -421,7 +447,8 @@ def _whole(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-# TOML layout: table -> {key: Scenario field}
+# TOML layout: table -> {key: Scenario field}; whole tables and arrays of tables -> Scenario field (checked there)
+_WHOLE = {"limits": "limits", "disturbance": "disturbances", "payload": "payloads"}
 _TOP = {"robot": None, "controller": "controller", "plant": "plant", "settle": "settle", "control_rate": "control_rate"}
 _TABLES = {
     "initial": {"q": "q0", "xi": "xi0", "vb": "vb0"},
@@ -470,8 +497,10 @@ def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -
         elif key in _TOP:
             if _TOP[key]:
                 kwargs[_TOP[key]] = value
+        elif key in _WHOLE:
+            kwargs[_WHOLE[key]] = value
         else:
-            raise FlexbaseError(f"{key}: unknown key; allowed: {', '.join(list(_TOP) + list(_TABLES))}")
+            raise FlexbaseError(f"{key}: unknown key; allowed: {', '.join(list(_TOP) + list(_TABLES) + list(_WHOLE))}")
     for req in _REQUIRED:
         table, _, sub = req.partition(".")
         if (sub and sub not in data.get(table, {})) or (not sub and table not in data):

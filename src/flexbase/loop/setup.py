@@ -19,11 +19,14 @@ from ..controllers import get_controller
 from ..controllers.base import ControlLaw
 from ..controllers.gain_rule import BaseModes, modes_at_start
 from ..dynamics import Model, model_for
+from ..dynamics.loads import carry
 from ..errors import FlexbaseError
 from ..robots.build import prismatic_mask
 from ..robots.model import Robot
 from ..structs import ControlParams, LoopConfig
+from .events import Stretch, schedule
 from .kernels import make_control_step, make_torque_step, task_error_of
+from .limits import RunLimits, run_limits
 from .paths import PATH_TYPES
 from .scenario import Scenario
 
@@ -62,6 +65,8 @@ class RunInfo:
         The scale-free switching cutoff that ran (dimensionless; 0: none).
     gains : dict
         The controller's own gains that ran, name -> value (SI; the scenario's, the defaults, the rule's).
+    limits : RunLimits
+        The joint limits that applied (:class:`flexbase.loop.limits.RunLimits`).
     """
 
     robot: str
@@ -81,6 +86,7 @@ class RunInfo:
     b_b_threshold: float
     vs_cutoff: float
     gains: dict
+    limits: RunLimits
 
     @property
     def settings_gains(self) -> dict:
@@ -116,6 +122,9 @@ class RunContext:
         G_b, the threshold and the controller's own gains in its order.
     gains : dict
         The controller's own gains by name (SI).
+    limits : RunLimits
+        The joint limits that apply (:class:`flexbase.loop.limits.RunLimits`: position, speed and torque
+        limits, inf where none; the loop saturates the torques at ``tau_max``).
     """
 
     scenario: Scenario
@@ -128,6 +137,7 @@ class RunContext:
     ref_p: tuple
     params: ControlParams
     gains: dict
+    limits: RunLimits
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,6 +161,9 @@ class RunSetup:
     cfg : LoopConfig
         The loop's fixed settings.
     info : RunInfo
+    stretches : tuple of Stretch
+        When the loads change and what the plant and the controller's model carry
+        (:func:`flexbase.loop.events.schedule`; the controller's model carries the first's already).
     """
 
     law: ControlLaw
@@ -161,6 +174,7 @@ class RunSetup:
     ctrl_p: Any
     cfg: LoopConfig
     info: RunInfo
+    stretches: tuple[Stretch, ...]
 
 
 def check_path(scenario: Scenario, p0: np.ndarray) -> None:
@@ -218,10 +232,9 @@ def check_path(scenario: Scenario, p0: np.ndarray) -> None:
         )
 
 
-def loop_config(scenario: Scenario, robot: Robot, noise: np.ndarray | None = None) -> LoopConfig:
-    """The :class:`~flexbase.structs.LoopConfig` of ``scenario`` with the controller believing in ``robot``."""
-    n = robot.n
-    tau_max = np.full(n, np.inf) if scenario.torque_limit is None else np.asarray(scenario.torque_limit, dtype=float)
+def loop_config(scenario: Scenario, robot: Robot, limits: RunLimits, noise: np.ndarray | None = None) -> LoopConfig:
+    """The :class:`~flexbase.structs.LoopConfig` of ``scenario`` with the controller believing in ``robot``,
+    within ``limits``."""
     return LoopConfig(
         dt=scenario.dt,
         k=robot.k,
@@ -230,7 +243,11 @@ def loop_config(scenario: Scenario, robot: Robot, noise: np.ndarray | None = Non
         K_b=np.ascontiguousarray(robot.K_b),
         D_b=np.ascontiguousarray(robot.D_b),
         D_m=robot.D_m.copy(),
-        tau_max=tau_max,
+        tau_max=limits.tau_max,
+        q_min=limits.q_min,
+        q_max=limits.q_max,
+        dq_max=limits.dq_max,
+        stop_at_limit=limits.stop,
         qd_max=float(scenario.max_joint_speed),
         measured=scenario.base_acceleration == "measured",
         noise=np.zeros((1, 2 * robot.k)) if noise is None else noise,
@@ -263,7 +280,10 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
     if ctrl_robot.k != robot.k or ctrl_robot.n != robot.n or ctrl_robot.task != robot.task:
         raise FlexbaseError("controller_robot: must have the plant robot's k, n and task")
     k, m = robot.k, robot.m
-    model = model_for(ctrl_robot, compiled)
+    stretches = schedule(scenario.disturbances, scenario.payloads, k, scenario.dt)
+    model = model_for(ctrl_robot, compiled, loads=any(p.known for p in scenario.payloads))
+    if stretches[0].controller:
+        carry(model, stretches[0].controller)
     x0 = np.concatenate([scenario.xi0, scenario.q0, scenario.vb0, np.zeros(robot.n)])
     if m == 6:  # the pose task's rotation vector is measured from the start orientation
         from ..dynamics.pinocchio import set_orientation_origin
@@ -276,9 +296,11 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
     ref_fn, ref_p = (law.reference or PATH_TYPES[scenario.path_type].reference)(scenario, p0, modes)
     params = scenario.control_params(modes)
     gains = dict(zip([g.name for g in law.gains], params.gains.tolist()))
+    limits = run_limits(robot, scenario.limits, scenario.torque_limit)
     ctrl_p = params
     if law.prepare is not None:
-        ctrl_p = law.prepare(RunContext(scenario, ctrl_robot, model, x0, p0, modes, ref_fn, ref_p, params, gains))
+        ctrl_p = law.prepare(RunContext(scenario, ctrl_robot, model, x0, p0, modes, ref_fn, ref_p, params, gains,
+                                        limits))
     if law.kind == "acceleration":
         step = make_control_step(model.terms, law.resolve, task_error_of(m), ref_fn, model.compiled)
     else:
@@ -287,6 +309,7 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
         robot=robot.name, k=k, n=robot.n, m=m, dt=scenario.dt, duration=scenario.duration, t_total=scenario.t_total,
         prismatic=prismatic_mask(robot), xi_eq=scenario.xi_eq.copy(), locked_joints=dict(robot.locked),
         path_type=scenario.path_type, path_start=p0[:m].copy(), path=scenario.path_values(), G_b=params.G_b.copy(),
-        b_b_threshold=params.threshold, vs_cutoff=params.cutoff, gains=gains,
+        b_b_threshold=params.threshold, vs_cutoff=params.cutoff, gains=gains, limits=limits,
     )
-    return RunSetup(law, model, x0, step, ref_p, ctrl_p, loop_config(scenario, ctrl_robot, noise), info)
+    return RunSetup(law, model, x0, step, ref_p, ctrl_p, loop_config(scenario, ctrl_robot, limits, noise), info,
+                    stretches)

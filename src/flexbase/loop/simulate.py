@@ -25,15 +25,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._cache import CompileClock
+from ..dynamics.loads import carry
 from ..plants import make_plant
 from ..structs import LoopState
 from .kernels import make_loop
+from .limits import first_violation
 from .log import SIGNALS, allocate_log, log_columns
 from .scenario import Scenario
 from .setup import RunInfo, setup_run
 
-STATUS = {0: "ok", 1: "diverged", 2: "diverged", 3: "diverged"}
-REASON = {1: "non-finite state", 2: "joint speed above the bound", 3: "non-finite torque from the controller"}
+STATUS = {0: "ok", 1: "diverged", 2: "diverged", 3: "diverged", 4: "limit"}
+REASON = {1: "non-finite state", 2: "joint speed above the bound", 3: "non-finite torque from the controller",
+          4: "stopped at a joint limit"}
 
 
 @dataclass(eq=False)
@@ -51,7 +54,8 @@ class SimulationResult:
     signals : dict of str to ndarray
         The signals by name (what the attributes read).
     status : str
-        ``ok``, ``diverged`` or ``interrupted``; ``message`` says why.
+        ``ok``, ``diverged``, ``limit`` (stopped at a joint limit, ``[limits] on_violation = "stop"``) or
+        ``interrupted``; ``message`` says why.
     message : str
     wall_time_s : float
         Seconds spent in the simulation loop, compiling left out.
@@ -186,18 +190,28 @@ def _simulate(scenario: Scenario, controller_robot, compiled: bool, progress, cl
     N = scenario.steps + 1
     run = setup_run(scenario, controller_robot, compiled, _noise(scenario, N, k))
     dt = scenario.dt
-    plant = make_plant(scenario.plant, robot, dt, scenario.substeps, compiled)
+    loaded = bool(scenario.disturbances or scenario.payloads)
+    stretches = run.stretches
+    plant = make_plant(scenario.plant, robot, dt, scenario.substeps, compiled,
+                       max(len(s.plant.payloads) for s in stretches) if loaded else None)
     log = allocate_log(scenario.log_rows, k, n, m)
     loop = make_loop(run.step, plant.step, run.model.compiled and plant.compiled)
     state = LoopState(run.x0.copy(), np.zeros(k), np.array([0.0, 1.0]))  # reference state: virtual time [s], rate
     chunk = max(1, int(round(scenario.control_rate)))
-    done, status = 0, 0
+    done, status, stretch = 0, 0, 0
     wall = 0.0
     with _Interrupt() as interrupt:
         while done < N and status == 0 and not interrupt.raised:
+            if stretch < len(stretches) and stretches[stretch].start == done:  # the loads change here
+                if loaded:
+                    plant.set_loads(stretches[stretch].plant)
+                if stretch and stretches[stretch].controller != stretches[stretch - 1].controller:
+                    carry(run.model, stretches[stretch].controller)
+                stretch += 1
+            end = min(N, done + chunk, stretches[stretch].start if stretch < len(stretches) else N)
             start, compiling = time.perf_counter(), clock.seconds
             done, status, state = loop(
-                done, min(N, done + chunk), state, run.cfg, run.model.params, plant.params, run.ctrl_p, run.ref_p, log
+                done, end, state, run.cfg, run.model.params, plant.params, run.ctrl_p, run.ref_p, log
             )
             wall += time.perf_counter() - start - (clock.seconds - compiling)
             if progress is not None:
@@ -208,6 +222,11 @@ def _simulate(scenario: Scenario, controller_robot, compiled: bool, progress, cl
     t_last = max(done - 1, 0) * dt
     if interrupt.raised and status == 0 and done < N:
         name, message = "interrupted", f"interrupted by the user after t = {t_last:.4f} s"
+    elif status == 4:  # the state returned is the sample's that is outside the limits
+        x = state.x
+        name = STATUS[4]
+        message = (f"{REASON[4]} at t = {t_last:.4f} s: "
+                   f"{first_violation(run.info.limits, x[k : k + n], x[2 * k + n :])}")
     else:
         name, message = STATUS[status], ("" if status == 0 else f"{REASON[status]} after t = {t_last:.4f} s")
     return SimulationResult(

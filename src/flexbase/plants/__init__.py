@@ -30,12 +30,17 @@ class Plant:
         What ``step`` needs (a model, its data, the substeps).
     compiled : bool
         Whether ``step`` is numba-compiled (then a compiled loop can call it).
+    set_loads : callable or None
+        ``set_loads(loads)``: from now on the plant carries ``loads``
+        (:class:`flexbase.dynamics.loads.Loads`: its payloads, its external forces); None for a plant
+        built without loads (:func:`make_plant`).
     """
 
     name: str
     step: Callable
     params: Any
     compiled: bool
+    set_loads: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -49,7 +54,7 @@ class PlantType:
     description : str
         One line.
     make : callable
-        ``make(robot, dt [s], substeps, compiled) -> Plant``.
+        ``make(robot, dt [s], substeps, compiled, payloads) -> Plant`` (``payloads``: see :func:`make_plant`).
     """
 
     name: str
@@ -57,16 +62,16 @@ class PlantType:
     make: Callable
 
 
-def _rk4(robot, dt: float, substeps: int, compiled: bool) -> Plant:
+def _rk4(robot, dt: float, substeps: int, compiled: bool, payloads: int | None) -> Plant:
     from .pinocchio_plant import rk4_plant
 
-    return rk4_plant(robot, substeps, compiled)
+    return rk4_plant(robot, substeps, compiled, payloads)
 
 
-def _mujoco(robot, dt: float, substeps: int, compiled: bool) -> Plant:
+def _mujoco(robot, dt: float, substeps: int, compiled: bool, payloads: int | None) -> Plant:
     from .mujoco_plant import mujoco_plant
 
-    return mujoco_plant(robot, dt, substeps)
+    return mujoco_plant(robot, dt, substeps, payloads)
 
 
 #: Every plant by name (SPEC section 6).
@@ -76,7 +81,12 @@ PLANTS = {
 }
 
 
-def make_plant(name: str, robot, dt: float, substeps: int, compiled: bool = True) -> Plant:
+def make_plant(name: str, robot, dt: float, substeps: int, compiled: bool = True, payloads: int | None = None
+               ) -> Plant:
     """The plant called ``name`` (:data:`PLANTS`) for ``robot``, stepping ``dt`` [s] in ``substeps`` integration
-    steps."""
-    return PLANTS[name].make(robot, dt, substeps, compiled)
+    steps.
+
+    ``payloads``: None for a plant without loads, else one that can carry up to
+    that many payloads at once and external forces (``Plant.set_loads``).
+    """
+    return PLANTS[name].make(robot, dt, substeps, compiled, payloads)

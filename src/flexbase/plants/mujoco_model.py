@@ -59,33 +59,82 @@ def planar_mjcf(robot: Robot, timestep: float) -> str:
     )
 
 
+#: The massless body at the tip point that takes a tip force (``xfrc_applied`` acts at a body's centre of mass).
+TIP_LOAD_BODY = "flexbase_tip_load"
+#: The bodies fixed to the tip frame that take the payloads, massless until one is attached (+ ``_1``, ``_2``, ..).
+PAYLOAD_BODY = "flexbase_payload"
+
+
 @dataclass
 class MujocoModel:
-    """A compiled MuJoCo model and its data, with the sizes the plant needs."""
+    """A compiled MuJoCo model and its data, with the sizes the plant needs.
+
+    Attributes
+    ----------
+    model, data : mujoco.MjModel, mujoco.MjData
+    k : int
+        Base directions.
+    substeps : int
+        MuJoCo steps per control step.
+    base_force : ndarray, shape (k,)
+        Generalized force on the base coordinates that every step applies [N or N m].
+    tip_body : int
+        The :data:`TIP_LOAD_BODY` (-1: built without loads).
+    payload_bodies : tuple of int
+        The :data:`PAYLOAD_BODY` bodies.
+    """
 
     model: mujoco.MjModel
     data: mujoco.MjData
     k: int
     substeps: int
+    base_force: np.ndarray
+    tip_body: int = -1
+    payload_bodies: tuple = ()
 
 
-def build_mujoco(robot: Robot, timestep: float, substeps: int = 1) -> MujocoModel:
+def _add_load_bodies(spec, tip_frame: str, payloads: int) -> None:
+    """Add to ``spec`` the massless :data:`TIP_LOAD_BODY` and ``payloads`` :data:`PAYLOAD_BODY` bodies, each
+    fixed at the tip site's pose on its body (a body welded at the tip: its mass is set when a payload attaches)."""
+    site = spec.site(tip_frame)
+    for name in (TIP_LOAD_BODY, *(f"{PAYLOAD_BODY}_{i + 1}" for i in range(payloads))):
+        site.parent.add_body(name=name, pos=site.pos, quat=site.quat, mass=0.0, ipos=[0.0, 0.0, 0.0],
+                             explicitinertial=True, inertia=[0.0, 0.0, 0.0])
+
+
+def build_mujoco(robot: Robot, timestep: float, substeps: int = 1, payloads: int | None = None) -> MujocoModel:
     """The MuJoCo model of ``robot``, integrating at ``timestep / substeps`` [s].
+
+    ``payloads`` not None: with the bodies that carry loads
+    (:func:`flexbase.plants.mujoco_plant.mujoco_loads`), up to that many payloads at once.
 
     Raises
     ------
     FlexbaseError
-        For coupled (non-diagonal) K_b or D_b: MuJoCo's joint springs and dampers are per joint.
+        For coupled (non-diagonal) K_b or D_b: MuJoCo's joint springs and dampers are per joint; for a
+        model MuJoCo cannot compile (a moving body without mass).
     """
     if np.any(robot.K_b != np.diag(np.diag(robot.K_b))) or np.any(robot.D_b != np.diag(np.diag(robot.D_b))):
         raise FlexbaseError("plant: mujoco takes only diagonal base stiffness and damping (joint springs); "
                             "use plant = pinocchio for coupled K_b or D_b")
     if robot.planar is not None:
-        xml = planar_mjcf(robot, timestep / substeps)
-        model = mujoco.MjModel.from_xml_string(xml)
+        spec = mujoco.MjSpec.from_string(planar_mjcf(robot, timestep / substeps))
     else:
-        model = urdf_mujoco(robot, timestep / substeps)
-    return MujocoModel(model=model, data=mujoco.MjData(model), k=robot.k, substeps=substeps)
+        spec = urdf_mujoco(robot, timestep / substeps)
+    if payloads is not None:
+        _add_load_bodies(spec, robot.tip_frame, payloads)
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        name = robot.urdf.name if robot.urdf else robot.name
+        raise FlexbaseError(f"plant: MuJoCo cannot build {name}: {str(exc).splitlines()[0]} "
+                            "(MuJoCo needs mass on every moving body; allowed: declare the base with [mount], "
+                            "or plant = pinocchio)") from None
+    bodies = () if payloads is None else tuple(model.body(f"{PAYLOAD_BODY}_{i + 1}").id for i in range(payloads))
+    model.body_sameframe[list(bodies)] = 0  # their centre of mass moves off the body frame when a payload attaches
+    return MujocoModel(model=model, data=mujoco.MjData(model), k=robot.k, substeps=substeps,
+                       base_force=np.zeros(robot.k), tip_body=-1 if payloads is None else model.body(TIP_LOAD_BODY).id,
+                       payload_bodies=bodies)
 
 
 def mass_and_bias(mm: MujocoModel, x: np.ndarray):
@@ -101,7 +150,8 @@ def mass_and_bias(mm: MujocoModel, x: np.ndarray):
 
 
 def urdf_mujoco(robot: Robot, timestep: float):
-    """The MuJoCo model of a URDF robot, integrating at ``timestep`` [s] by RK4.
+    """The MuJoCo model of a URDF robot, integrating at ``timestep`` [s] by RK4, as a spec that
+    :func:`build_mujoco` compiles.
 
     Built from the same normalised URDF (:func:`flexbase.robots.urdf_xml.urdf_text`) on the same
     mount (:func:`_mount_mujoco`); the base joints get their springs
@@ -139,12 +189,7 @@ def urdf_mujoco(robot: Robot, timestep: float):
     offset = link.placement.actInv(frame.placement)
     quat = pin.Quaternion(offset.rotation)
     spec.body(link.name).add_site(name=robot.tip_frame, pos=offset.translation, quat=[quat.w, quat.x, quat.y, quat.z])
-    try:
-        return spec.compile()
-    except ValueError as exc:
-        raise FlexbaseError(f"plant: MuJoCo cannot build {robot.urdf.name}: {str(exc).splitlines()[0]} "
-                            "(MuJoCo needs mass on every moving body; allowed: declare the base with [mount], "
-                            "or plant = pinocchio)") from None
+    return spec
 
 
 def _mount_mujoco(arm, mount: Mount):

@@ -11,9 +11,39 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from ..errors import FlexbaseError
 from ..robots.model import Robot
 from . import Plant
 from .mujoco_model import MujocoModel, build_mujoco
+
+
+def mujoco_loads(mm: MujocoModel, loads) -> None:
+    """From now on ``mm`` carries ``loads`` (:class:`flexbase.dynamics.loads.Loads`).
+
+    The base force is added to every step's applied generalized force, the
+    tip force is ``xfrc_applied`` of the massless body at the tip point (so
+    MuJoCo applies it there at every RK4 stage), and payload i gives its mass,
+    centre of mass and principal inertia to the i-th payload body (the others
+    massless).
+    """
+    m = mm.model
+    if len(loads.payloads) > len(mm.payload_bodies):
+        raise FlexbaseError(f"payload: the MuJoCo plant was built for {len(mm.payload_bodies)} payloads at once, got "
+                            f"{len(loads.payloads)}")
+    mm.base_force[:] = loads.base_force
+    mm.data.xfrc_applied[mm.tip_body, :3] = loads.tip_force
+    for i, body in enumerate(mm.payload_bodies):
+        if i < len(loads.payloads):
+            p = loads.payloads[i]
+            principal, axes = np.linalg.eigh(np.asarray(p.inertia, dtype=float))
+            if np.linalg.det(axes) < 0:
+                axes[:, 0] = -axes[:, 0]
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, axes.flatten())
+            m.body_mass[body], m.body_ipos[body] = p.mass, p.com
+            m.body_inertia[body], m.body_iquat[body] = principal, quat
+        else:
+            m.body_mass[body], m.body_inertia[body] = 0.0, 0.0
 
 
 def mujoco_step(x, tau, dt, mm: MujocoModel):
@@ -22,7 +52,7 @@ def mujoco_step(x, tau, dt, mm: MujocoModel):
     nv = m.nv
     d.qpos[:] = x[:nv]
     d.qvel[:] = x[nv:]
-    d.qfrc_applied[: mm.k] = 0.0
+    d.qfrc_applied[: mm.k] = mm.base_force
     d.qfrc_applied[mm.k :] = tau
     mujoco.mj_forward(m, d)
     acc = d.qacc.copy()
@@ -31,6 +61,7 @@ def mujoco_step(x, tau, dt, mm: MujocoModel):
     return np.concatenate((d.qpos, d.qvel)), acc
 
 
-def mujoco_plant(robot: Robot, dt: float, substeps: int) -> Plant:
-    """The MuJoCo plant of ``robot``: MuJoCo's RK4 at ``dt / substeps`` [s]."""
-    return Plant("mujoco", mujoco_step, build_mujoco(robot, dt, substeps), False)
+def mujoco_plant(robot: Robot, dt: float, substeps: int, payloads: int | None = None) -> Plant:
+    """The MuJoCo plant of ``robot``: MuJoCo's RK4 at ``dt / substeps`` [s] (``payloads``: :func:`build_mujoco`)."""
+    mm = build_mujoco(robot, dt, substeps, payloads)
+    return Plant("mujoco", mujoco_step, mm, False, None if payloads is None else lambda loads: mujoco_loads(mm, loads))

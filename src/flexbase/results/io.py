@@ -64,7 +64,8 @@ def start_warnings(scenario) -> list[str]:
 
 def end_warnings(scenario, result, summary: dict) -> list[str]:
     """Warnings about a finished run: a tip error above :data:`TIP_ERROR_SHARE` of the path length, vibration
-    suppression that was off for most of the run (a controller that switches it), saturated torques."""
+    suppression that was off for most of the run (a controller that switches it), saturated torques, joints
+    outside their position or speed limits."""
     from ..controllers import get_controller
     from ..loop.paths import path_length
 
@@ -82,13 +83,17 @@ def end_warnings(scenario, result, summary: dict) -> list[str]:
                        "stayed below the switching rule's bound): the run is pinv's")
         elif on < 0.5:
             out.append(f"{rule}: vibration suppression was off for {100 * (1 - on):.0f} % of the run")
-    if scenario.torque_limit is not None and len(result.t):
-        saturated = np.isclose(np.abs(result.tau), scenario.torque_limit[None, :], rtol=1e-12, atol=0).any(axis=1)
+    tau_max = result.info.limits.tau_max
+    if np.isfinite(tau_max).any() and len(result.t):
+        saturated = np.isclose(np.abs(result.tau), tau_max[None, :], rtol=1e-12, atol=0).any(axis=1)
         if saturated.any():
-            out.append(
-                f"simulation.torque_limit: the torques were at the limit on {100 * saturated.mean():.1f} % "
-                "of the samples"
-            )
+            field = "simulation.torque_limit" if scenario.torque_limit is not None else "limits.torque"
+            out.append(f"{field}: the torques were at the limit on {100 * saturated.mean():.1f} % of the samples")
+    for kind, field in (("position_violations", "limits.position"), ("velocity_violations", "limits.velocity")):
+        outside = {joint: s for joint, s in summary["joint_limits"][kind].items() if s > 0}
+        if outside:
+            what = "outside its position limits" if kind == "position_violations" else "above its speed limit"
+            out.append(f"{field}: " + ", ".join(f"{joint} {what} for {s:.3g} s" for joint, s in outside.items()))
     return out
 
 

@@ -413,6 +413,8 @@ KINDS = {
     "intervals": lambda v: isinstance(v, list) and all(isinstance(p, list) and len(p) == 2 and all(map(_number, p))
                                                        for p in v),
     "named numbers": lambda v: isinstance(v, dict) and all(isinstance(k, str) and _number(x) for k, x in v.items()),
+    "tables of named numbers": lambda v: isinstance(v, dict) and all(
+        isinstance(t, dict) and all(isinstance(k, str) and _number(x) for k, x in t.items()) for t in v.values()),
     "matrix or null": lambda v: v is None or isinstance(v, list) and all(isinstance(r, list) and all(map(_number, r))
                                                                          for r in v),
 }

@@ -15,12 +15,13 @@ import sys
 import tempfile
 import weakref
 from contextlib import contextmanager
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import FlexbaseError
 from .model import TASKS, Robot
-from .urdf_xml import urdf_text
+from .urdf_xml import path_joints, read_urdf, urdf_text
 
 #: Smallest ratio of the smallest to the largest eigenvalue of the mass matrix at q = 0 (the shipped robots and the
 #: arms of example-robot-data: above 6e-6).
@@ -107,6 +108,62 @@ def _build(robot: Robot):
     named = [i for i, f in enumerate(model.frames) if f.name == robot.tip_frame]
     tip = min(named, key=lambda i: model.frames[i].type != pin.FrameType.BODY)  # the link if a joint shares its name
     return model, tip, k + 1
+
+
+class JointLimits(NamedTuple):
+    """The arm joints' own limits, as the unmodified URDF gives them (before
+    :func:`~flexbase.robots.urdf_xml.urdf_text` widens them).
+
+    Attributes
+    ----------
+    names : tuple of str
+        The arm joints in order (planar chains: ``joint_1`` ..).
+    position : ndarray, shape (n, 2)
+        Lower and upper position limits [rad or m]; ``-inf, inf`` for a joint without finite ones: a
+        ``continuous`` joint, a ``<limit>`` without ``lower < upper`` (URDF's default 0, 0), every joint of a
+        planar chain.
+    velocity : ndarray, shape (n,)
+        Speed limits [rad/s or m/s]; inf where the URDF gives none or a value <= 0.
+    effort : ndarray, shape (n,)
+        Torque (force) limits [N m or N]; inf where the URDF gives none or a value <= 0.
+    """
+
+    names: tuple
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def joint_limits(robot: Robot) -> JointLimits:
+    """The arm joints' limits (:class:`JointLimits`), read by Pinocchio's URDF reader from the unmodified URDF.
+
+    Pinocchio's model of the file as it is holds ``lowerPositionLimit``,
+    ``upperPositionLimit``, ``velocityLimit`` and ``effortLimit``; a
+    ``continuous`` joint is an unbounded one there (two coordinates, no position limits).
+    """
+    n = robot.n
+    if robot.planar is not None:
+        return JointLimits(tuple(f"joint_{j + 1}" for j in range(n)), np.full((n, 2), [-np.inf, np.inf]),
+                           np.full(n, np.inf), np.full(n, np.inf))
+    import pinocchio as pin
+
+    with _stderr_captured():
+        model = pin.buildModelFromUrdf(str(robot.urdf))
+    root = read_urdf(robot.urdf)
+    names = tuple(name for name in path_joints(root, robot.tip_frame, str(robot.urdf))
+                  if name not in robot.base_joints)
+    position = np.full((n, 2), [-np.inf, np.inf])
+    velocity, effort = np.full(n, np.inf), np.full(n, np.inf)
+    for j, name in enumerate(names):
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq == 1:  # an unbounded (continuous) joint has two coordinates and no position limits
+            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if lo < hi:
+                position[j] = lo, hi
+        for out, values in ((velocity, model.velocityLimit), (effort, model.effortLimit)):
+            if values[joint.idx_v] > 0:
+                out[j] = values[joint.idx_v]
+    return JointLimits(names, position, velocity, effort)
 
 
 @contextmanager

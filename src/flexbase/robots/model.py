@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FlexbaseError
-from ..values import as_float_array, check_finite_positive, choice, per_axis, scalar, square_matrix
+from ..values import as_float_array, check_finite_positive, choice, inertia_matrix, per_axis, scalar, square_matrix
 
 TASKS = {"position-2d": 2, "position-3d": 3, "pose": 6}
 #: Mount axes (SPEC section 7): name -> (joint kind, unit axis in the frame left by the previous mount joint).
@@ -139,23 +139,7 @@ class Mount:
             raise FlexbaseError(f"mount.axes: each axis may appear once, got {list(axes)}")
         object.__setattr__(self, "axes", tuple(axes))
         object.__setattr__(self, "mass", float(check_finite_positive("mount.mass", scalar("mount.mass", self.mass))))
-        inertia = as_float_array("mount.inertia", self.inertia)
-        if inertia.shape == (3,):
-            inertia = np.diag(inertia)
-        if inertia.shape != (3, 3):
-            raise FlexbaseError(
-                f"mount.inertia: must be 3 principal values or a 3x3 list [kg m^2], got shape {inertia.shape}"
-            )
-        if not np.allclose(inertia, inertia.T) or np.any(np.linalg.eigvalsh(inertia) <= 0):
-            raise FlexbaseError(f"mount.inertia: must be symmetric positive definite, got {inertia.tolist()}")
-        principal = np.linalg.eigvalsh(inertia)  # ascending: a body's largest moment is at most the sum of the others
-        if principal[2] > (principal[0] + principal[1]) * (1 + 1e-9):
-            raise FlexbaseError(
-                f"mount.inertia: principal moments {principal.tolist()} kg m^2 break the triangle inequality (the "
-                "largest exceeds the sum of the other two), which no body's mass distribution gives; allowed: "
-                "moments with each at most the sum of the other two"
-            )
-        object.__setattr__(self, "inertia", inertia)
+        object.__setattr__(self, "inertia", inertia_matrix("mount.inertia", self.inertia))
         object.__setattr__(self, "origin", as_float_array("mount.origin", self.origin, 6))
 
     @property

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .build import joint_kind, urdf_model
+from .build import joint_kind, joint_limits, urdf_model
 from .model import Robot
-from .urdf_xml import joint_limits, urdf_text
+from .urdf_xml import urdf_text
 
 #: Seeded arm configurations whose forward kinematics :func:`reach_of` samples, the seed, and how many of the
 #: farthest are refined by a local maximisation.
@@ -23,7 +23,7 @@ def reach_of(robot: Robot) -> tuple[np.ndarray, float, float]:
     Planar chains: the exact annulus around joint 1.  URDF robots: the
     first arm joint's position with the base at zero, inner reach 0 and
     outer reach the largest distance of the tip from it over the arm's
-    joint ranges (:func:`~flexbase.robots.urdf_xml.joint_limits`; ``-pi, pi`` where unlimited), from
+    joint ranges (:func:`~flexbase.robots.build.joint_limits`; ``-pi, pi`` where unlimited), from
     the forward kinematics of :data:`REACH_SAMPLES` seeded configurations,
     the :data:`REACH_REFINED` farthest refined by L-BFGS-B within the ranges,
     and never above the sum of the joint-to-joint offsets from the first arm
@@ -43,7 +43,7 @@ def reach_of(robot: Robot) -> tuple[np.ndarray, float, float]:
     centre = data.oMi[arm_root].translation.copy()
     if any(joint_kind(model, j) == "prismatic" for j in range(arm_root, model.njoints)):
         return centre, 0.0, float("inf")
-    limits = joint_limits(robot)
+    limits = joint_limits(robot).position
     key = (urdf_text(robot, with_mount=True), robot.tip_frame, limits.tobytes())
     if key not in _REACHES:
         _REACHES[key] = _sampled_reach(model, tip, robot.k, centre, limits)

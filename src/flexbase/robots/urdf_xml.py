@@ -332,24 +332,3 @@ def urdf_text(robot: Robot, mujoco_compiler: bool = False, with_mount: bool = Fa
         ET.SubElement(extra, "compiler", discardvisual="true", fusestatic="false", balanceinertia="false",
                       inertiafromgeom="false", angle="radian")
     return ET.tostring(root, encoding="unicode")
-
-
-def joint_limits(robot: Robot) -> np.ndarray:
-    """The arm joints' own position limits (n, 2) [rad or m], as the URDF gives them (before :func:`urdf_text`
-    widens them).
-
-    ``-inf, inf`` for a joint without finite limits: a ``continuous`` joint,
-    a ``<limit>`` without ``lower < upper`` (URDF's default 0, 0), every joint
-    of a planar chain.
-    """
-    limits = np.full((robot.n, 2), [-np.inf, np.inf])
-    if robot.planar is not None:
-        return limits
-    root = read_urdf(robot.urdf)
-    moving = moving_joints(root)
-    arm = [name for name in path_joints(root, robot.tip_frame, str(robot.urdf)) if name not in robot.base_joints]
-    for j, name in enumerate(arm):
-        lo, hi = _limits(moving[name])
-        if lo < hi:
-            limits[j] = lo, hi
-    return limits
