@@ -87,7 +87,7 @@ def parts(name: str) -> dict[str, float]:
     M, Jt = terms.M, terms.Jt
     inp = ControlInput(np.ascontiguousarray(Jt[:, k:]), np.ascontiguousarray(M[:k, k:]),
                        np.ascontiguousarray(M[k:, k:]), x[:k].copy(), x[k : k + n].copy(), np.zeros(k), np.zeros(n),
-                       np.zeros(robot.m), np.zeros(n), cfg.tau_max, cfg.q_min, cfg.q_max, cfg.dq_max, cfg.dt)
+                       np.zeros(robot.m), np.zeros(n), cfg.tau_max, cfg.q_min, cfg.q_max, cfg.dq_max)
     z, zeros = np.array([0.0, 1.0]), np.zeros(k)
     tau = np.zeros(n)
     return {

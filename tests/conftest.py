@@ -53,10 +53,10 @@ def blocks(robot, x):
 
 
 def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None, w=None, tau_0=None, tau_max=None, q_min=None, q_max=None,
-                  dq_max=None, dt=1e-3):
+                  dq_max=None):
     """A :class:`flexbase.structs.ControlInput` (base undeflected and arm at zero unless ``xi``, ``q`` are given;
     no task acceleration, torque bias, torque, position or speed limit unless ``w``, ``tau_0``, ``tau_max``,
-    ``q_min``, ``q_max``, ``dq_max`` are given; a 1 ms step)."""
+    ``q_min``, ``q_max``, ``dq_max`` are given)."""
     from flexbase.structs import ControlInput
 
     m, (k, n) = J.shape[0], H_bm.shape
@@ -65,7 +65,7 @@ def control_input(J, H_bm, H_m, vb, dq, xi=None, q=None, w=None, tau_0=None, tau
                         np.zeros(k) if xi is None else xi, np.zeros(n) if q is None else q, vb, dq,
                         np.zeros(m) if w is None else w, np.zeros(n) if tau_0 is None else tau_0,
                         inf if tau_max is None else tau_max, -inf if q_min is None else q_min,
-                        inf if q_max is None else q_max, inf if dq_max is None else dq_max, float(dt))
+                        inf if q_max is None else q_max, inf if dq_max is None else dq_max)
 
 
 def resolve(name, J, H_bm, H_m, vb, dq, params):

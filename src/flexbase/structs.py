@@ -83,8 +83,6 @@ class ControlInput(NamedTuple):
         Joint position limits [rad] (-inf, inf: none).
     dq_max : ndarray, shape (n,)
         Joint speed limits [rad/s] (inf: none).
-    dt : float
-        Control step [s] (the torque is held over it).
     """
 
     J: np.ndarray
@@ -100,7 +98,6 @@ class ControlInput(NamedTuple):
     q_min: np.ndarray
     q_max: np.ndarray
     dq_max: np.ndarray
-    dt: float
 
 
 class ControlOutput(NamedTuple):

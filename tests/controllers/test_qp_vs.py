@@ -140,8 +140,8 @@ def test_with_limits_it_is_the_constrained_optimum(case):
         f = _objective(d, G_b)[0]
         ref = _exact_optimum(d, G_b, tau_max)
         assert f(ddq) <= f(ref) * (1 + 1e-6) + 1e-12
-        # the law's limits are soft (a slack weighted 1e6 x the objective's curvature): they hold to ~1e-6 of the
-        # torque change they cause, so ddq is the hard optimum to about that share of its size
+        # the law's limits hold to the solver's tolerance (1e-9, widened by 1e-9 of the largest bound) where they
+        # can all hold, so ddq is the hard optimum to well within this
         np.testing.assert_allclose(ddq, ref, rtol=1e-4, atol=1e-4 * np.abs(ref).max())
         assert f(ddq) > f(free)  # the limits cost vibration suppression
     assert active >= 2

@@ -23,21 +23,22 @@ The law.  With U (n, n-m) an orthonormal basis of the null space of J,
 H_n = H_bm U, lambda = rho |H_bm|_F and beta_0 = -k_s U^T dq:
 
     ddq = J^+ w + U beta,
-    beta = argmin  |H_n beta - G_b vb|^2 + lambda^2 |beta - beta_0|^2 + mu |s|^2
-           s.t.    |tau_0 + H_m (J^+ w' + U beta)|_j <= tau_max,j + s_j,  s >= 0
-                   for every joint j with a finite limit,
+    beta = argmin  |H_n beta - G_b vb|^2 + lambda^2 |beta - beta_0|^2
+           s.t.    |tau_0 + H_m (J^+ w' + U beta)|_j <= tau_max,j   for every joint j with a finite limit,
 
 with tau = H_m ddq + tau_0 the inverse dynamics of eq. (19) (tau_0 =
-H_bm^T ab' + D_m dq + c_m).  Each limit row is divided by |C_j|, C = H_m U
-(the torque per unit beta), so that s_j is in units of beta, and mu = 1e6
-tr(A) / (n - m) (A the objective's Hessian): a violation weighs 1e6 times a
-step of beta of the same size, and the limits hold to about 1e-6 of the
-torque change they cause; joints whose torque the self-motion cannot change
-(|C_j| ~ 0) are left to the loop's saturation.  The slack s makes the limits soft but heavily weighted, so the QP is
-always feasible, and where the tip task alone needs more than the limit the
-violation is the least the null space can make it.  J ddq = w exactly (J U =
-0): the tip has priority over the limits too (what the arm cannot deliver
-the loop's saturation clips, as for every controller).
+H_bm^T ab' + D_m dq + c_m).  Where the limits cannot all hold (the tip task
+alone needs more than a limit, or a torque limit and a speed limit below ask
+for opposite things), the least violation comes first, the objective second
+(the two-level hierarchy of Escande et al.): level 1 finds the smallest
+violations s (the least squares of the rows, each divided by its norm |C_j|,
+C = H_m U the torque per unit beta, so s is in units of beta), level 2 the
+objective's optimum among the beta that violate no row by more than level 1
+does (two ProxQP solves, each well posed; where the limits can hold, s = 0
+and level 2 is the QP above with hard bounds).  Joints whose torque the
+self-motion cannot change (|C_j| ~ 0) are left to the loop's saturation.
+J ddq = w exactly (J U = 0): the tip has priority over the limits too (what
+the arm cannot deliver the loop's saturation clips, as for every controller).
 
 Why the null space only, and what is estimated.  The loop needs ddq = L w +
 r affine in the task acceleration w (which holds the base acceleration:
@@ -63,14 +64,23 @@ the joint accelerations, the velocity damper of Faverjon & Tournassoud
 manipulators with a high number of degrees of freedom", ICRA 1987) in the
 form of QP-based control (O. Kanoun, F. Lamiraux, P.-B. Wieber, "Kinematic
 control of redundant manipulators: generalizing the task-priority framework
-to inequality tasks", IEEE Trans. Robotics 27(4):785-792, 2011), stated for
-the speed after the step, dq' = dq + dt ddq:
+to inequality tasks", IEEE Trans. Robotics 27(4):785-792, 2011): the speed
+is kept within
 
-    max(-dq_max, -k_l (q - q_min)) <= dq + dt (J^+ w' + U beta) <= min(dq_max, k_l (q_max - q)),
+    v_lo = max(-dq_max, -k_l (q - q_min)) <= dq <= v_hi = min(dq_max, k_l (q_max - q)),
 
 so a joint comes to a limit no faster than exponentially at the rate k_l
 (the gain ``limit_rate``), its speed reaching zero there, and its speed stays
-within its limit; the rows are scaled by |U_j| and carry slacks like the torque rows.
+within its limit; the joint accelerations bring the speed to these bounds at
+the rate 4 k_l,
+
+    4 k_l (v_lo - dq) <= J^+ w' + U beta <= 4 k_l (v_hi - dq),
+
+which makes the approach to a position limit critically damped (q'' + 4 k_l
+q' + 4 k_l^2 (q - q_max) <= 0: no overshoot) and asks a joint faster than its
+limit (the tip task can make it one) for a deceleration the torques can give,
+not for its whole excess in one step.  These rows (C = U) join the torque
+rows in the same two-level QP.
 """
 
 import numpy as np
@@ -88,12 +98,21 @@ from .pinv_bvs_sd import GAINS_FROM_RULE
 GAINS = (*GAINS_FROM_RULE, Gain("limit_rate", "1/s", "the velocity damper's rate k_l at the position limits",
                                  default=10.0))
 RHO, K_S, LIMIT_RATE = gain_index(GAINS, "rho"), gain_index(GAINS, "k_s"), gain_index(GAINS, "limit_rate")
-#: Weight of a squared limit violation relative to the objective's mean curvature (module docstring).
-SLACK_WEIGHT = 1e6
+
+
+def _proxqp(H, g, C, lower, upper, E=None, e=None):
+    """ProxQP's solution of min x^T H x / 2 + g^T x s.t. lower <= C x <= upper (and E x = e), or None if it did not
+    converge."""
+    qp = proxsuite.proxqp.dense.QP(H.shape[0], 0 if E is None else E.shape[0], C.shape[0])
+    qp.settings.eps_abs = 1e-9
+    qp.settings.eps_rel = 0.0
+    qp.init(H, g, E, e, *((C, lower, upper) if C.shape[0] else (None, None, None)))
+    qp.solve()
+    return qp.results.x if qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED else None
 
 
 def solve_limited(A, g, C, lower, upper):
-    """The QP of the module docstring with ProxQP: beta (d,), or NaNs if the solver did not converge.
+    """The two-level QP of the module docstring with ProxQP: beta (d,), or NaNs if a solver did not converge.
 
     Parameters
     ----------
@@ -110,23 +129,26 @@ def solve_limited(A, g, C, lower, upper):
     keep = norm > 1e-9 * norm.max(initial=0.0)  # rows that the self-motion can change
     if not keep.any():
         return np.linalg.solve(A, g)
-    C, norm, lower, upper = C[keep] / norm[keep, None], norm[keep], lower[keep], upper[keep]
-    n_lim = C.shape[0]
-    H = np.zeros((d + n_lim, d + n_lim))
-    H[:d, :d] = A
-    H[d:, d:] = SLACK_WEIGHT * np.trace(A) / d * np.eye(n_lim)
-    I = np.eye(n_lim)  # noqa: E741
-    Cq = np.block([[C, -I], [C, I], [np.zeros((n_lim, d)), I]])
-    inf = np.full(n_lim, np.inf)
-    qp = proxsuite.proxqp.dense.QP(d + n_lim, 0, 3 * n_lim)
-    qp.settings.eps_abs = 1e-9
-    qp.settings.eps_rel = 0.0
-    qp.init(H, np.concatenate([-g, np.zeros(n_lim)]), None, None, Cq,
-            np.concatenate([-inf, lower / norm, np.zeros(n_lim)]), np.concatenate([upper / norm, inf, inf]))
-    qp.solve()
-    if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+    C, lower, upper = C[keep] / norm[keep, None], lower[keep] / norm[keep], upper[keep] / norm[keep]
+    rows = C.shape[0]
+    # level 1: the least violations s, min |s|^2 over (beta, s) s.t. C beta - s <= upper, C beta + s >= lower
+    H = np.zeros((d + rows, d + rows))
+    H[d:, d:] = np.eye(rows)
+    inf = np.full(rows, np.inf)
+    first = _proxqp(H, np.zeros(d + rows), np.block([[C, -np.eye(rows)], [C, np.eye(rows)]]),
+                    np.concatenate([-inf, lower]), np.concatenate([upper, inf]))
+    if first is None:
         return np.full(d, np.nan)
-    return np.ascontiguousarray(qp.results.x[:d])
+    # level 2: the objective among the beta that violate each row no more than level 1's: the rows it violates
+    # (by more than the solver's tolerance) held where level 1 left them (a thin band of bounds can look
+    # infeasible to ProxQP),
+    # the others as bounds widened to level 1's values
+    reached = C @ first[:d]
+    violated = np.maximum(reached - upper, lower - reached) > 1e-7 * max(1.0, np.abs(reached).max())
+    held = ~violated
+    beta = _proxqp(2.0 * A, -2.0 * g, C[held], np.minimum(lower, reached)[held], np.maximum(upper, reached)[held],
+                   C[violated] if violated.any() else None, reached[violated] if violated.any() else None)
+    return np.full(d, np.nan) if beta is None else np.ascontiguousarray(beta)
 
 
 @jit
@@ -137,8 +159,8 @@ def acceleration_bounds(inp, rate):
     lo, hi = np.empty(n), np.empty(n)
     for j in range(n):
         q, dq = inp.q[j], inp.dq[j]
-        hi[j] = (min(inp.dq_max[j], rate * (inp.q_max[j] - q)) - dq) / inp.dt
-        lo[j] = (max(-inp.dq_max[j], -rate * (q - inp.q_min[j])) - dq) / inp.dt
+        hi[j] = 4.0 * rate * (min(inp.dq_max[j], rate * (inp.q_max[j] - q)) - dq)
+        lo[j] = 4.0 * rate * (max(-inp.dq_max[j], -rate * (q - inp.q_min[j])) - dq)
     return lo, hi
 
 

@@ -117,7 +117,7 @@ def _control_step(t, x, z, ab_meas, vb_noise, cfg, model_p, ctrl_p, ref_p):
             w0[r] -= Jt[r, c] * ab_meas[c]
     tau_0 = _rest_torque(H_bm, ab_meas, dq, nle, cfg.D_m)
     out = resolve(ControlInput(J, H_bm, H_m, x[:k], x[k:nv], vb, dq, w0, tau_0, cfg.tau_max, cfg.q_min, cfg.q_max,
-                               cfg.dq_max, cfg.dt), ctrl_p)
+                               cfg.dq_max), ctrl_p)
     # ddq = A - B ab with A = L w + r and B = L J_b (J_b = Jt's base columns)
     L = out.L
     A = out.r.copy()
