@@ -743,6 +743,78 @@ ROWS = [
         ["robustness", "paper-fast", "--samples", "many"],
         r"--samples: invalid int value: 'many' \(see flexbase robustness --help\)",
     ),
+    (
+        "disturbance-on-unknown",
+        {"s.toml": PAPER + '[[disturbance]]\non = "arm"\nforce = [1.0, 0.0]\nstart = 1.0\nduration = 0.1\n'},
+        ["run", "{tmp}/s.toml"],
+        r"disturbance\[0\]\.on: unknown 'arm'; allowed: base, tip",
+    ),
+    (
+        "disturbance-force-length",
+        {"s.toml": PAPER + '[[disturbance]]\non = "base"\nforce = [1.0, 0.0, 0.0]\nstart = 1.0\nduration = 0.1\n'},
+        ["run", "{tmp}/s.toml"],
+        r"disturbance\[0\]\.force: must have 1 values, got 3",
+    ),
+    (
+        "disturbance-missing-key",
+        {"s.toml": PAPER + '[[disturbance]]\non = "tip"\nforce = [1.0, 0.0, 0.0]\nstart = 1.0\n'},
+        ["run", "{tmp}/s.toml"],
+        r"disturbance\[0\]\.duration: required key is missing; allowed: a table with on, force, start, duration",
+    ),
+    (
+        "disturbance-shorter-than-a-step",
+        {"s.toml": PAPER + '[[disturbance]]\non = "tip"\nforce = [1.0, 0.0, 0.0]\nstart = 1.0\nduration = 1e-4\n'},
+        ["run", "{tmp}/s.toml"],
+        r"disturbance\[0\]\.duration: 0\.0001 s is shorter than one control step \(0\.001 s\); allowed: at least one",
+    ),
+    (
+        "disturbance-after-the-end",
+        {"s.toml": PAPER + '[[disturbance]]\non = "tip"\nforce = [1.0, 0.0, 0.0]\nstart = 100.0\nduration = 0.1\n'},
+        ["run", "{tmp}/s.toml"],
+        r"disturbance\[0\]\.start: 100 s is not before the run's end, path\.duration \+ settle = 12 s",
+    ),
+    (
+        "payload-mass-zero",
+        {"s.toml": PAPER + '[[payload]]\nmass = 0.0\ncom = [0.0, 0.0, 0.0]\n'},
+        ["run", "{tmp}/s.toml"],
+        r"payload\[0\]\.mass: must be > 0, got 0\.0",
+    ),
+    (
+        "payload-release-before-attach",
+        {"s.toml": PAPER + '[[payload]]\nmass = 1.0\ncom = [0.0, 0.0, 0.0]\nattach = 2.0\nrelease = 1.0\n'},
+        ["run", "{tmp}/s.toml"],
+        r"payload\[0\]\.release: must be after attach = 2 s, got 1\.0",
+    ),
+    (
+        "payload-inertia-triangle",
+        {"s.toml": PAPER + '[[payload]]\nmass = 1.0\ncom = [0.0, 0.0, 0.0]\ninertia = [1.0, 0.1, 0.1]\n'},
+        ["run", "{tmp}/s.toml"],
+        r"payload\[0\]\.inertia: principal moments \[0\.1, 0\.1, 1\.0\] kg m\^2 break the triangle inequality",
+    ),
+    (
+        "payload-known-not-bool",
+        {"s.toml": PAPER + '[[payload]]\nmass = 1.0\ncom = [0.0, 0.0, 0.0]\nknown = "yes"\n'},
+        ["run", "{tmp}/s.toml"],
+        r"payload\[0\]\.known: must be true or false, got 'yes'",
+    ),
+    (
+        "limits-unknown-source",
+        {"s.toml": PAPER + '[limits]\nposition = "yes"\n'},
+        ["run", "{tmp}/s.toml"],
+        r"limits\.position: unknown 'yes'; allowed: urdf, none",
+    ),
+    (
+        "limits-on-violation-unknown",
+        {"s.toml": PAPER + '[limits]\non_violation = "halt"\n'},
+        ["run", "{tmp}/s.toml"],
+        r"limits\.on_violation: unknown 'halt'; allowed: report, stop",
+    ),
+    (
+        "limits-unknown-key",
+        {"s.toml": PAPER + '[limits]\neffort = "urdf"\n'},
+        ["run", "{tmp}/s.toml"],
+        r"limits\.effort: unknown key; allowed: position, velocity, torque, on_violation",
+    ),
 ]
 
 

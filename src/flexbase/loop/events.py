@@ -81,9 +81,11 @@ def _table(label: str, table, keys: tuple, required: tuple) -> dict:
     for key in table:
         if key not in keys:
             raise FlexbaseError(f"{label}.{key}: unknown key; allowed: {', '.join(keys)}")
+    optional = [k for k in keys if k not in required]
     for key in required:
         if key not in table:
-            raise FlexbaseError(f"{label}.{key}: required key is missing")
+            raise FlexbaseError(f"{label}.{key}: required key is missing; allowed: a table with {', '.join(required)}"
+                                + (f" (and {', '.join(optional)})" if optional else ""))
     return table
 
 
