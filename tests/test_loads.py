@@ -104,3 +104,20 @@ def test_a_short_pulse_changes_the_momentum_by_its_impulse(plant, on, force, axi
     expected = impulse + np.trapezoid(spring, dx=s.dt)
     # the trapezoid's error over 10 ms of the smooth spring force is O(dt^2): 1e-4 of the impulse or less here
     assert change == pytest.approx(expected, abs=1e-3 * impulse)
+
+
+def test_xarm7_mount_knock_the_recommended_controller_damps_a_knock_on_the_base():
+    """The shipped knock (100 N for 20 ms on the mount's x, the tip held still): both plants agree, the recommended
+    controller leaves under 1 % of pinv's residual vibration, and pinv's undamped self-motion drifts joint 2 out of
+    its URDF range (reported in joint_limits) while the recommended controller's stays inside."""
+    s = load_scenario("xarm7-mount-knock")
+    assert s.controller == "pinv-bvs-sd-zvd" and len(s.disturbances) == 1
+    rec = {plant: simulate(s.replace(plant=plant)) for plant in ("pinocchio", "mujoco")}
+    pinv = simulate(s.replace(controller="pinv"))
+    assert np.max(np.abs(rec["pinocchio"].xi - rec["mujoco"].xi)) < 1e-9
+    damped, undamped = rec["pinocchio"].summary(), pinv.summary()
+    assert undamped["residual_base_vibration_m"] > 5e-3  # the knock rings on without vibration suppression
+    assert damped["residual_base_vibration_m"] < 0.01 * undamped["residual_base_vibration_m"]
+    assert damped["max_tip_error_m"] < 1e-4 and undamped["max_tip_error_m"] < 1e-4
+    assert undamped["joint_limits"]["position_violations"]["joint2"] > 0
+    assert not any(damped["joint_limits"]["position_violations"].values())

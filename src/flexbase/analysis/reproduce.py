@@ -17,7 +17,7 @@ CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
 #: The methods of README "Beyond the paper", compared with the paper's pinv-vs.
 BEYOND = ("pinv-vs", "pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
 #: Real robots (example-robot-data arms on an elastic mount, gravity on), each with its own controller on both plants.
-REAL = ("panda-mount-line", "xarm7-mount-line")
+REAL = ("panda-mount-line", "xarm7-mount-line", "xarm7-mount-knock")
 PLANTS = ("pinocchio", "mujoco")
 
 #: report.md columns: (summary key, header, scale, format)
