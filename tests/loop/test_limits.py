@@ -4,10 +4,10 @@ ending the run with exit 3, and qp-vs keeping a position and a speed limit that 
 
 import json
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from flexbase import cli
 from flexbase.controllers import get_controller
@@ -16,7 +16,7 @@ from flexbase.loop.simulate import simulate
 from flexbase.robots.build import joint_limits
 from flexbase.robots.schema import example_robot_data_urdf, load_robot
 
-DATA = Path(__file__).parents[1] / "src" / "flexbase" / "data"
+DATA = ROOT / "src" / "flexbase" / "data"
 #: The Panda's wrist joint 6 narrowed (start 1.5707 rad): pinv's line takes it to 2.57 rad at 0.77 rad/s.
 Q6_RANGE, DQ6_MAX = (1.3, 1.9), 0.4
 
