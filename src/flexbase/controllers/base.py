@@ -140,9 +140,12 @@ class ControlLaw:
         run before the loop: what ``resolve`` or ``torque`` receives as ``p``.  Default: the
         :class:`~flexbase.structs.ControlParams` of the run's gains.
     reference : callable, optional
-        A factory of the tip reference the controller tracks instead of the path's:
-        ``reference(scenario, p0, modes) -> (ref_fn, ref_p)`` (as a path type's,
-        :mod:`flexbase.loop.paths`; ``modes`` the base modes at the start, which input shaping reads).
+        A factory of the tip reference the controller tracks instead of the path's own plan:
+        ``reference(scenario, p0, modes, plan) -> Reference`` (:class:`flexbase.controllers.trajectory.Reference`:
+        the compiled reference, its parameters and its delay), with ``plan(shaper=None)`` the path's
+        :class:`~flexbase.controllers.trajectory.Plan` (for any path type, :mod:`flexbase.loop.paths`; given an
+        input shaper's impulses, planned for them) and ``modes`` the base modes at the start, which input shaping
+        reads (:mod:`flexbase.controllers.input_shaping`, :func:`flexbase.controllers.trajectory.warped`).
     recommended : bool
         The one recommended default (``flexbase list``; exactly one controller says so).
     switches_vs : bool

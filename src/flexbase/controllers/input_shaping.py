@@ -19,11 +19,21 @@ those of the controller's model at the start with the arm held rigid
 (:func:`flexbase.controllers.gain_rule.base_modes`: K_b phi = omega^2 H_b phi,
 H_b the base block of M(q0, xi0); zeta the passive modal damping from D_b).
 
-The shaped reference is sum_j A_j r(t - t_j) for the paper's quintic line
-r: the tip stays on the same straight line (the amplitudes are positive and
-sum to 1), its timing changes, and the end point is reached at T + sum of
-the shapers' durations.  The tip is tracked with ``pinv`` (no feedback of
-the base: this is a feedforward method).
+The shaped reference is sum_j A_j r(t - t_j) for the whole reference r of
+the path (its :class:`~flexbase.controllers.trajectory.Plan`, every path
+type; :func:`flexbase.controllers.trajectory.path_reference`), never one
+segment at a time: a linear mode driven by it keeps no vibration after the
+last impulse, whatever the path.  The amplitudes are positive and sum to 1,
+so a straight line stays on its line (its timing changes), a hold stays a
+hold, and the end point is reached later by the shaper's duration t_J.  A
+curved path is smoothed: the shaped reference cuts inside a circle's arc by
+about its radius times the spread of its angle over the impulses.  A
+``waypoints`` path is planned for its shaper (``plan(shaper)``,
+:mod:`flexbase.loop.paths`): the values its spline passes are solved so that
+the *shaped* reference passes every waypoint, at its time plus the shaper's
+mean delay sum_j A_j t_j, and comes to rest at the last one t_J after its
+time.  The tip is tracked as the controller tracks any reference (``pinv``
+has no feedback of the base: a feedforward method).
 """
 
 from __future__ import annotations
@@ -32,8 +42,7 @@ import itertools
 
 import numpy as np
 
-from .._jit import jit
-from .trajectory import quintic
+from .trajectory import Reference, path_reference
 
 #: Shaper kinds: name -> the impulse amplitudes' polynomial in K (coefficients of K^j).
 SHAPERS = {"zv": (1.0, 1.0), "zvd": (1.0, 2.0, 1.0)}
@@ -59,40 +68,16 @@ def impulses(kind: str, omega, zeta) -> tuple[np.ndarray, np.ndarray]:
     return np.array([t for t, _ in combos]), np.array([a for _, a in combos])
 
 
-@jit
-def shaped_line_reference(t, z, terms, k, params):
-    """The quintic straight line convolved with impulses: sum_j A_j (p, v, a)(t - t_j).
-
-    Same signature as :func:`flexbase.controllers.trajectory.line_reference`;
-    ``params = (p0 (m,), displacement (m,), T [s], times (J,) [s], amplitudes (J,))``.
-    """
-    p0, d, T, times, amps = params
-    s = 0.0
-    ds = 0.0
-    dds = 0.0
-    for j in range(times.shape[0]):
-        sig, d1, d2 = quintic((t - times[j]) / T)
-        s += amps[j] * sig
-        ds += amps[j] * d1
-        dds += amps[j] * d2
-    return p0 + s * d, (ds / T) * d, (dds / (T * T)) * d, z
-
-
-def shaped_line(kind: str, modes_shaped: int | None = None):
-    """The reference factory ``reference(scenario, p0, modes)`` of the ``kind`` shaper on the start's modes, for the
-    scenario's line.
+def shaped(kind: str, modes_shaped: int | None = None):
+    """The reference factory ``reference(scenario, p0, modes, plan)`` of the ``kind`` shaper on the start's modes,
+    for any path: its plan for the shaper (``plan(shaper)``), convolved with the impulses.
 
     ``modes_shaped``: shape only the that many lowest modes (None: every mode).
     """
 
-    def reference(scenario, p0, modes):
+    def reference(scenario, p0, modes, plan):
         times, amps = impulses(kind, modes.omega[:modes_shaped], modes.zeta0[:modes_shaped])
-        return shaped_line_reference, (
-            np.asarray(p0, dtype=float).copy(),
-            np.asarray(scenario.displacement, dtype=float).copy(),
-            float(scenario.duration),
-            times,
-            amps,
-        )
+        made = plan((times, amps))
+        return Reference(path_reference, (made.breaks, made.coeffs, times, amps), float(times[-1]))
 
     return reference

@@ -1,11 +1,11 @@
-"""``pinv-bvs-sd-replan``: ``pinv-bvs-sd`` tracking the line on a coupling-warped time.
+"""``pinv-bvs-sd-replan``: ``pinv-bvs-sd`` tracking the path on a coupling-warped time.
 
 The controller is ``pinv-bvs-sd``'s; the reference is
-:func:`flexbase.controllers.trajectory.warped_line_reference`: the same straight line and
-quintic, run on a virtual time whose rate drops (to f_min) where the arm's
-self-motion is weakly coupled to the base (near det J_vs = 0), the answer to
-the paper's closing remark on end-tip speed replanning.  The tip stays on
-the geometric path; its timing, and so the time of arrival, changes.
+:func:`flexbase.controllers.trajectory.warped_reference`: the path's own plan
+(any path type) run on a virtual time whose rate drops (to f_min) where the
+arm's self-motion is weakly coupled to the base (near det J_vs = 0), the
+answer to the paper's closing remark on end-tip speed replanning.  The tip
+stays on the geometric path; its timing, and so the time of arrival, changes.
 """
 
 from dataclasses import replace

@@ -24,7 +24,7 @@ tracks it (J U = 0).
 
 from .._jit import jit
 from .base import ControlLaw, gain_index
-from .input_shaping import shaped_line
+from .input_shaping import shaped
 from .pinv_bvs import bounded_vs
 from .pinv_bvs_sd import GAINS_FROM_RULE
 
@@ -46,6 +46,6 @@ CONTROLLER = ControlLaw(
     gains=GAINS,
     tracks_exactly=True,
     respects_limits=False,
-    reference=shaped_line("zvd", modes_shaped=1),
+    reference=shaped("zvd", modes_shaped=1),
     recommended=True,
 )

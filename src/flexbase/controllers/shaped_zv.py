@@ -9,7 +9,7 @@ reached later by the shaper's duration.  No gains: the modes come from the model
 from dataclasses import replace
 
 from . import pinv
-from .input_shaping import shaped_line
+from .input_shaping import shaped
 
 #: pinv's law (the tip is tracked as pinv tracks it) on the shaped path.
 CONTROLLER = replace(
@@ -17,5 +17,5 @@ CONTROLLER = replace(
     name="pinv-zv",
     description="pinv on the path input-shaped by ZV impulses on every base mode (Singer & Seering 1990; path "
                 "timing changes)",
-    reference=shaped_line("zv"),
+    reference=shaped("zv"),
 )

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .paths import PATH_TYPES
+from .paths import end_time, path_error, waypoint_errors
 
 #: Length of the final window of ``residual_base_deflection_m`` [s].
 RESIDUAL_WINDOW_S = 1.0
@@ -48,6 +48,8 @@ SUMMARY_KEYS = {
     "max_path_error_m": SummaryKey("m", "max distance of the tip from the geometric path, whatever the timing",
                                    "number"),
     "path_end_time_s": SummaryKey("s", "when the reference reaches the path's end (null if never)", "number or null"),
+    "waypoint_errors_m": SummaryKey("m", "waypoints paths: the tip's distance to each point when the reference passes "
+                                         "it (null: not reached; empty for other paths)", "numbers or nulls"),
     "max_joint_speed_rad_s": SummaryKey("rad/s", "max over time and joints of |dq|", "number"),
     "joint_limits": SummaryKey("s, rad", "per joint with a limit that applied: seconds outside its position limits "
                                "(position_violations), above its speed limit (velocity_violations), and the smallest "
@@ -99,20 +101,18 @@ def off_intervals(t: np.ndarray, active: np.ndarray) -> list[list[float]]:
 def path_deviation(result) -> tuple[np.ndarray, float | None]:
     """Distance of the tip from the geometric path (N,) [m], and when the reference reached the end [s].
 
-    Both by the path's type (:attr:`~flexbase.loop.paths.PathType.path_error`,
-    :attr:`~flexbase.loop.paths.PathType.end_time`; ``line``: the distance to
-    the segment, and the first sample whose whole desired tip is the end point,
-    None if never), from ``result.info`` (the path's type, start and keys).
-    Unlike ``tip_err`` the distance does not care when the tip is where, so it
-    judges a replanned timing.  Only the position part of the tip, its first
-    min(m, 3) components as in ``tip_err``, is measured.
+    Both by the path's type (:func:`flexbase.loop.paths.path_error`, :func:`flexbase.loop.paths.end_time`;
+    ``line``: the distance to the segment; by default the distance to the path's plan, and the first sample from
+    which the desired tip stays at its end, None if never), from ``result.info`` (the path's type, start, keys
+    and plan).  Unlike ``tip_err`` the distance does not care when the tip is where, so it judges a replanned
+    or shaped timing.  Only the position part of the tip, its first min(m, 3) components as in ``tip_err``, is
+    measured.
     """
     info = result.info
-    path = PATH_TYPES[info.path_type]
     p0 = np.asarray(info.path_start, dtype=float)
     c = min(len(p0), 3)
-    dist = path.path_error(result.tip[:, :c], info.path, p0)
-    return dist, path.end_time(result.t, result.tip_des, info.path, p0)
+    dist = path_error(info.path_type, result.tip[:, :c], info.path, p0, info.plan)
+    return dist, end_time(info.path_type, result.t, result.tip_des, info.path, info.plan)
 
 
 def joint_limit_summary(result) -> dict:
@@ -164,6 +164,8 @@ def summarize(result) -> dict:
         "rms_tip_error_m": float(np.sqrt(np.mean(result.tip_err**2))) if not empty else 0.0,
         "max_path_error_m": float(path_err.max()) if not empty else 0.0,
         "path_end_time_s": t_arrive,
+        "waypoint_errors_m": waypoint_errors(result.info.path_type, t, result.tip, result.tip_des, result.info.path,
+                                             result.info.reference_delay),
         "max_joint_speed_rad_s": float(np.abs(result.dq).max()) if not empty else 0.0,
         "joint_limits": joint_limit_summary(result),
         "singularity_crossings_s": sign_changes(t, result.det_jvs),

@@ -53,7 +53,8 @@ class Scenario:
         rad] (SPEC section 7; zero without gravity), found by
         :func:`flexbase.dynamics.pinocchio.base_equilibrium` from xi0 when given.
     duration : float
-        Path duration T [s] (quintic rest-to-rest).
+        Path duration T [s]: the time of the path's last point (``line``, ``circle``, ``hold``: the key
+        ``duration``; ``waypoints``: the last of ``times``; ``trajectory``: the file's last t).
     displacement : ndarray, shape (m,), or None
         ``line`` paths: straight-line tip displacement, inertial frame [m]; for the pose
         task 3 values [m] then a rotation vector [rad] (see :func:`flexbase.loop.paths.line_displacement`).
@@ -115,7 +116,7 @@ class Scenario:
     name: str
     robot: Robot
     q0: np.ndarray
-    duration: float
+    duration: float | None = None
     displacement: np.ndarray | None = None
     controller: str = "pinv-vs"
     plant: str = "pinocchio"
@@ -161,7 +162,6 @@ class Scenario:
         set_("payloads", read_payloads(self.payloads))
         set_("limits", LimitSettings.from_table(self.limits))
         for name, label in (
-            ("duration", "path.duration"),
             ("control_rate", "control_rate"),
             ("max_joint_speed", "simulation.max_joint_speed"),
         ):
@@ -258,29 +258,32 @@ class Scenario:
             set_("log_rate", rate)
 
     def _check_path(self) -> None:
-        """The ``[path]`` keys of :attr:`path_type` checked (required) and those of other types refused."""
+        """The ``[path]`` keys of :attr:`path_type` checked (required unless optional) and those of other types
+        refused; ``duration`` from the type where it is not one of its keys."""
         path = PATH_TYPES[choice("path.type", self.path_type, PATH_TYPES)]
         keys, checked = dict(self.path_keys), {}
         for key, types in path_keys().items():
             value = getattr(self, key) if key in _FIELDS else keys.pop(key, None)
             if key in path.keys:
-                if value is None:
+                if value is None and key not in path.optional:
                     raise FlexbaseError(f"path.{key}: required key is missing (path type {path.name})")
-                value = path.keys[key](value, self.robot)
-                if key in _FIELDS:
-                    object.__setattr__(self, key, value)
-                else:
-                    checked[key] = value
+                checked[key] = path.keys[key](value, self.robot)
             elif value is not None:
                 raise FlexbaseError(f"path.{key}: belongs to path type {' and '.join(types)}, not {path.name}; "
-                                    f"allowed: {', '.join(['type', 'duration', *path.keys])}")
+                                    f"allowed: {', '.join(['type', *path.keys])}")
         if keys:
-            raise FlexbaseError(f"path.{sorted(keys)[0]}: unknown key; allowed: type, {', '.join(path_keys())}, "
-                                "duration")
-        object.__setattr__(self, "path_keys", checked)
+            raise FlexbaseError(f"path.{sorted(keys)[0]}: unknown key; allowed: type, {', '.join(path_keys())}")
+        if path.check is not None:
+            path.check(checked, self.robot)
+        for key, value in checked.items():
+            if key in _FIELDS:
+                object.__setattr__(self, key, value)
+        object.__setattr__(self, "path_keys", {key: v for key, v in checked.items() if key not in _FIELDS})
+        if "duration" not in path.keys:
+            object.__setattr__(self, "duration", path.duration(checked))
 
     def path_values(self) -> dict:
-        """The path type's own keys by name (``line``: ``displacement``), as checked."""
+        """The path type's own keys by name (``line``: ``displacement``, ``duration``), as checked."""
         return {key: getattr(self, key) if key in _FIELDS else self.path_keys[key]
                 for key in PATH_TYPES[self.path_type].keys}
 
@@ -452,7 +455,7 @@ _WHOLE = {"limits": "limits", "disturbance": "disturbances", "payload": "payload
 _TOP = {"robot": None, "controller": "controller", "plant": "plant", "settle": "settle", "control_rate": "control_rate"}
 _TABLES = {
     "initial": {"q": "q0", "xi": "xi0", "vb": "vb0"},
-    "path": {"type": "path_type", "duration": "duration"},  # and the path types' own keys (loop/paths.py)
+    "path": {"type": "path_type"},  # and the path types' own keys (loop/paths.py)
     "gains": {"kp": "kp", "kv": "kv", "g_b": "G_b", "b_b_threshold": "b_b_threshold", "vs_cutoff": "vs_cutoff"},
     "simulation": {
         "substeps": "substeps",
@@ -465,7 +468,7 @@ _TABLES = {
         "log_rate": "log_rate",
     },
 }
-_REQUIRED = ("robot", "initial.q", "path.type", "path.duration")  # and the path type's own keys (Scenario)
+_REQUIRED = ("robot", "initial.q", "path.type")  # and the path type's own keys (Scenario)
 
 
 def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -> Scenario:
@@ -486,6 +489,8 @@ def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -
                     kwargs.setdefault("controller_gains", {})[sub] = sub_value
                     continue
                 if key == "path" and sub not in _TABLES[key]:  # a path type's own key (checked by Scenario)
+                    if sub in _path_files() and isinstance(sub_value, str) and relative_to is not None:
+                        sub_value = str((Path(relative_to) / sub_value).resolve())
                     if sub in _FIELDS:
                         kwargs[sub] = sub_value
                     else:
@@ -506,6 +511,11 @@ def scenario_from_dict(data: dict, name: str, relative_to: Path | None = None) -
         if (sub and sub not in data.get(table, {})) or (not sub and table not in data):
             raise FlexbaseError(f"{req}: required key is missing")
     return Scenario(robot=load_robot(data["robot"], relative_to), **kwargs)
+
+
+def _path_files() -> set[str]:
+    """The ``[path]`` keys that name files (:attr:`flexbase.loop.paths.PathType.files`), relative to the scenario."""
+    return {key for path in PATH_TYPES.values() for key in path.files}
 
 
 def builtin_scenarios() -> dict[str, Path]:

@@ -18,6 +18,7 @@ import numpy as np
 from ..controllers import get_controller
 from ..controllers.base import ControlLaw
 from ..controllers.gain_rule import BaseModes, modes_at_start
+from ..controllers.trajectory import Plan, plain
 from ..dynamics import Model, model_for
 from ..dynamics.loads import carry
 from ..errors import FlexbaseError
@@ -27,7 +28,7 @@ from ..structs import ControlParams, LoopConfig
 from .events import Stretch, schedule
 from .kernels import make_control_step, make_torque_step, task_error_of
 from .limits import RunLimits, run_limits
-from .paths import PATH_TYPES
+from .paths import PATH_TYPES, path_plan, path_points
 from .scenario import Scenario
 
 
@@ -56,7 +57,12 @@ class RunInfo:
     path_start : ndarray, shape (m,)
         The tip at the start [m (, rad)].
     path : dict
-        The path type's own keys (``line``: ``displacement``).
+        The path type's own keys (``line``: ``displacement``, ``duration``).
+    plan : Plan
+        The path's own reference (:class:`flexbase.controllers.trajectory.Plan`, unshaped).
+    reference_delay : float
+        The longest the controller's reference may lag the plan [s]
+        (:attr:`flexbase.controllers.trajectory.Reference.delay`).
     G_b : ndarray, shape (k, k)
         The vibration-suppression gain that ran [kg/s] (the scenario's or the gain rule's).
     b_b_threshold : float
@@ -82,6 +88,8 @@ class RunInfo:
     path_type: str
     path_start: np.ndarray
     path: dict
+    plan: Plan
+    reference_delay: float
     G_b: np.ndarray
     b_b_threshold: float
     vs_cutoff: float
@@ -177,15 +185,16 @@ class RunSetup:
     stretches: tuple[Stretch, ...]
 
 
-def check_path(scenario: Scenario, p0: np.ndarray) -> None:
-    """Raise a one-line error if the start or the path leaves the reachable workspace.
+def check_path(scenario: Scenario, p0: np.ndarray, plan: Plan) -> None:
+    """Raise a one-line error if the start or the path (its ``plan``) leaves the reachable workspace.
 
     The reach is :func:`flexbase.robots.reach.reach_of`'s, about the first arm
     joint.  The start tip ``p0`` (the base at the start's deflection xi0, under
     gravity its static equilibrium) must lie within the outer reach about that
     joint with the base undeflected: a static deflection that carries it
     beyond is refused with a message about the mount.  The path (the points of
-    its type, :attr:`flexbase.loop.paths.PathType.points`) is checked about the
+    plan, :func:`flexbase.loop.paths.path_points`, and first the points the user gave,
+    :attr:`flexbase.loop.paths.PathType.waypoints`) is checked about the
     first arm joint where the start's base holds it: every point strictly
     between the inner and outer reach (planar chains) or within the outer reach
     (other robots).
@@ -220,15 +229,24 @@ def check_path(scenario: Scenario, p0: np.ndarray) -> None:
             )
     joint = joint_and_tip(scenario.xi0)[0]
     path = PATH_TYPES[scenario.path_type]
-    pts = path.points(scenario.path_values(), p0)
+    reach = f"reachable: {inner:.4f} < r < {outer:.4f} m"
+    if path.waypoints is not None:
+        key, given, _ = path.waypoints(scenario.path_values())
+        dist = np.linalg.norm(given - joint[None, : given.shape[1]], axis=1)
+        bad = np.flatnonzero((dist >= outer) | (dist <= inner))
+        if bad.size:
+            raise FlexbaseError(
+                f"path.{key}[{bad[0]}]: {np.round(given[bad[0]], 4).tolist()} m is out of the arm's reach (distance "
+                f"{dist[bad[0]]:.4f} m from joint 1 at the start; {reach})"
+            )
+    pts = path_points(plan, min(len(p0), 3))
     dist = np.linalg.norm(pts - joint[None, : pts.shape[1]], axis=1)
     bad = np.flatnonzero((dist >= outer) | (dist <= inner))
     if bad.size:
         p = pts[bad[0]]
         raise FlexbaseError(
             f"path.{next(iter(path.keys), 'type')}: the path leaves the reachable workspace at "
-            f"{np.round(p, 4).tolist()} m (distance {dist[bad[0]]:.4f} m from joint 1 at the start; reachable: "
-            f"{inner:.4f} < r < {outer:.4f} m)"
+            f"{np.round(p, 4).tolist()} m (distance {dist[bad[0]]:.4f} m from joint 1 at the start; {reach})"
         )
 
 
@@ -290,10 +308,18 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
 
         set_orientation_origin(model.pinocchio, x0)
     p0 = np.asarray(model.terms(x0, model.params).tip, dtype=float)
-    check_path(scenario, p0)
+    values = scenario.path_values()
+    plan = path_plan(scenario.path_type, values, p0)
+
+    def plan_for(shaper=None) -> Plan:
+        """The path's plan, for the controller's input shaper if it has one (:attr:`PathType.plan`)."""
+        return plan if shaper is None else path_plan(scenario.path_type, values, p0, shaper)
+
+    check_path(scenario, p0, plan)
     modes = modes_at_start(model, x0, ctrl_robot.K_b, ctrl_robot.D_b, k)
     law = get_controller(scenario.controller)
-    ref_fn, ref_p = (law.reference or PATH_TYPES[scenario.path_type].reference)(scenario, p0, modes)
+    reference = (law.reference or plain)(scenario, p0, modes, plan_for)
+    ref_fn, ref_p = reference.fn, reference.params
     params = scenario.control_params(modes)
     gains = dict(zip([g.name for g in law.gains], params.gains.tolist()))
     limits = run_limits(robot, scenario.limits, scenario.torque_limit)
@@ -308,8 +334,9 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
     info = RunInfo(
         robot=robot.name, k=k, n=robot.n, m=m, dt=scenario.dt, duration=scenario.duration, t_total=scenario.t_total,
         prismatic=prismatic_mask(robot), xi_eq=scenario.xi_eq.copy(), locked_joints=dict(robot.locked),
-        path_type=scenario.path_type, path_start=p0[:m].copy(), path=scenario.path_values(), G_b=params.G_b.copy(),
-        b_b_threshold=params.threshold, vs_cutoff=params.cutoff, gains=gains, limits=limits,
+        path_type=scenario.path_type, path_start=p0[:m].copy(), path=values, plan=plan,
+        reference_delay=reference.delay, G_b=params.G_b.copy(), b_b_threshold=params.threshold,
+        vs_cutoff=params.cutoff, gains=gains, limits=limits,
     )
     return RunSetup(law, model, x0, step, ref_p, ctrl_p, loop_config(scenario, ctrl_robot, limits, noise), info,
                     stretches)

@@ -70,7 +70,7 @@ def end_warnings(scenario, result, summary: dict) -> list[str]:
     from ..loop.paths import path_length
 
     out = []
-    length = path_length(result.info.path_type, result.info.path, result.info.path_start)
+    length = path_length(result.info.plan, min(result.info.m, 3))
     tolerance = TIP_ERROR_SHARE * length
     if length > 0 and summary["max_tip_error_m"] > tolerance:
         out.append(f"max_tip_error_m: {summary['max_tip_error_m']:.4g} m is above {100 * TIP_ERROR_SHARE:g} % of the "

@@ -410,6 +410,7 @@ KINDS = {
     "number": _number,
     "number or null": lambda v: v is None or _number(v),
     "numbers": lambda v: isinstance(v, list) and all(map(_number, v)),
+    "numbers or nulls": lambda v: isinstance(v, list) and all(x is None or _number(x) for x in v),
     "intervals": lambda v: isinstance(v, list) and all(isinstance(p, list) and len(p) == 2 and all(map(_number, p))
                                                        for p in v),
     "named numbers": lambda v: isinstance(v, dict) and all(isinstance(k, str) and _number(x) for k, x in v.items()),
