@@ -23,6 +23,11 @@ type = "line"
 displacement = [-1.0, 0.0]
 duration = 9.0
 """
+WAYPOINTS = PAPER.replace(
+    'type = "line"\ndisplacement = [-1.0, 0.0]\nduration = 9.0',
+    'type = "waypoints"\npoints = [[0.5, 0.45], [0.2, 0.3], [-0.1, 0.35]]\ntimes = [1.5, 3.0, 4.5]',
+)
+HOLD = PAPER.replace('type = "line"\ndisplacement = [-1.0, 0.0]', 'type = "hold"')
 SWEEP = """# tiny sweep
 robot = "paper-3r"
 controllers = ["pinv-vs"]
@@ -814,6 +819,56 @@ ROWS = [
         {"s.toml": PAPER + '[limits]\neffort = "urdf"\n'},
         ["run", "{tmp}/s.toml"],
         r"limits\.effort: unknown key; allowed: position, velocity, torque, on_violation",
+    ),
+    (
+        "waypoints-times-unsorted",
+        {"s.toml": WAYPOINTS.replace("times = [1.5, 3.0, 4.5]", "times = [1.5, 1.0, 4.5]")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.times: must increase from 0 \(the start\), got times\[1\] = 1 s after times\[0\] = 1\.5 s$",
+    ),
+    (
+        "waypoints-times-count",
+        {"s.toml": WAYPOINTS.replace("times = [1.5, 3.0, 4.5]", "times = [1.5, 3.0]")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.times: one time per point, got 2 times for 3 points$",
+    ),
+    (
+        "waypoints-nan",
+        {"s.toml": WAYPOINTS.replace("[0.2, 0.3]", "[0.2, nan]")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.points: .*nan",
+    ),
+    (
+        "waypoints-outside-reach",
+        {"s.toml": WAYPOINTS.replace("[0.2, 0.3]", "[2.5, 0.3]")},
+        ["run", "{tmp}/s.toml", "--out", "{tmp}/out"],  # found with the model, once the run's folder is made
+        r"path\.points\[1\]: \[2\.5, 0\.3\] m is out of the arm's reach \(distance .* m from joint 1 at the start; "
+        r"reachable: .* < r < .* m\)$",
+    ),
+    (
+        "waypoints-key-of-line",
+        {"s.toml": WAYPOINTS + "displacement = [-1.0, 0.0]\n"},
+        ["run", "{tmp}/s.toml"],
+        r"path\.displacement: belongs to path type line, not waypoints; allowed: type, points, times, orientations$",
+    ),
+    (
+        "waypoints-duration",
+        {"s.toml": WAYPOINTS.replace("times =", "duration = 4.5\ntimes =")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.duration: belongs to path type line and circle and hold, not waypoints; allowed: type, points, times, "
+        r"orientations$",
+    ),
+    (
+        "waypoints-orientations-planar",
+        {"s.toml": WAYPOINTS + "orientations = [[0.0, 0.0, 0.1], [0.0, 0.0, 0.2], [0.0, 0.0, 0.3]]\n"},
+        ["run", "{tmp}/s.toml"],
+        r'path\.orientations: only for the pose task \(task = "pose"\); this robot\'s task is position-2d$',
+    ),
+    (
+        "hold-key-of-waypoints",
+        {"s.toml": HOLD + "points = [[0.5, 0.45]]\n"},
+        ["run", "{tmp}/s.toml"],
+        r"path\.points: belongs to path type waypoints, not hold; allowed: type, duration$",
     ),
 ]
 

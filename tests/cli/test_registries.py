@@ -18,7 +18,7 @@ import pytest
 from conftest import ROOT, short_scenario
 
 from flexbase.cli import main
-from flexbase.controllers.trajectory import line
+from flexbase.controllers.trajectory import line_plan
 from flexbase.errors import FlexbaseError
 from flexbase.loop.paths import PATH_TYPES, PathType
 from flexbase.loop.scenario import load_scenario
@@ -133,7 +133,7 @@ def _end_point(value, robot):
 
 
 def _as_line(values, p0):
-    return {"displacement": values["end"] - p0}
+    return {"displacement": values["end"] - p0, "duration": values["duration"]}
 
 
 LINE = PATH_TYPES["line"]
@@ -141,11 +141,9 @@ LINE = PATH_TYPES["line"]
 TO_POINT = PathType(
     name="to-point",
     description="straight line from the initial tip to the point end",
-    keys={"end": _end_point},
-    reference=lambda scenario, p0, modes: line(p0, scenario.path_keys["end"] - p0, scenario.duration),
-    points=lambda values, p0: LINE.points(_as_line(values, p0), p0),
+    keys={"end": _end_point, "duration": LINE.keys["duration"]},
+    plan=lambda values, p0, shaper=None: line_plan(p0, values["end"] - p0, values["duration"]),
     path_error=lambda tip, values, p0: LINE.path_error(tip, _as_line(values, p0), p0),
-    end_time=lambda t, tip_des, values, p0: LINE.end_time(t, tip_des, _as_line(values, p0), p0),
 )
 POINT = """robot = "paper-3r"
 settle = 0.2
@@ -161,7 +159,7 @@ g_b = 30.0
 
 
 def test_a_path_type_is_one_declaration(tmp_path, monkeypatch):
-    """Declared once (its key and check, reference, geometric path, error and end time): read from a scenario file,
+    """Declared once (its keys and checks, plan and distance from its path): read from a scenario file,
     checked, run, summarised and re-run from its folder; the same motion as the line to the same point."""
     monkeypatch.setitem(PATH_TYPES, "to-point", TO_POINT)
     line_run = simulate(load_scenario("paper-fast").replace(displacement=[-0.1, 0.0], duration=0.3, settle=0.2))
@@ -182,10 +180,10 @@ def test_a_path_type_is_one_declaration(tmp_path, monkeypatch):
     for changes, message in (
         ({"path_keys": {}}, r"path\.end: required key is missing \(path type to-point\)"),
         ({"displacement": [0.1, 0.0]}, r"path\.displacement: belongs to path type line, not to-point; allowed: "
-                                       r"type, duration, end"),
+                                       r"type, end, duration"),
         ({"path_keys": {"end": [1.0]}}, r"path\.end: "),
         ({"path_keys": {"end": [0.4, 0.0], "radius": 2.0}}, r"path\.radius: unknown key; allowed: type, "
-                                                            r"displacement, end, duration"),
+                                                            r"displacement, duration, .*, end$"),
     ):
         with pytest.raises(FlexbaseError, match=message):
             scenario.replace(**changes)

@@ -15,7 +15,7 @@ from conftest import blocks, control_input, random_states, resolve
 
 from flexbase.analysis.robustness import robustness
 from flexbase.controllers.pinv_bvs import bounded_vs
-from flexbase.controllers.trajectory import WARP, warped_line
+from flexbase.controllers.trajectory import WARP, line_plan, warped
 from flexbase.dynamics.pinocchio import build_pinocchio, pinocchio_terms
 from flexbase.loop.metrics import path_deviation
 from flexbase.loop.scenario import load_scenario
@@ -92,8 +92,9 @@ def test_at_the_singularity_the_term_is_bounded_and_damps_the_self_motion():
 
 def _line_info(p0, d):
     """What :func:`path_deviation` reads of a result's ``info`` for a line path from ``p0`` by ``d``."""
-    return types.SimpleNamespace(path_type="line", path_start=np.asarray(p0, dtype=float),
-                                 path={"displacement": np.asarray(d, dtype=float)})
+    p0, d = np.asarray(p0, dtype=float), np.asarray(d, dtype=float)
+    return types.SimpleNamespace(path_type="line", path_start=p0, path={"displacement": d, "duration": 1.0},
+                                 plan=line_plan(p0, d, 1.0))
 
 
 def test_path_deviation_is_the_distance_to_the_segment():
@@ -137,7 +138,8 @@ def test_warped_reference_stays_on_the_line_and_its_acceleration_is_the_derivati
     J = Jt[:, 1:]
     dt, T, h = 1e-3, 3.0, 1e-4
     p0, d = np.array([0.2, 0.3]), np.array([-1.0, 0.0])
-    ref, params = warped_line(p0, d, T, dt)
+    plan = line_plan(p0, d, T)
+    ref, params, _ = warped(types.SimpleNamespace(dt=dt), p0, None, lambda shaper=None: plan)
     _, f_min, omega, _ = WARP
     z = np.array([0.0, 1.0])
     P, V, A, dP, dV = [], [], [], [], []

@@ -17,7 +17,8 @@ from scipy.integrate import solve_ivp
 from flexbase.cli import catalogue
 from flexbase.controllers import control_params, controllers, get_controller
 from flexbase.controllers.gain_rule import ZETA, base_modes, g_b, rule_gains
-from flexbase.controllers.input_shaping import impulses, shaped_line_reference
+from flexbase.controllers.input_shaping import impulses
+from flexbase.controllers.trajectory import line_plan, path_reference
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.simulate import simulate
 from flexbase.robots.model import paper_3r
@@ -28,8 +29,9 @@ def _oscillator_residual(omega, zeta, times, amps, T):
 
     u is the shaped quintic step.
     """
-    params = (np.zeros(1), np.ones(1), T, np.asarray(times, float), np.asarray(amps, float))
-    u = lambda t: shaped_line_reference(t, np.zeros(2), None, 1, params)[0][0]  # noqa: E731
+    plan = line_plan(np.zeros(1), np.ones(1), T)
+    params = (plan.breaks, plan.coeffs, np.asarray(times, float), np.asarray(amps, float))
+    u = lambda t: path_reference(t, np.zeros(2), None, 1, params)[0][0]  # noqa: E731
     t_end = T + times[-1]
     sol = solve_ivp(
         lambda t, y: [y[1], omega**2 * (u(t) - y[0]) - 2 * zeta * omega * y[1]],

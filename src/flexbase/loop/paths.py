@@ -70,8 +70,8 @@ class PathType:
         measured (summary ``waypoint_errors_m``, :func:`waypoint_errors`).
     path_error : callable, optional
         ``path_error(tip, values, p0) -> (N,)``: distance of the tip positions ``tip`` (N, c) from the geometric
-        path [m], whatever the timing (``max_path_error_m``); default: from the plan's points
-        (:func:`curve_distance`).
+        path [m], whatever the timing (``max_path_error_m``); default: from the plan's curve
+        (:func:`plan_distance`).
     end_time : callable, optional
         ``end_time(t, tip_des, values, plan) -> float or None``: when the reference reaches its end [s]
         (``path_end_time_s``), from the logged desired tip (N, m); default: the first sample from which it stays
@@ -105,25 +105,29 @@ def path_points(plan: Plan, c: int) -> np.ndarray:
     return plan(plan_times(plan))[:, :c]
 
 
-def curve_distance(x: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Distance (N,) [m] of the points ``x`` (N, c) from the polyline through ``points`` (S, c), in order.
+def plan_distance(x: np.ndarray, plan: Plan) -> np.ndarray:
+    """Distance (N,) [m] of the points ``x`` (N, c) from the geometric path of ``plan`` (its first c components).
 
-    The nearest vertex from a KD-tree (scipy), then the nearest point of the two segments beside it: the
-    distance to a densely sampled curve (:func:`path_points`) to within its sampling's chord error.
+    The nearest of the plan's sampled points (:func:`plan_times`; a KD-tree, scipy), then the nearest point of
+    the curve between the samples beside it, by a golden-section search in time (60 steps: the bracket shrinks
+    to 3e-13 of the samples' interval): the distance to the curve itself, not to a polyline through its samples.
     """
     from scipy.spatial import cKDTree
 
-    if len(points) == 1:
-        return np.linalg.norm(x - points[0], axis=1)
-    _, i = cKDTree(points).query(x)
-    best = np.full(len(x), np.inf)
-    for lo in (np.maximum(i - 1, 0), np.minimum(i, len(points) - 2)):
-        a, b = points[lo], points[lo + 1]
-        ab = b - a
-        L2 = np.einsum("ij,ij->i", ab, ab)
-        s = np.clip(np.einsum("ij,ij->i", x - a, ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(x - a - s[:, None] * ab, axis=1))
-    return best
+    c = x.shape[1]
+    ts = plan_times(plan)
+    pts = plan(ts)[:, :c]
+    dist, i = cKDTree(pts).query(x)
+    if len(ts) == 1:
+        return dist
+    lo, hi = ts[np.maximum(i - 1, 0)], ts[np.minimum(i + 1, len(ts) - 1)]
+    off = lambda t: np.linalg.norm(plan(t)[:, :c] - x, axis=1)  # noqa: E731
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(60):
+        t1, t2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        f1, f2 = off(t1), off(t2)
+        hi, lo = np.where(f1 < f2, t2, hi), np.where(f1 < f2, lo, t1)
+    return np.minimum(dist, np.minimum(f1, f2))
 
 
 def settled_at_end(t: np.ndarray, tip_des: np.ndarray, end: np.ndarray) -> float | None:
@@ -546,7 +550,7 @@ def path_error(name: str, tip: np.ndarray, values: dict, p0: np.ndarray, plan: P
     path = PATH_TYPES[name]
     if path.path_error is not None:
         return path.path_error(tip, values, p0)
-    return curve_distance(tip, path_points(plan, tip.shape[1]))
+    return plan_distance(tip, plan)
 
 
 def end_time(name: str, t: np.ndarray, tip_des: np.ndarray, values: dict, plan: Plan) -> float | None:
@@ -559,7 +563,7 @@ def end_time(name: str, t: np.ndarray, tip_des: np.ndarray, values: dict, plan: 
 
 def waypoint_errors(name: str, t, tip, tip_des, values, delay: float) -> list:
     """The tip's distance [m] to each waypoint of a path of type ``name`` when the reference passes it (None where
-    the run ended before; empty for a type without waypoints, :attr:`PathType.waypoints`).
+    the run ended before the reference got there; empty for a type without waypoints, :attr:`PathType.waypoints`).
 
     The reference passes waypoint i (time t_i) when the desired tip is nearest to it within
     [t_i, t_i + ``delay``], ``delay`` the longest the controller's reference may lag its plan
@@ -569,21 +573,21 @@ def waypoint_errors(name: str, t, tip, tip_des, values, delay: float) -> list:
     (the desired tip's polyline there), and the tip, linearly interpolated, is measured there: its position,
     the first min(m, 3) components.
     """
-    if PATH_TYPES[name].waypoints is None or len(t) == 0:
+    if PATH_TYPES[name].waypoints is None or len(t) < 2:
         return []
     _, pts, times = PATH_TYPES[name].waypoints(values)
     c = pts.shape[1]
     out = []
     for w, ti in zip(pts, times):
         window = np.flatnonzero((t >= ti - 1e-9) & (t <= ti + delay + 1e-9))
-        if ti + delay > t[-1] + 1e-9 or window.size == 0:
-            out.append(None)
+        near = int(window[np.argmin(np.linalg.norm(tip_des[window, :c] - w, axis=1))]) if window.size else -1
+        if ti > t[-1] + 1e-9 or (delay > 0 and near == len(t) - 1 and ti + delay > t[-1] + 1e-9):
+            out.append(None)  # the run ended before the reference got there (or while still nearing it)
             continue
-        if delay == 0 or window.size == 1:  # at t_i: between the samples beside it
+        if delay == 0 or window.size < 2:  # at t_i: between the samples beside it
             j = min(max(int(np.searchsorted(t, ti)) - 1, 0), len(t) - 2)
             f = float(np.clip((ti - t[j]) / (t[j + 1] - t[j]), 0.0, 1.0))
         else:
-            near = int(window[np.argmin(np.linalg.norm(tip_des[window, :c] - w, axis=1))])
             best = (np.inf, near, 0.0)
             for j in (near - 1, near):
                 if 0 <= j < len(t) - 1:

@@ -388,11 +388,13 @@ class Scenario:
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (validated again; a defaulted xi0 is the new equilibrium, a defaulted
-        vs_cutoff the new default)."""
+        vs_cutoff the new default, a duration the path type derives is derived again)."""
         if not self.xi0_given:
             changes.setdefault("xi0", None)
         if not self.vs_cutoff_given:
             changes.setdefault("vs_cutoff", None)
+        if "duration" not in PATH_TYPES[changes.get("path_type", self.path_type)].keys:
+            changes.setdefault("duration", None)
         return dataclasses.replace(self, **changes)
 
 

@@ -185,8 +185,9 @@ class RunSetup:
     stretches: tuple[Stretch, ...]
 
 
-def check_path(scenario: Scenario, p0: np.ndarray, plan: Plan) -> None:
-    """Raise a one-line error if the start or the path (its ``plan``) leaves the reachable workspace.
+def check_path(scenario: Scenario, p0: np.ndarray, plan: Plan | None = None) -> None:
+    """Raise a one-line error if the start or the path (its ``plan``, default: made from the scenario's path from
+    ``p0``) leaves the reachable workspace.
 
     The reach is :func:`flexbase.robots.reach.reach_of`'s, about the first arm
     joint.  The start tip ``p0`` (the base at the start's deflection xi0, under
@@ -239,6 +240,8 @@ def check_path(scenario: Scenario, p0: np.ndarray, plan: Plan) -> None:
                 f"path.{key}[{bad[0]}]: {np.round(given[bad[0]], 4).tolist()} m is out of the arm's reach (distance "
                 f"{dist[bad[0]]:.4f} m from joint 1 at the start; {reach})"
             )
+    if plan is None:
+        plan = path_plan(scenario.path_type, scenario.path_values(), p0)
     pts = path_points(plan, min(len(p0), 3))
     dist = np.linalg.norm(pts - joint[None, : pts.shape[1]], axis=1)
     bad = np.flatnonzero((dist >= outer) | (dist <= inner))
