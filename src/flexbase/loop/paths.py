@@ -324,7 +324,7 @@ def _circle_frame(values, p0):
     u = p3 - a
     if np.linalg.norm(u) <= START_TOLERANCE:
         raise FlexbaseError(f"path.center: the tip's start is {np.linalg.norm(u) * 1e3:.2f} mm from the circle's "
-                            f"axis; allowed: a radius above {START_TOLERANCE * 1e3:g} mm (the start lies on the circle)")
+                            f"axis; allowed: a radius above {START_TOLERANCE * 1e3:g} mm (the start is on the circle)")
     return a, u, n
 
 
