@@ -8,6 +8,7 @@ import pytest
 
 from flexbase.controllers import controllers
 from flexbase.controllers.trajectory import path_reference
+from flexbase.errors import FlexbaseError
 from flexbase.loop.paths import path_plan
 from flexbase.loop.scenario import load_scenario
 from flexbase.loop.setup import setup_run
@@ -162,3 +163,117 @@ def test_a_real_arm_under_gravity_passes_its_waypoints(tmp_path):
     assert all(e is not None and e < 1e-3 for e in summary["waypoint_errors_m"]), summary["waypoint_errors_m"]
     np.testing.assert_allclose(run.tip_des[-1], [0.29, 0.25, 0.51], rtol=0, atol=1e-12)
     assert 2.4 < summary["path_end_time_s"] <= 2.4 + run.info.reference_delay + run.info.dt + 1e-9
+
+
+CIRCLE = """robot = "paper-3r"
+controller = "{controller}"
+settle = 1.0
+[initial]
+q = [0.0, 0.5, 0.5]
+[path]
+type = "circle"
+center = [{cx}, {cy}]
+angle = {angle}
+duration = 2.0
+[gains]
+g_b = 30.0
+"""
+
+
+def _quintic(s):
+    """10 s^3 - 15 s^4 + 6 s^5 and its first two derivatives in s, written out here."""
+    s = np.clip(s, 0.0, 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3
+
+
+def test_a_circle_plan_is_the_arc_with_quintic_timing():
+    """Against the arc written out here: p = c + R (cos(phi0 + theta), sin(phi0 + theta)), theta = angle sigma(t/T),
+    its velocity and acceleration by the chain rule: position to 1e-9 m, velocity to 1e-8 m/s, acceleration to
+    1e-7 m/s^2 (3e-8 of its peak, 3.5 m/s^2: the quintic Hermite's error, interpolating p, v, a exactly at 38 breaks per
+    radian, grows with each derivative taken between them)."""
+    center, T = P0 - np.array([0.1, 0.02]), 2.0
+    R, phi0 = np.linalg.norm(P0 - center), np.arctan2(*(P0 - center)[::-1])
+    for angle in (2 * np.pi, -1.0):
+        plan = path_plan("circle", {"center": center, "normal": np.array([0, 0, 1.0]), "angle": angle,
+                                    "duration": T}, P0)
+        ref = _plain(plan)
+        for t in np.linspace(-0.5, T + 0.5, 301):
+            s, ds, dds = _quintic(t / T)
+            th, dth, ddth = phi0 + angle * s, angle * ds / T, angle * dds / T**2
+            e, de = np.array([np.cos(th), np.sin(th)]), np.array([-np.sin(th), np.cos(th)])
+            p, v, a = ref(t)
+            np.testing.assert_allclose(p, center + R * e, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(v, R * dth * de, rtol=0, atol=1e-8)
+            np.testing.assert_allclose(a, R * (ddth * de - dth**2 * e), rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("controller", ["pinv-vs", "pinv-bvs-sd-zvd"])
+def test_a_full_circle_is_tracked_and_returns_to_the_start(tmp_path, controller):
+    """paper-3r, a full turn of radius 0.1 m in 2 s, back at the start at rest.  pinv-vs: the tip within 0.01 mm of
+    the arc.  pinv-bvs-sd-zvd: its desired tip is the arc written out here convolved with the run's impulses
+    (the whole path shaped, not a segment), and max_path_error_m that curve's largest distance from the circle
+    (the tip tracks it to 1e-6 m): the ZVD impulses span 0.77 s, 40 % of the turn, and cut 7 cm inside it."""
+    center, T = P0 - np.array([0.1, 0.0]), 2.0
+    run = simulate(_scenario(tmp_path, CIRCLE, controller=controller, cx=center[0], cy=center[1], angle=2 * np.pi))
+    summary = run.summary()
+    assert run.status == "ok"
+    start = run.info.path_start
+    np.testing.assert_allclose(run.tip_des[-1], start, rtol=0, atol=1e-12)
+    assert np.linalg.norm(run.tip[-1] - start) < 1e-4
+    if controller == "pinv-vs":
+        assert summary["max_path_error_m"] < 1e-5 and summary["path_end_time_s"] == pytest.approx(T, abs=1e-3)
+        return
+    _, _, times, amps = setup_run(load_scenario(tmp_path / "s.toml"), compiled=False).ref_p
+    R, phi0 = np.linalg.norm(start - center), np.arctan2(*(start - center)[::-1])
+    arc = lambda t: center + R * np.stack([np.cos(phi0 + 2 * np.pi * _quintic(t / T)[0]),  # noqa: E731
+                                           np.sin(phi0 + 2 * np.pi * _quintic(t / T)[0])], axis=1)
+    shaped = sum(A * arc(run.t - tj) for tj, A in zip(times, amps))
+    np.testing.assert_allclose(run.tip_des, shaped, rtol=0, atol=1e-9)
+    inside = np.abs(np.linalg.norm(shaped - center, axis=1) - R).max()
+    assert inside > 0.05 and summary["max_path_error_m"] == pytest.approx(inside, abs=1e-6)
+
+
+def _line_samples(p0, d, T, times, rates):
+    """A CSV of the quintic line p0 + sigma(t/T) d at ``times``, written out here, with its v_*, a_* columns when
+    ``rates``."""
+    s, ds, dds = _quintic(times / T)
+    cols = {"t": times, "p_x": p0[0] + s * d[0], "p_y": p0[1] + s * d[1]}
+    if rates:
+        cols |= {"v_x": ds * d[0] / T, "v_y": ds * d[1] / T, "a_x": dds * d[0] / T**2, "a_y": dds * d[1] / T**2}
+    return "\n".join([",".join(cols)] + [",".join(repr(float(c[i])) for c in cols.values()) for i in
+                                         range(len(times))]) + "\n"
+
+
+@pytest.mark.parametrize("rates", [True, False], ids=["with-v-a", "positions-only"])
+def test_a_trajectory_file_of_a_lines_samples_runs_as_the_line(tmp_path, rates):
+    """Samples of paper-fast's quintic line (0.1 m in 0.3 s): the quintic Hermite through p, v, a at 7 samples, or
+    the degree-5 spline at rest at both ends through p at 16, is that same quintic (a degree-5 polynomial is its own
+    interpolant, and the spline's end conditions are the line's), so the run's torques are the line's to rounding
+    (1e-9 N m of ~3 N m: the polynomial's coefficients re-expanded about each break).  The file is found next to
+    the scenario."""
+    line = load_scenario("paper-fast").replace(displacement=[-0.1, 0.0], duration=0.3, settle=0.2, G_b=30.0)
+    line_run = simulate(line)
+    p0, d, T = line_run.info.path_start, np.array([-0.1, 0.0]), 0.3
+    (tmp_path / "traj.csv").write_text(_line_samples(p0, d, T, np.linspace(0.0, T, 7 if rates else 16), rates))
+    (tmp_path / "s.toml").write_text('robot = "paper-3r"\nsettle = 0.2\n[initial]\nq = [0.0, 0.5, 0.5]\n[path]\n'
+                                     'type = "trajectory"\nfile = "traj.csv"\n[gains]\ng_b = 30.0\n')
+    scenario = load_scenario(tmp_path / "s.toml")
+    assert scenario.duration == T and scenario.t_total == line.t_total
+    run = simulate(scenario)
+    assert np.abs(line_run.tau).max() > 1.0
+    np.testing.assert_allclose(run.tau, line_run.tau, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(run.tip_des, line_run.tip_des, rtol=0, atol=1e-12)
+    assert run.summary()["path_end_time_s"] == line_run.summary()["path_end_time_s"] == T
+
+
+def test_a_3d_circle_must_start_on_its_plane():
+    """The start within 1 mm of the plane through center normal to normal (a 3-D task); the arc then turns the
+    start about that axis (right-hand rule) and keeps its distance from the centre."""
+    p0, center, normal = np.array([0.4, 0.0, 0.5]), np.array([0.3, 0.0, 0.5]), np.array([0.0, 0.0, 1.0])
+    with pytest.raises(FlexbaseError, match=r"path\.center: the tip's start is 2\.00 mm off the circle's plane"):
+        path_plan("circle", {"center": center - [0, 0, 2e-3], "normal": normal, "angle": 1.0, "duration": 1.0}, p0)
+    plan = path_plan("circle", {"center": center + [0, 0, 5e-4], "normal": normal, "angle": np.pi / 2,
+                                "duration": 1.0}, p0)
+    np.testing.assert_allclose(plan(np.array([1.0]))[0], [0.3, 0.1, 0.5], rtol=0, atol=1e-12)  # +x turned to +y
+    radii = np.linalg.norm(plan(np.linspace(0, 1, 50)) - [0.3, 0.0, 0.5], axis=1)
+    np.testing.assert_allclose(radii, 0.1, rtol=0, atol=1e-11)  # the interpolation's 1e-10 of the radius

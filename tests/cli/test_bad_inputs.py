@@ -28,6 +28,12 @@ WAYPOINTS = PAPER.replace(
     'type = "waypoints"\npoints = [[0.5, 0.45], [0.2, 0.3], [-0.1, 0.35]]\ntimes = [1.5, 3.0, 4.5]',
 )
 HOLD = PAPER.replace('type = "line"\ndisplacement = [-1.0, 0.0]', 'type = "hold"')
+TRAJECTORY = PAPER.replace('type = "line"\ndisplacement = [-1.0, 0.0]\nduration = 9.0',
+                           'type = "trajectory"\nfile = "traj.csv"')
+#: A trajectory file from paper-3r's initial tip (to 1e-8 m).
+TRAJ_CSV = "t,p_x,p_y\n0,0.77133523,0.31212186\n0.5,0.7,0.31\n1.0,0.65,0.3\n"
+CIRCLE = PAPER.replace('type = "line"\ndisplacement = [-1.0, 0.0]\nduration = 9.0',
+                       'type = "circle"\ncenter = [0.67, 0.31]\nangle = 1.0\nduration = 2.0')
 SWEEP = """# tiny sweep
 robot = "paper-3r"
 controllers = ["pinv-vs"]
@@ -869,6 +875,75 @@ ROWS = [
         {"s.toml": HOLD + "points = [[0.5, 0.45]]\n"},
         ["run", "{tmp}/s.toml"],
         r"path\.points: belongs to path type waypoints, not hold; allowed: type, duration$",
+    ),
+    (
+        "trajectory-times-unsorted",
+        {"s.toml": TRAJECTORY, "traj.csv": TRAJ_CSV.replace("1.0,0.65", "0.4,0.65")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.file: traj\.csv line 4: t must increase, got 0\.4 s after 0\.5 s$",
+    ),
+    (
+        "trajectory-first-point-off",
+        {"s.toml": TRAJECTORY, "traj.csv": TRAJ_CSV.replace("0,0.77133523", "0,0.76")},
+        ["run", "{tmp}/s.toml", "--out", "{tmp}/out"],  # found with the model, once the run's folder is made
+        r"path\.file: the first point \[0\.76, 0\.31212186\] is 11\.34 mm from the tip's start \[0\.771335, "
+        r"0\.312122\]; allowed: at most 1 mm$",
+    ),
+    (
+        "trajectory-nan-row",
+        {"s.toml": TRAJECTORY, "traj.csv": TRAJ_CSV.replace("0.5,0.7", "0.5,nan")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.file: traj\.csv line 3, column p_x: must be a finite number, got 'nan'$",
+    ),
+    (
+        "trajectory-columns",
+        {"s.toml": TRAJECTORY, "traj.csv": TRAJ_CSV.replace("t,p_x,p_y", "t,x,y")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.file: traj\.csv has the columns t, x, y; allowed: t, p_x, p_y and optionally all of v_x, v_y, a_x, "
+        r"a_y \(task of 2 values\)$",
+    ),
+    (
+        "trajectory-no-file",
+        {"s.toml": TRAJECTORY},
+        ["run", "{tmp}/s.toml"],
+        r"path\.file: no such file: .*traj\.csv$",
+    ),
+    (
+        "trajectory-duration",
+        {"s.toml": TRAJECTORY + "duration = 1.0\n", "traj.csv": TRAJ_CSV},
+        ["run", "{tmp}/s.toml"],
+        r"path\.duration: belongs to path type line and circle and hold, not trajectory; allowed: type, file$",
+    ),
+    (
+        "circle-center-at-start",
+        {"s.toml": CIRCLE.replace("[0.67, 0.31]", "[0.77133523, 0.31212186]")},
+        ["run", "{tmp}/s.toml", "--out", "{tmp}/out"],
+        r"path\.center: the tip's start is 0\.00 mm from the circle's axis; allowed: a radius above 1 mm",
+    ),
+    (
+        "circle-angle-zero",
+        {"s.toml": CIRCLE.replace("angle = 1.0", "angle = 0.0")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.angle: must not be 0 \(the angle swept, rad, either sign\)$",
+    ),
+    (
+        "circle-normal-planar",
+        {"s.toml": CIRCLE + "normal = [1.0, 0.0, 0.0]\n"},
+        ["run", "{tmp}/s.toml"],
+        r"path\.normal: a planar task's circle turns about z; allowed: \[0, 0, 1\] or \[0, 0, -1\], got "
+        r"\[1\.0, 0\.0, 0\.0\]$",
+    ),
+    (
+        "circle-duration-missing",
+        {"s.toml": CIRCLE.replace("duration = 2.0", "")},
+        ["run", "{tmp}/s.toml"],
+        r"path\.duration: required key is missing \(path type circle\)$",
+    ),
+    (
+        "circle-key-of-line",
+        {"s.toml": CIRCLE + "displacement = [0.1, 0.0]\n"},
+        ["run", "{tmp}/s.toml"],
+        r"path\.displacement: belongs to path type line, not circle; allowed: type, center, normal, angle, duration$",
     ),
 ]
 

@@ -329,8 +329,10 @@ def _circle_frame(values, p0):
 
 
 #: A circle's plan is a quintic Hermite interpolation of the exact arc: pieces per radian swept at the peak speed
-#: of the quintic timing (its error is about radius x (0.05 / 2)^6 / 720, below 1e-12 m per metre of radius).
+#: of the quintic timing, and at least :data:`MIN_CIRCLE_PIECES` (the timing's own curvature): the position is
+#: within 1e-10 of the radius of the arc's, the acceleration within 1e-7 m/s^2 (tests/test_paths.py).
 PIECES_PER_RADIAN = 20.0 * 1.875
+MIN_CIRCLE_PIECES = 64
 
 
 def _circle_plan(values, p0, shaper=None) -> Plan:
@@ -342,7 +344,7 @@ def _circle_plan(values, p0, shaper=None) -> Plan:
     a, u, n = _circle_frame(values, p0)
     w = np.cross(n, u)
     angle, T = values["angle"], values["duration"]
-    pieces = max(8, int(np.ceil(PIECES_PER_RADIAN * abs(angle))))
+    pieces = max(MIN_CIRCLE_PIECES, int(np.ceil(PIECES_PER_RADIAN * abs(angle))))
     t = np.linspace(0.0, T, pieces + 1)
     s = t / T
     th = angle * (10 * s**3 - 15 * s**4 + 6 * s**5)
