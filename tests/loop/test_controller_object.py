@@ -84,3 +84,59 @@ def test_the_example_closes_the_controller_on_a_hand_written_mujoco_model():
     reference = simulate(flexbase.load_scenario("paper-slow")).summary()["peak_base_deflection_m"]
     assert out["peak_base_deflection_m"] == pytest.approx(reference, rel=0.01)
     assert "flexbase" not in example.MJCF.lower().split("by hand")[1]  # the model is the hand-written one
+
+
+def _quintic_line(p0, d, T, t):
+    """The paper's line written out here: p0 + sigma(t/T) d and its two time derivatives."""
+    s = min(max(t / T, 0.0), 1.0)
+    sig, ds, dds = 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3
+    return p0 + sig * d, ds / T * d, dds / T**2 * d
+
+
+SHORT = {"displacement": [-0.1, 0.0], "duration": 0.3, "settle": 0.2}
+
+
+@pytest.mark.parametrize("controller", ["pinv-vs", "pinv-bvs-sd-zvd"])
+def test_a_target_from_outside_gives_the_runs_torques(controller):
+    """A run's logged states replayed with its own reference passed as ``target`` at every step, to a Controller
+    built with the path and to one built without: the run's torques (to 1e-9 N m).  pinv-vs: the line written out
+    here.  pinv-bvs-sd-zvd (the recommended controller): the run's shaped reference, sampled, which the
+    controller then tracks with its feedback law, as it tracks a target it is given (it cannot shape one)."""
+    from flexbase.controllers.trajectory import path_reference
+    from flexbase.loop.setup import setup_run
+
+    scenario = flexbase.load_scenario("paper-fast").replace(controller=controller, **SHORT)
+    run = simulate(scenario)
+    assert run.completed
+    p0, d = run.info.path_start, np.array(SHORT["displacement"])
+    if controller == "pinv-vs":
+        targets = [_quintic_line(p0, d, 0.3, t) for t in run.t]
+    else:
+        ref_p = setup_run(scenario, compiled=False).ref_p
+        targets = [path_reference(t, np.zeros(2), None, 1, ref_p)[:3] for t in run.t]
+    with_path = flexbase.Controller.from_scenario(scenario)
+    without = flexbase.Controller(scenario.robot, controller, q0=scenario.q0, gains={"kp": 2e4, "kv": 200.0,
+                                                                                   "g_b": 30.0})
+    for ctrl in (with_path, without):
+        taus = [ctrl.step(t, run.xi[i], run.q[i], run.vb[i], run.dq[i], target=targets[i])
+                for i, t in enumerate(run.t)]
+        np.testing.assert_allclose(taus, run.tau, rtol=0, atol=1e-9)
+    assert np.abs(run.tau).max() > 1.0
+
+
+def test_a_controller_without_a_path_needs_a_target_at_every_step():
+    robot = flexbase.load_scenario("paper-fast").robot
+    ctrl = flexbase.Controller(robot, "pinv-bvs-sd-zvd", q0=[0.0, 0.5, 0.5])
+    state = (0.0, np.zeros(1), np.array([0.0, 0.5, 0.5]), np.zeros(1), np.zeros(3))
+    with pytest.raises(FlexbaseError, match=r"^target: this controller was built without a path; pass target = "
+                                            r"\(p, v, a\), 2 values each, at every step$"):
+        ctrl.step(*state)
+    p = np.array([0.77, 0.31])
+    for target, message in (((p, p), r"^target: must be \(p, v, a\), three arrays of 2 values each"),
+                            ((p, [0.0, 0.0, 0.0], p), r"^target\.v: must have 2 values, got 3$"),
+                            ((p, np.array([0.0, np.nan]), p), r"^target\.v: must be finite")):
+        with pytest.raises(FlexbaseError, match=message):
+            ctrl.step(*state, target=target)
+    assert ctrl.step(*state, target=(p, np.zeros(2), np.zeros(2))).shape == (3,)
+    with pytest.raises(FlexbaseError, match=r"^duration: a path needs both displacement and duration"):
+        flexbase.Controller(robot, "pinv-vs", q0=[0.0, 0.5, 0.5], displacement=[-0.1, 0.0])

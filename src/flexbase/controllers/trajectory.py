@@ -309,6 +309,19 @@ def warped_reference(t, z, terms, k, params):
     return p, v, a, z_next
 
 
+@jit
+def target_reference(t, z, terms, k, params):
+    """The desired tip given from outside for this sample (:meth:`flexbase.Controller.step`'s ``target``).
+
+    Same signature as :func:`path_reference`; ``params = (target (3, m),)``: rows p [m (, rad)], v [m/s (, rad/s)],
+    a [m/s^2 (, rad/s^2)], written by the caller before the step (pose task: the rotation vector of the tip
+    orientation relative to its start, the world-frame angular velocity and its rate, as every reference returns).
+    Nothing is allocated: the rows are returned as views of the buffer.
+    """
+    target = params[0]
+    return target[0], target[1], target[2], z
+
+
 class Reference(NamedTuple):
     """A compiled reference made for one run (a path type's plan, or a controller's reference factory).
 
@@ -333,6 +346,14 @@ def plain(scenario, p0, modes, plan) -> Reference:
     """The reference factory of a path's own plan: ``plan()`` (a :class:`Plan`) tracked as it is."""
     made = plan()
     return Reference(path_reference, (made.breaks, made.coeffs, np.zeros(1), np.ones(1)), 0.0)
+
+
+def outside(scenario, p0, modes, plan) -> Reference:
+    """The reference factory of a target given at every step (:func:`target_reference`): its buffer (3, m), the
+    start at rest until the first target is written."""
+    target = np.zeros((3, len(p0)))
+    target[0] = p0
+    return Reference(target_reference, (target,), 0.0)
 
 
 #: Coupling-warped timing (see :func:`warped_reference`): rho [-], f_min [-], omega [1/s], lag budget B [s];

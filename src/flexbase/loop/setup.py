@@ -278,7 +278,7 @@ def loop_config(scenario: Scenario, robot: Robot, limits: RunLimits, noise: np.n
 
 
 def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compiled: bool = True,
-              noise: np.ndarray | None = None) -> RunSetup:
+              noise: np.ndarray | None = None, reference=None) -> RunSetup:
     """Everything ``scenario`` needs before its first sample (module docstring).
 
     Parameters
@@ -290,6 +290,9 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
         Compiled dynamics where they exist (False: Pinocchio and Python).
     noise : ndarray, shape (N, 2 k) or (1, 2 k), optional
         The loop's sensor noise (:class:`~flexbase.structs.LoopConfig`; default none).
+    reference : callable, optional
+        A reference factory that replaces the controller's and the path's (:attr:`ControlLaw.reference`'s
+        signature), e.g. :func:`flexbase.controllers.trajectory.outside` for a target given at every step.
 
     Raises
     ------
@@ -321,7 +324,7 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
     check_path(scenario, p0, plan)
     modes = modes_at_start(model, x0, ctrl_robot.K_b, ctrl_robot.D_b, k)
     law = get_controller(scenario.controller)
-    reference = (law.reference or plain)(scenario, p0, modes, plan_for)
+    reference = (reference or law.reference or plain)(scenario, p0, modes, plan_for)
     ref_fn, ref_p = reference.fn, reference.params
     params = scenario.control_params(modes)
     gains = dict(zip([g.name for g in law.gains], params.gains.tolist()))
