@@ -10,7 +10,9 @@ checks that they simulated the same thing (base deflection equal to
 flexbase's).  Issue 9's targets: a 7-joint arm on a 3-axis mount <= 20 us per
 control step and <= 0.15 x the Pinocchio anchor; paper-slow loop <= 0.07 s and
 <= 0.05 x the MuJoCo anchor; ``flexbase run paper-slow --no-plots`` <= 0.8 s
-once compiled; Controller.step <= 10 us (paper-3r) and <= 25 us (7-joint arm).
+once compiled; Controller.step <= 10 us (paper-3r) and <= 25 us (7-joint arm).  Issue 17's: Controller.step
+with a target from outside, the recommended controller, <= 15 us (paper-3r) and <= 25 us (xArm 7)
+(``--target-only``: those rows alone).
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ from anchors import mujoco_loop, pinocchio_loop  # noqa: E402
 
 #: A 7-joint real arm (xArm 7) on its 4-axis mount, gravity on, with pinv-vs (which completes there): settle shortened.
 ARM = ("xarm7-mount-line", {"settle": 1.0})
+#: The recommended controller, and the cases of Controller.step with a target (issue 17: <= 15 / 25 us).
+RECOMMENDED = "pinv-bvs-sd-zvd"
+TARGET_CASES = (("paper-slow", {}, 15), ("xarm7-mount-line", {"settle": 1.0}, 25))
 
 
 def _median_loop(scenario, repeats, compiled=True):
@@ -43,21 +48,42 @@ def _median_loop(scenario, repeats, compiled=True):
     return statistics.median(r.wall_time_s for r in runs), runs[0]
 
 
-def _controller_call(scenario, result, calls=5000) -> float:
-    """Median over 5 rounds of the per-call time of Controller.step on the run's logged states [s]."""
-    ctrl = flexbase.Controller.from_scenario(scenario)
-    rows = [
-        (result.t[i], result.xi[i], result.q[i], result.vb[i], result.dq[i]) for i in range(min(calls, len(result.t)))
-    ]
-    ctrl.step(*rows[0])
+def _controller_call(scenario, result, calls=5000, target=False) -> float:
+    """Median over 5 rounds of the per-call time of Controller.step on the run's logged states [s].
+
+    ``target``: a Controller built without a path, given the run's desired tip as ``target`` at every call
+    (its velocity and acceleration by finite differences: the values do not change the time).
+    """
+    count = min(calls, len(result.t))
+    rows = [(result.t[i], result.xi[i], result.q[i], result.vb[i], result.dq[i]) for i in range(count)]
+    if target:
+        ctrl = flexbase.Controller(scenario.robot, scenario.controller, q0=scenario.q0)
+        p = np.ascontiguousarray(result.tip_des[:count])
+        v = np.ascontiguousarray(np.gradient(p, result.t[:count], axis=0))
+        a = np.ascontiguousarray(np.gradient(v, result.t[:count], axis=0))
+        targets = [(p[i], v[i], a[i]) for i in range(count)]
+    else:
+        ctrl = flexbase.Controller.from_scenario(scenario)
+        targets = [None] * count
+    ctrl.step(*rows[0], target=targets[0])
     rounds = []
     for _ in range(5):
         ctrl.reset()
         start = time.perf_counter()
-        for row in rows:
-            ctrl.step(*row)
+        for row, goal in zip(rows, targets):
+            ctrl.step(*row, target=goal)
         rounds.append((time.perf_counter() - start) / len(rows))
     return statistics.median(rounds)
+
+
+def _target_rows(rows, scenarios) -> None:
+    """Controller.step with a target from outside, the recommended controller, per robot (issue 17 item 2)."""
+    for name, changes, bound in scenarios:
+        scenario = flexbase.load_scenario(name).replace(controller=RECOMMENDED, **changes)
+        run = simulate(scenario)
+        per_call = _controller_call(scenario, run, target=True)
+        rows.append((f"Controller.step with target, {RECOMMENDED}, {name} ({scenario.robot.n} joints)",
+                     f"{per_call * 1e6:.2f} us", "", "", f"<= {bound} us"))
 
 
 def _process_time(repeats) -> float:
@@ -84,12 +110,16 @@ class _Rows(list):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--target-only", action="store_true", help="only the Controller.step rows with a target")
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
           f"python {platform.python_version()}")
     print("| case | flexbase (median) | anchor in the same process | ratio | target |")
     print("|---|---|---|---|---|")
     rows = _Rows()
+    if args.target_only:
+        _target_rows(rows, TARGET_CASES)
+        return
 
     slow = flexbase.load_scenario("paper-slow")
     loop_s, run = _median_loop(slow, args.repeats)
@@ -124,6 +154,7 @@ def main() -> None:
         (f"{name} per step, compiled=False (Python around Pinocchio)", f"{python_s / steps * 1e6:.1f} us", "", "", "")
     )
 
+    _target_rows(rows, TARGET_CASES)
     rows.append(
         ("`flexbase run paper-slow --no-plots` process", f"{_process_time(args.repeats):.3f} s", "", "", "<= 0.8 s")
     )

@@ -134,7 +134,7 @@ def test_a_controller_without_a_path_needs_a_target_at_every_step():
     p = np.array([0.77, 0.31])
     for target, message in (((p, p), r"^target: must be \(p, v, a\), three arrays of 2 values each"),
                             ((p, [0.0, 0.0, 0.0], p), r"^target\.v: must have 2 values, got 3$"),
-                            ((p, np.array([0.0, np.nan]), p), r"^target\.v: must be finite")):
+                            ((p, [0.0, np.nan], p), r"^target\.v: must be finite")):
         with pytest.raises(FlexbaseError, match=message):
             ctrl.step(*state, target=target)
     assert ctrl.step(*state, target=(p, np.zeros(2), np.zeros(2))).shape == (3,)

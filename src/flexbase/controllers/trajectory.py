@@ -313,13 +313,13 @@ def warped_reference(t, z, terms, k, params):
 def target_reference(t, z, terms, k, params):
     """The desired tip given from outside for this sample (:meth:`flexbase.Controller.step`'s ``target``).
 
-    Same signature as :func:`path_reference`; ``params = (target (3, m),)``: rows p [m (, rad)], v [m/s (, rad/s)],
-    a [m/s^2 (, rad/s^2)], written by the caller before the step (pose task: the rotation vector of the tip
-    orientation relative to its start, the world-frame angular velocity and its rate, as every reference returns).
-    Nothing is allocated: the rows are returned as views of the buffer.
+    Same signature as :func:`path_reference`; ``params = (p, v, a)``, (m,) each, the target itself:
+    [m (, rad)], [m/s (, rad/s)], [m/s^2 (, rad/s^2)] (pose task: the rotation vector of the tip orientation
+    relative to its start, the world-frame angular velocity and its rate, as every reference returns).  Nothing
+    is copied or allocated.
     """
-    target = params[0]
-    return target[0], target[1], target[2], z
+    p, v, a = params
+    return p, v, a, z
 
 
 class Reference(NamedTuple):
@@ -349,11 +349,10 @@ def plain(scenario, p0, modes, plan) -> Reference:
 
 
 def outside(scenario, p0, modes, plan) -> Reference:
-    """The reference factory of a target given at every step (:func:`target_reference`): its buffer (3, m), the
-    start at rest until the first target is written."""
-    target = np.zeros((3, len(p0)))
-    target[0] = p0
-    return Reference(target_reference, (target,), 0.0)
+    """The reference factory of a target given at every step (:func:`target_reference`); its parameters, the start
+    at rest, stand for the target each step passes instead."""
+    m = len(p0)
+    return Reference(target_reference, (np.array(p0, dtype=float), np.zeros(m), np.zeros(m)), 0.0)
 
 
 #: Coupling-warped timing (see :func:`warped_reference`): rho [-], f_min [-], omega [1/s], lag budget B [s];
