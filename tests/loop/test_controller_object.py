@@ -140,3 +140,27 @@ def test_a_controller_without_a_path_needs_a_target_at_every_step():
     assert ctrl.step(*state, target=(p, np.zeros(2), np.zeros(2))).shape == (3,)
     with pytest.raises(FlexbaseError, match=r"^duration: a path needs both displacement and duration"):
         flexbase.Controller(robot, "pinv-vs", q0=[0.0, 0.5, 0.5], displacement=[-0.1, 0.0])
+
+
+def test_the_teleoperation_example_equals_its_reference_fed_as_a_trajectory_file(tmp_path):
+    """examples/teleop_own_model.py: the operator's target tracked one sample at a time on the hand-written MuJoCo
+    model, and the same samples written as a ``trajectory`` file (t, p, v, a) tracked by
+    ``Controller.from_scenario`` on the same model: the same run.  The file's quintic Hermite passes p, v, a at
+    every sample exactly but for the rounding of its coefficients (~1e-16 relative), which the tip gains
+    (kp = 2e4 s^-2) and 3 s of closed loop leave far below the 1e-8 N m asserted, on torques of ~0.1 N m."""
+    spec = importlib.util.spec_from_file_location("teleop", ROOT / "examples" / "teleop_own_model.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    t, p, v, a = example.operator(example.start_tip(), 3.0, seed=1)
+    robot = flexbase.load_scenario("paper-slow").robot
+    live = example.closed_loop(flexbase.Controller(robot, "pinv-bvs-sd", q0=example.Q0), len(t), (p, v, a))
+    columns = np.column_stack([t, p, v, a])
+    (tmp_path / "operator.csv").write_text("t,p_x,p_y,v_x,v_y,a_x,a_y\n" + "".join(
+        ",".join(repr(float(x)) for x in row) + "\n" for row in columns))
+    (tmp_path / "s.toml").write_text('robot = "paper-3r"\ncontroller = "pinv-bvs-sd"\nsettle = 0.0\n[initial]\n'
+                                     'q = [0.0, 0.5, 0.5]\n[path]\ntype = "trajectory"\nfile = "operator.csv"\n')
+    scenario = flexbase.load_scenario(tmp_path / "s.toml")
+    from_file = example.closed_loop(flexbase.Controller.from_scenario(scenario), len(t))
+    assert np.ptp(p, axis=0).min() > 0.01 and np.abs(live["tau"]).max() > 0.05  # the operator moves the arm
+    assert np.linalg.norm(live["tip"] - p, axis=1).max() < 1e-5  # and the tip follows
+    np.testing.assert_allclose(from_file["tau"], live["tau"], rtol=0, atol=1e-8)
