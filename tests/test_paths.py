@@ -277,3 +277,22 @@ def test_a_3d_circle_must_start_on_its_plane():
     np.testing.assert_allclose(plan(np.array([1.0]))[0], [0.3, 0.1, 0.5], rtol=0, atol=1e-12)  # +x turned to +y
     radii = np.linalg.norm(plan(np.linspace(0, 1, 50)) - [0.3, 0.0, 0.5], axis=1)
     np.testing.assert_allclose(radii, 0.1, rtol=0, atol=1e-11)  # the interpolation's 1e-10 of the radius
+
+
+def test_the_shipped_path_scenarios_are_in_the_reproduction_report(tmp_path):
+    """``flexbase reproduce``'s section on other paths: paper-3r-circle and paper-3r-trajectory with the paper's
+    controller, none and the recommended one, each row the run's own summary, each tip tracked to 0.01 mm."""
+    import json
+
+    from flexbase.analysis.reproduce import PATH_CONTROLLERS, PATHS, reproduce
+
+    report = reproduce(tmp_path, controllers=(), scenarios=(), beyond=(), real=(), progress=False).read_text()
+    section = report[report.index("## Other paths"):]
+    for name in PATHS:
+        assert f"### {name}" in section and (tmp_path / name / "base_deflection.png").stat().st_size > 10_000
+        for ctrl in PATH_CONTROLLERS:
+            summary = json.loads((tmp_path / name / ctrl / "summary.json").read_text())
+            assert summary["completed"] and summary["scenario"] == name and summary["controller"] == ctrl
+            assert f"| {ctrl} | True | {summary['t_end']:.3f} | {1e3 * summary['peak_base_deflection_m']:.3f} |" in \
+                section
+            assert summary["max_tip_error_m"] < 1e-5

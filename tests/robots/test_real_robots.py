@@ -438,7 +438,7 @@ def test_bad_real_robot_input_is_one_line_naming_the_field(tmp_path, capsys, kw,
 def test_reproduce_reports_the_real_robots_on_both_plants(tmp_path):
     from flexbase.analysis.reproduce import reproduce
 
-    report = reproduce(tmp_path, controllers=(), scenarios=(), beyond=(), progress=False).read_text()
+    report = reproduce(tmp_path, controllers=(), scenarios=(), beyond=(), paths=(), progress=False).read_text()
     section = report[report.index("## Real robots"):]
     for name in REAL_SCENARIOS:
         assert f"### {name}" in section and (tmp_path / name / "vibration.png").stat().st_size > 10_000

@@ -19,6 +19,10 @@ BEYOND = ("pinv-vs", "pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
 #: Real robots (example-robot-data arms on an elastic mount, gravity on), each with its own controller on both plants.
 REAL = ("panda-mount-line", "xarm7-mount-line", "xarm7-mount-knock")
 PLANTS = ("pinocchio", "mujoco")
+#: Path types other than the line (SPEC section 8) on paper-3r, and the controllers compared on them: the paper's,
+#: none, and the recommended one (whose shaping smooths a curve).
+PATHS = ("paper-3r-circle", "paper-3r-trajectory")
+PATH_CONTROLLERS = ("pinv-vs", "pinv", "pinv-bvs-sd-zvd")
 
 #: report.md columns: (summary key, header, scale, format)
 TABLE = (
@@ -98,13 +102,14 @@ def table(summaries: list[dict], columns=TABLE) -> str:
 
 
 def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, progress: bool = True, beyond=BEYOND,
-              real=REAL) -> Path:
+              real=REAL, paths=PATHS) -> Path:
     """Run every scenario with every controller; write runs, comparison figures and ``report.md``.
 
     ``beyond`` (the methods of README "Beyond the paper") get their own
     section, table and figure per scenario; runs shared with ``controllers`` are not repeated.
     ``real`` scenarios run with their own controller on both plants (folders ``CONTROLLER`` and
-    ``CONTROLLER-mujoco``), in a section of their own with a vibration figure.
+    ``CONTROLLER-mujoco``), in a section of their own with a vibration figure.  ``paths`` scenarios (other path
+    types) run with :data:`PATH_CONTROLLERS`, a table and figure each.
 
     Returns
     -------
@@ -121,6 +126,9 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
     for name in real:
         for plant in PLANTS:
             check_out(folder(name, load_scenario(name).controller, plant))
+    for name in paths:
+        for ctrl in PATH_CONTROLLERS:
+            check_out(folder(name, ctrl, "pinocchio"))
     lines = [
         "# flexbase reproduction of Hara, Fukazu, Kanamiya and Sato",
         "",
@@ -193,6 +201,19 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
                       f"Mount axes {', '.join(robot.mount.axes)}; base equilibrium xi_eq = "
                       f"[{', '.join(f'{v:.6g}' for v in scenario.xi_eq)}] (m or rad); locked joints: {locked}.", "",
                       table(summaries, REAL_TABLE), "", f"![base vibration]({name}/vibration.png)", ""]
+    if paths:
+        lines += [
+            "## Other paths",
+            "",
+            "Path types beyond the paper's line (a circle, a planner's trajectory file; SPEC section 8) on paper-3r,",
+            "the paper's gains.  Distance from path: from the tip to the geometric path (the arc; the curve through",
+            "the file's samples).  The recommended pinv-bvs-sd-zvd shapes the whole reference: it reaches the end",
+            "later by the shaper's duration and cuts inside a curve.",
+            "",
+        ]
+        for name in paths:
+            lines += section(name, PATH_CONTROLLERS, "base_deflection.png", "base deflection", "###",
+                             "base deflection", BEYOND_TABLE)
     report = root / "report.md"
     write_text(report, "\n".join(lines))
     return report
