@@ -82,8 +82,10 @@ def _target_rows(rows, scenarios) -> None:
         scenario = flexbase.load_scenario(name).replace(controller=RECOMMENDED, **changes)
         run = simulate(scenario)
         per_call = _controller_call(scenario, run, target=True)
+        with_path = _controller_call(scenario, run)
         rows.append((f"Controller.step with target, {RECOMMENDED}, {name} ({scenario.robot.n} joints)",
-                     f"{per_call * 1e6:.2f} us", "", "", f"<= {bound} us"))
+                     f"{per_call * 1e6:.2f} us", f"the same with its path {with_path * 1e6:.2f} us",
+                     f"{per_call / with_path:.3f}", f"<= {bound} us"))
 
 
 def _process_time(repeats) -> float:
