@@ -76,16 +76,36 @@ def _controller_call(scenario, result, calls=5000, target=False) -> float:
     return statistics.median(rounds)
 
 
+def _allocations(scenario, run, target: bool, calls=1000) -> str:
+    """numba's heap allocations per call of Controller.step (its runtime's counters: only with NUMBA_NRT_STATS=1)."""
+    from numba.core.runtime import rtsys
+
+    ctrl = (flexbase.Controller(scenario.robot, scenario.controller, q0=scenario.q0) if target
+            else flexbase.Controller.from_scenario(scenario))
+    goal = (run.tip_des[0].copy(), np.zeros(run.info.m), np.zeros(run.info.m)) if target else None
+    row = (run.xi[0], run.q[0], run.vb[0], run.dq[0])
+    ctrl.step(0.0, *row, target=goal)
+    before = rtsys.get_allocation_stats().alloc
+    for i in range(calls):
+        ctrl.step(i * scenario.dt, *row, target=goal)
+    count = (rtsys.get_allocation_stats().alloc - before) / calls
+    return f"{count:.0f}" if os.environ.get("NUMBA_NRT_STATS") == "1" else "n/a (NUMBA_NRT_STATS=1)"
+
+
 def _target_rows(rows, scenarios) -> None:
-    """Controller.step with a target from outside, the recommended controller, per robot (issue 17 item 2)."""
+    """Controller.step with a target from outside, the recommended controller, per robot (issue 17 item 2), next to
+    the same with its path; and numba's heap allocations per call of each."""
     for name, changes, bound in scenarios:
         scenario = flexbase.load_scenario(name).replace(controller=RECOMMENDED, **changes)
         run = simulate(scenario)
         per_call = _controller_call(scenario, run, target=True)
         with_path = _controller_call(scenario, run)
-        rows.append((f"Controller.step with target, {RECOMMENDED}, {name} ({scenario.robot.n} joints)",
-                     f"{per_call * 1e6:.2f} us", f"the same with its path {with_path * 1e6:.2f} us",
-                     f"{per_call / with_path:.3f}", f"<= {bound} us"))
+        label = f"{RECOMMENDED}, {name} ({scenario.robot.n} joints)"
+        rows.append((f"Controller.step with target, {label}", f"{per_call * 1e6:.2f} us",
+                     f"the same with its path {with_path * 1e6:.2f} us", f"{per_call / with_path:.3f}",
+                     f"<= {bound} us"))
+        rows.append((f"allocations per Controller.step with target, {label}", _allocations(scenario, run, True),
+                     f"with its path {_allocations(scenario, run, False)}", "", "0"))
 
 
 def _process_time(repeats) -> float:
