@@ -9,7 +9,7 @@ path gets that target at every millisecond (``step(..., target=(p, v, a))``) and
 over MuJoCo's RK4 step.
 
 The same reference written as a ``trajectory`` file (t, p, v, a columns) and run through
-``Controller.from_scenario`` gives the same run (tests/test_controller_object.py).
+``Controller.from_scenario`` gives the same run (tests/loop/test_controller_object.py).
 
 Run: ``python examples/teleop_own_model.py`` (prints the tip's tracking error and the peak base deflection).
 """

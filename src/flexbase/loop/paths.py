@@ -330,7 +330,7 @@ def _circle_frame(values, p0):
 
 #: A circle's plan is a quintic Hermite interpolation of the exact arc: pieces per radian swept at the peak speed
 #: of the quintic timing, and at least :data:`MIN_CIRCLE_PIECES` (the timing's own curvature): the position is
-#: within 1e-10 of the radius of the arc's, the acceleration within 1e-7 m/s^2 (tests/test_paths.py).
+#: within 1e-10 of the radius of the arc's, the acceleration within 1e-7 m/s^2 (tests/loop/test_paths.py).
 PIECES_PER_RADIAN = 20.0 * 1.875
 MIN_CIRCLE_PIECES = 64
 
