@@ -6,11 +6,9 @@ normalised, numpy's SVD truncated at the cutoff; where every direction is kept o
 paper's term J_vs^-1 [0; y] (eqs. 7 and 16), an identity.
 """
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from conftest import blocks, random_states
+from conftest import ROOT, blocks, random_states
 from scipy.linalg import null_space
 
 import flexbase
@@ -18,7 +16,7 @@ from flexbase.controllers.base import VS_CUTOFF
 from flexbase.controllers.nullspace import coupled_directions
 from flexbase.results.io import end_warnings
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = ROOT / "examples"
 
 
 def _reference(J, H_bm, y, cutoff):
