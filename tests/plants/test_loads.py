@@ -107,9 +107,9 @@ def test_a_short_pulse_changes_the_momentum_by_its_impulse(plant, on, force, axi
 
 
 def test_xarm7_mount_knock_the_recommended_controller_damps_a_knock_on_the_base():
-    """The shipped knock (100 N for 20 ms on the mount's x, the tip held still by a hold path): both plants agree, the recommended
-    controller leaves under 1 % of pinv's residual vibration, and pinv's undamped self-motion drifts joint 2 out of
-    its URDF range (reported in joint_limits) while the recommended controller's stays inside."""
+    """The shipped knock (100 N for 20 ms on the mount's x, the tip held still by a hold path): both plants agree,
+    the recommended controller leaves under 1 % of pinv's residual vibration, and pinv's undamped self-motion drifts
+    joint 2 out of its URDF range (reported in joint_limits) while the recommended controller's stays inside."""
     s = load_scenario("xarm7-mount-knock")
     assert s.controller == "pinv-bvs-sd-zvd" and s.path_type == "hold" and len(s.disturbances) == 1
     rec = {plant: simulate(s.replace(plant=plant)) for plant in ("pinocchio", "mujoco")}
