@@ -121,3 +121,37 @@ def test_xarm7_mount_knock_the_recommended_controller_damps_a_knock_on_the_base(
     assert damped["max_tip_error_m"] < 1e-4 and undamped["max_tip_error_m"] < 1e-4
     assert undamped["joint_limits"]["position_violations"]["joint2"] > 0
     assert not any(damped["joint_limits"]["position_violations"].values())
+
+
+def test_panda_mount_waypoints_picks_at_the_pick_point_and_the_payload_moves_the_equilibrium_by_m_g_over_k():
+    """The shipped pick and place (the recommended controller, a known 1 kg part attached at the second waypoint and
+    released at the fourth): every waypoint passed within 1 mm; the tip at the pick and place points (the file's
+    second and fourth) when the part is attached and released; at rest after the path, the base's vertical
+    coordinate averaged over the last second is at the start's equilibrium once the part is released, and
+    m g / K_z lower when it is carried to the end (the mount's z carries the whole weight, whatever the posture);
+    pinv, without vibration suppression, leaves more residual vibration."""
+    s = load_scenario("panda-mount-waypoints")
+    assert s.controller == "pinv-bvs-sd-zvd" and s.path_type == "waypoints" and len(s.payloads) == 1
+    part = s.payloads[0]
+    assert part.known and part.release is not None
+    points = np.asarray(s.path_keys["points"])
+    released = simulate(s)
+    held = simulate(s.replace(payloads=[{"mass": part.body.mass, "com": part.body.com.tolist(),
+                                         "inertia": part.body.inertia.tolist(), "attach": part.attach,
+                                         "known": True}]))
+    pinv = simulate(s.replace(controller="pinv"))
+    summary = released.summary()
+    assert summary["status"] == "ok"
+    assert max(summary["waypoint_errors_m"]) < 1e-3
+    for when, point in ((part.attach, points[1]), (part.release, points[3])):
+        assert np.linalg.norm(released.tip[int(round(when / s.dt))] - point) < 1e-3
+    z = s.robot.mount.axes.index("z")
+    K_z = s.robot.K_b[z, z]
+
+    def rest_z(r):
+        return np.mean(r.xi[r.t >= r.t[-1] - 1.0, z]) - s.xi_eq[z]
+
+    shift = part.body.mass * G / K_z  # 1.23 mm; the residual vibration about it is ~1 mm peak, averaged over 2 periods
+    assert abs(rest_z(released)) < 0.1 * shift
+    assert rest_z(held) == pytest.approx(-shift, rel=0.1)
+    assert summary["residual_base_vibration_m"] < 0.5 * pinv.summary()["residual_base_vibration_m"]
