@@ -76,6 +76,7 @@ three-bundle:
 reproduce: $(STAMP)
 	$(BIN)/flexbase reproduce --out results
 	mkdir -p docs && cp results/paper-fast/pinv-vs/figure.png docs/paper-fast-pinv-vs.png
+	cp results/panda-mount-waypoints/pinv-bvs-sd-zvd/figure.png docs/real-panda-mount-waypoints.png
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py

@@ -17,7 +17,7 @@ CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
 #: The methods of README "Beyond the paper", compared with the paper's pinv-vs.
 BEYOND = ("pinv-vs", "pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
 #: Real robots (example-robot-data arms on an elastic mount, gravity on), each with its own controller on both plants.
-REAL = ("panda-mount-line", "xarm7-mount-line", "xarm7-mount-knock")
+REAL = ("panda-mount-line", "xarm7-mount-line", "xarm7-mount-knock", "panda-mount-waypoints")
 PLANTS = ("pinocchio", "mujoco")
 #: Path types other than the line (SPEC section 8) on paper-3r, and the controllers compared on them: the paper's,
 #: none, and the recommended one (whose shaping smooths a curve).
@@ -91,6 +91,22 @@ def _cell(summary: dict, key: str, scale, fmt: str) -> str:
     if key == "singularity_crossings_s":
         return ", ".join(f"{v:.3f}" for v in value) or "none"
     return fmt.format(value * scale if scale is not None else value)
+
+
+def _task(scenario, summaries) -> str:
+    """One line on a real-robot scenario's task: its path type, payloads, disturbances, waypoint errors."""
+    parts = [f"Path: {scenario.path_type}"]
+    for p in scenario.payloads:
+        until = "the end" if p.release is None else f"{p.release:g} s"
+        parts.append(f"payload {p.body.mass:g} kg ({'known' if p.known else 'unknown'} to the controller) "
+                     f"from {p.attach:g} s to {until}")
+    for d in scenario.disturbances:
+        parts.append(f"disturbance on the {d.on}: [{', '.join(f'{f:g}' for f in d.force)}] (N or N m) "
+                     f"from {d.start:g} s for {d.duration:g} s")
+    errors = [e for s in summaries for e in s["waypoint_errors_m"] if e is not None]
+    if errors:
+        parts.append(f"largest waypoint error (both plants) {max(errors) * 1e3:.2e} mm")
+    return "; ".join(parts) + "."
 
 
 def table(summaries: list[dict], columns=TABLE) -> str:
@@ -199,7 +215,8 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
             locked = ", ".join(f"{j} = {v:g}" for j, v in robot.locked.items()) or "none"
             lines += [f"### {name} (T = {scenario.duration:g} s)", "",
                       f"Mount axes {', '.join(robot.mount.axes)}; base equilibrium xi_eq = "
-                      f"[{', '.join(f'{v:.6g}' for v in scenario.xi_eq)}] (m or rad); locked joints: {locked}.", "",
+                      f"[{', '.join(f'{v:.6g}' for v in scenario.xi_eq)}] (m or rad); locked joints: {locked}.",
+                      _task(scenario, summaries), "",
                       table(summaries, REAL_TABLE), "", f"![base vibration]({name}/vibration.png)", ""]
     if paths:
         lines += [
