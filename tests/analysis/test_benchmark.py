@@ -61,6 +61,46 @@ def test_rows_are_the_runs_summaries_and_ratios_to_pinv(run):
     assert rows["pinv", "pinocchio"]["peak_vibration_ratio"] == 1.0
 
 
+def test_vibration_energy_is_the_spring_and_the_base_kinetic_energy_summed(run):
+    """paper-3r's base translates with the whole robot (5 + 1 + 1 + 0.5 kg) on a spring of K_b: sum of
+    1/2 K_b xi^2 + 1/2 m v_b^2 over the samples, times dt."""
+    root, path, methods, result = run
+    rows = {(r["method"], r["plant"]): r for r in result["rows"]}
+    scenario = load_scenario(str(path))
+    r = simulate(scenario.replace(controller="pinv-vs"))
+    E = 0.5 * scenario.robot.K_b[0, 0] * r.xi[:, 0] ** 2 + 0.5 * 7.5 * r.vb[:, 0] ** 2
+    assert rows["pinv-vs", "pinocchio"]["vibration_energy_Js"] == pytest.approx(np.sum(E) * scenario.dt, rel=1e-9)
+
+
+def test_ratios_to_the_optimum_beside_those_to_pinv():
+    """Each metric of bm.RATIOS over pinv's and over optimal's of the same scenario (the MuJoCo row's over the
+    pinocchio plant's); none to an optimum that did not complete."""
+    def summary(peak, residual, energy, completed=True):
+        return {"summary": {"completed": completed, "peak_vibration_m": peak, "residual_vibration_m": residual,
+                            "vibration_energy_Js": energy}, "error": None}
+
+    cases, records = {}, {}
+    for label, opt_done in (("a", True), ("b", False)):
+        for method, plant, values in (("pinv", "pinocchio", (4.0, 2.0, 8.0)), ("optimal", "pinocchio", (1.0, 0.5, 2.0)),
+                                      ("x", "pinocchio", (2.0, 1.0, 3.0)), ("x", "mujoco", (3.0, 1.5, 4.0))):
+            key = f"{label}-{method}-{plant}"
+            cases[key] = {"label": label, "plant": plant, "method": method, "draw": None}
+            records[key] = summary(*values, completed=opt_done or method != "optimal")
+    rows = {(r["scenario"], r["method"], r["plant"]): r for r in bm.table(cases, records, ["pinv", "optimal", "x"])}
+    x, mj = rows["a", "x", "pinocchio"], rows["a", "x", "mujoco"]
+    assert (x["peak_vibration_to_optimum"], x["residual_vibration_to_optimum"], x["vibration_energy_to_optimum"]) \
+        == (2.0, 2.0, 1.5)
+    assert (x["peak_vibration_ratio"], x["vibration_energy_ratio"]) == (0.5, 3.0 / 8.0)
+    assert (mj["peak_vibration_to_optimum"], mj["vibration_energy_to_optimum"]) == (3.0, 2.0)
+    assert rows["b", "x", "pinocchio"]["peak_vibration_to_optimum"] is None
+    assert rows["b", "x", "pinocchio"]["peak_vibration_ratio"] == 0.5
+
+
+def test_optimal_is_among_the_default_methods():
+    """The benchmark's ceiling is compared by default."""
+    assert bm.OPTIMUM in bm.resolve_inputs(["paper-fast"], None)[1]
+
+
 def test_settling_time_is_the_last_time_above_5_percent_of_the_peak(run):
     root, path, methods, result = run
     r = simulate(load_scenario(str(path)).replace(controller="pinv"))

@@ -305,7 +305,7 @@ def test_the_figure_of_a_long_run_draws_a_bounded_envelope_of_every_signal(tmp_p
 
 #: The package's own controllers (a test module may register more in this process).
 PACKAGE_CONTROLLERS = [n for n, law in controllers().items()
-                       if law.compiled_function.__module__.startswith("flexbase.controllers.")]
+                       if law.compiled_function.__module__.startswith("flexbase.")]
 
 
 @pytest.mark.parametrize("name", PACKAGE_CONTROLLERS)
@@ -326,6 +326,9 @@ def test_every_controllers_result_folder_reruns_bit_for_bit(tmp_path, name):
     again = json.loads((tmp_path / "b" / "summary.json").read_text())
     for timing in ("wall_time_s", "compile_time_s"):  # how long, not what
         first.pop(timing), again.pop(timing)
+    for summary in (first, again):  # optimal's and mpc's solve times too
+        for timing in ("solve_time_s", "solve_time_median_s", "solve_time_max_s"):
+            (summary["ocp"] or {}).pop(timing, None)
     assert again == first
 
 

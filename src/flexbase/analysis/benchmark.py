@@ -21,8 +21,12 @@ Metrics (per case, :func:`case_metrics`): completion; peak and residual
 vibration (the translational base deflection about the start's equilibrium,
 SPEC section 7; the residual over the last :data:`flexbase.loop.metrics.RESIDUAL_WINDOW_S`);
 settling time (the last time the vibration is above 5 % of its peak; None if
-it still is at the end); max tip error and max distance from the path; peak
-|tau|; the actuator energy integral sum |tau . dq| dt.
+it still is at the end); the vibration energy integral sum E dt (E the base's
+vibration energy that ``optimal`` minimises, :mod:`flexbase.optimal.energy`);
+max tip error and max distance from the path; peak |tau|; the actuator energy
+integral sum |tau . dq| dt.  Each row gives its peak, residual and vibration
+energy as ratios to ``pinv``'s (the floor) and, where ``optimal`` ran (it is
+one of the default methods), to the optimum's (the ceiling).
 """
 
 from __future__ import annotations
@@ -49,8 +53,11 @@ DRAWS, MODEL_ERROR_PCT, SEED = 5, 10.0, 0
 MAX_DRAWS = 1000
 #: Settling threshold as a fraction of the peak vibration.
 SETTLE_FRACTION = 0.05
-#: The reference method of the ratios.
-REFERENCE = "pinv"
+#: The reference method of the ratios (the floor), and the optimum's (the ceiling).
+REFERENCE, OPTIMUM = "pinv", "optimal"
+#: The metrics given as ratios, by the name of their ratio.
+RATIOS = {"peak_vibration": "peak_vibration_m", "residual_vibration": "residual_vibration_m",
+          "vibration_energy": "vibration_energy_Js"}
 #: The recommended controller's targets (issue 11): tip within TIP_BOUND_M of the path, residual at most
 #: RESIDUAL_SHARE of pinv's, and on paper-fast a peak at most PEAK_SHARE of pinv-vs's.
 TIP_BOUND_M, RESIDUAL_SHARE, PEAK_SHARE = 1e-3, 0.5, 0.6
@@ -74,6 +81,7 @@ METRIC_KINDS = {
     "peak_vibration_m": "number",
     "residual_vibration_m": "number",
     "settling_time_s": "number or null",
+    "vibration_energy_Js": "number",
     "max_tip_error_m": "number",
     "max_path_error_m": "number",
     "path_end_time_s": "number or null",
@@ -90,8 +98,12 @@ def is_case_metrics(metrics) -> bool:
     return conforms(metrics, METRIC_KINDS) or conforms(metrics, short) and metrics["completed"] is False
 
 
-def case_metrics(result) -> dict:
-    """The benchmark's metrics of one run (module docstring), SI units."""
+def case_metrics(result, robot) -> dict:
+    """The benchmark's metrics of one run (module docstring), SI units; ``robot`` the plant's
+    (:class:`~flexbase.robots.model.Robot`, for the vibration energy)."""
+    from ..dynamics.pinocchio import build_pinocchio
+    from ..optimal.energy import VibrationEnergy
+
     s = result.summary()
     t = result.t
     if len(t) == 0:
@@ -102,6 +114,8 @@ def case_metrics(result) -> dict:
     settle = 0.0 if not above.size else (None if above[-1] == len(t) - 1 else float(t[above[-1] + 1]))
     window = t >= t[-1] - RESIDUAL_WINDOW_S
     power = np.abs(np.sum(result.tau * result.dq, axis=1))
+    vibration = VibrationEnergy(build_pinocchio(robot), result.info.xi_eq, result.q[0])
+    x = np.hstack([result.xi, result.q, result.vb, result.dq])
     return {
         "completed": s["completed"],
         "status": s["status"],
@@ -110,6 +124,7 @@ def case_metrics(result) -> dict:
         "peak_vibration_m": peak,
         "residual_vibration_m": float(vib[window].max()),
         "settling_time_s": settle,
+        "vibration_energy_Js": float(np.sum(vibration.values(x)) * result.info.dt),
         "max_tip_error_m": s["max_tip_error_m"],
         "max_path_error_m": s["max_path_error_m"],
         "path_end_time_s": s["path_end_time_s"],
@@ -124,7 +139,8 @@ def run_case(case: dict) -> dict:
     """Simulate one case; the stored record (``case_id``, ``summary`` (its metrics) or None, ``error``, ``source``)."""
     record = {"case_id": case["case_id"], "summary": None, "error": None, "source": source_hash()}
     try:
-        record["summary"] = case_metrics(simulate(case["scenario"], controller_robot=case.get("controller_robot")))
+        result = simulate(case["scenario"], controller_robot=case.get("controller_robot"))
+        record["summary"] = case_metrics(result, case["scenario"].robot)
     except Exception as exc:  # recorded with the case; the benchmark goes on
         record["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
     return record
@@ -263,14 +279,23 @@ def benchmark(
 
 
 def table(cases: dict, records: dict, methods: list) -> list[dict]:
-    """One row per (scenario variant, plant, method): the case's metrics, ratios to pinv's, robustness median."""
+    """One row per (scenario variant, plant, method): the case's metrics, their ratios to pinv's (``*_ratio``) and
+    to the optimum's (``*_to_optimum``, None where ``optimal`` did not run or did not complete; :data:`RATIOS`),
+    robustness median."""
     rows = []
     nominal = {(c["label"], c["plant"], c["method"]): records[k] for k, c in cases.items() if c["draw"] is None}
+
+    def summary_of(label, plant, method) -> dict:
+        record = nominal.get((label, plant, method)) or nominal.get((label, "pinocchio", method))
+        return (record or {}).get("summary") or {}
+
     for (label, plant, method), record in nominal.items():
         m = dict(record["summary"] or {"completed": False, "status": "error", "message": record["error"]})
-        ref = (nominal.get((label, plant, REFERENCE)) or nominal.get((label, "pinocchio", REFERENCE)))["summary"] or {}
-        for key in ("peak_vibration_m", "residual_vibration_m"):
-            m[key.replace("_m", "_ratio")] = (m[key] / ref[key]) if m.get(key) is not None and ref.get(key) else None
+        ref, opt = summary_of(label, plant, REFERENCE), summary_of(label, plant, OPTIMUM)
+        opt = opt if opt.get("completed") else {}
+        for name, key in RATIOS.items():
+            for suffix, base in (("ratio", ref), ("to_optimum", opt)):
+                m[f"{name}_{suffix}"] = m[key] / base[key] if m.get(key) is not None and base.get(key) else None
         draws = [
             records[k]["summary"]
             for k, c in cases.items()
@@ -327,8 +352,12 @@ def _mm(value, digits=3) -> str:
     return "–" if value is None else f"{1e3 * value:.{digits}g}"
 
 
-def _ratio(value) -> str:
-    return "" if value is None else f" ({100 * value:.0f} %)"
+def _ratios(row: dict, name: str) -> str:
+    """`` (63 %; 2.2x opt)``: the row's ratio ``name`` to pinv's and to the optimum's, those it has."""
+    to_pinv, to_opt = row.get(f"{name}_ratio"), row.get(f"{name}_to_optimum")
+    opt = [] if to_opt is None else [f"{to_opt:.2g}x opt" if to_opt < 100 else f"{to_opt:.0f}x opt"]
+    parts = ([] if to_pinv is None else [f"{100 * to_pinv:.0f} %"]) + opt
+    return f" ({'; '.join(parts)})" if parts else ""
 
 
 def markdown(result: dict) -> str:
@@ -338,8 +367,10 @@ def markdown(result: dict) -> str:
         "# flexbase benchmark",
         "",
         f"Every method on every scenario with the same metrics (`flexbase benchmark`; {result['cases']} cases). "
-        f"Vibration: translational base deflection about the start's equilibrium [mm]; ratios to `{REFERENCE}` in "
-        f"brackets; settling: last time above {100 * SETTLE_FRACTION:g} % of the peak [s]; energy: "
+        f"Vibration: translational base deflection about the start's equilibrium [mm]; in brackets the ratios to "
+        f"`{REFERENCE}` (the floor) and, as 'x opt', to `{OPTIMUM}` (the ceiling: SPEC section 9's optimum) where it "
+        f"ran; vibration energy: sum E dt, E the base's vibration energy `{OPTIMUM}` minimises [mJ s]; "
+        f"settling: last time above {100 * SETTLE_FRACTION:g} % of the peak [s]; energy: "
         f"sum |tau . dq| dt [J]; robust: "
         + (
             f"median residual of {result['draws']} seeded draws of a controller model "
@@ -358,10 +389,10 @@ def markdown(result: dict) -> str:
         lines += [
             f"## {scenario}, {plant} plant",
             "",
-            "| method | completed | peak [mm] | residual [mm] | settling [s] | max tip error [mm] "
-            "| max path error [mm] "
+            "| method | completed | peak [mm] | residual [mm] | vibration energy [mJ s] | settling [s] "
+            "| max tip error [mm] | max path error [mm] "
             "| peak torque [N m] | energy [J] | robust residual [mm] | targets |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in rows:
             if (r["scenario"], r["plant"]) != (scenario, plant):
@@ -369,7 +400,7 @@ def markdown(result: dict) -> str:
             misses = meets(r, rows)
             if not r["completed"]:
                 lines.append(
-                    f"| {r['method']} | no: {r.get('message') or r['status']} | | | | | | | | "
+                    f"| {r['method']} | no: {r.get('message') or r['status']} | | | | | | | | | "
                     f"{_mm(r.get('robust_median_residual_m'))} | {'; '.join(misses)} |"
                 )
                 continue
@@ -380,8 +411,9 @@ def markdown(result: dict) -> str:
                 else f"{r['robust_completed']} completed"
             )
             lines.append(
-                f"| {r['method']} | yes | {_mm(r['peak_vibration_m'])}{_ratio(r['peak_vibration_ratio'])} | "
-                f"{_mm(r['residual_vibration_m'])}{_ratio(r['residual_vibration_ratio'])} | {settle} | "
+                f"| {r['method']} | yes | {_mm(r['peak_vibration_m'])}{_ratios(r, 'peak_vibration')} | "
+                f"{_mm(r['residual_vibration_m'])}{_ratios(r, 'residual_vibration')} | "
+                f"{_mm(r['vibration_energy_Js'])}{_ratios(r, 'vibration_energy')} | {settle} | "
                 f"{_mm(r['max_tip_error_m'])} | {_mm(r['max_path_error_m'])} | {r['peak_torque_Nm']:.3g} | "
                 f"{r['energy_J']:.3g} | {robust} | {'ok' if not misses else '; '.join(misses)} |"
             )

@@ -14,8 +14,8 @@ from ..results.store import check_out, prepare_dir, write_text
 
 SCENARIOS = ("paper-slow", "paper-fast")
 CONTROLLERS = ("pinv-vs", "pinv", "extended-jacobian")
-#: The methods of README "Beyond the paper", compared with the paper's pinv-vs.
-BEYOND = ("pinv-vs", "pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan")
+#: The methods of README "Beyond the paper", compared with the paper's pinv-vs, and the optimum (SPEC section 9).
+BEYOND = ("pinv-vs", "pinv-bvs", "pinv-bvs-sd", "pinv-bvs-sd-replan", "optimal")
 #: Real robots (example-robot-data arms on an elastic mount, gravity on), each with its own controller on both plants.
 REAL = ("panda-mount-line", "xarm7-mount-line", "xarm7-mount-knock", "panda-mount-waypoints")
 PLANTS = ("pinocchio", "mujoco")
@@ -184,7 +184,9 @@ def reproduce(out: str | Path, controllers=CONTROLLERS, scenarios=SCENARIOS, pro
         lines += [
             "## Beyond the paper",
             "",
-            'The methods of README "Beyond the paper" against the paper\'s pinv-vs, same plant, scenario and sampling.',
+            'The methods of README "Beyond the paper" against the paper\'s pinv-vs, same plant, scenario and sampling;',
+            "`optimal` is the optimum of SPEC section 9 (tip on the path, least vibration energy; solved by Crocoddyl",
+            "before the run, applied with its feedback gains): how far the online laws are from the best possible.",
             "Distance from path: from the tip to the geometric line (the replanned timing changes when the tip is "
             "where).",
             "",

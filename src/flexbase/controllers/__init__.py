@@ -70,7 +70,7 @@ def check_law(law, where: str) -> ControlLaw:
                        f"{getattr(law, own)!r}")
     if getattr(law, other) is not None:
         raise bad(other, f"is of the other kind; a controller of kind {law.kind!r} has only {own}")
-    for field in ("prepare", "reference"):
+    for field in ("prepare", "reference", "report", "reset"):
         if getattr(law, field) is not None and not callable(getattr(law, field)):
             raise bad(field, f"must be callable, got {getattr(law, field)!r}")
     if not isinstance(law.gains, tuple):

@@ -146,6 +146,13 @@ class ControlLaw:
         :class:`~flexbase.controllers.trajectory.Plan` (for any path type, :mod:`flexbase.loop.paths`; given an
         input shaper's impulses, planned for them) and ``modes`` the base modes at the start, which input shaping
         reads (:mod:`flexbase.controllers.input_shaping`, :func:`flexbase.controllers.trajectory.warped`).
+    report : callable, optional
+        ``report(p) -> dict``, called once after the run with what ``prepare`` made: summary.json keys
+        the controller reports (each declared in :data:`flexbase.loop.metrics.SUMMARY_KEYS` as
+        ``reported``, e.g. ``ocp``: an optimal controller's solves) -> their values.
+    reset : callable, optional
+        ``reset(p) -> None``: restarts the state a law keeps in ``p`` between samples (a held torque, a
+        receding horizon's solution), in place; :meth:`flexbase.Controller.reset` calls it.
     recommended : bool
         The one recommended default (``flexbase list``; exactly one controller says so).
     switches_vs : bool
@@ -163,6 +170,8 @@ class ControlLaw:
     gains: tuple[Gain, ...] = ()
     prepare: Callable | None = None
     reference: Callable | None = None
+    report: Callable | None = None
+    reset: Callable | None = None
     recommended: bool = False
     switches_vs: bool = False
 

@@ -104,6 +104,7 @@ class Controller:
         run = setup_run(scenario) if has_path else setup_run(scenario, reference=outside)
         self._path = self._bind(run) if has_path else None
         self._target = None if has_path else self._bind(run)  # with a path: made on the first step with a target
+        self._law, self._prepared = run.law, [run.ctrl_p]  # what the law's reset restarts, per bound call
         stretches = run.stretches  # where the known payloads change (the model carries the first's)
         changes = [s for i, s in enumerate(stretches) if i == 0 or s.controller != stretches[i - 1].controller]
         self._carried, self._carrying = [s.controller for s in changes], 0
@@ -126,8 +127,12 @@ class Controller:
         return call, tuple(run.cfg), model_p, tuple(run.ctrl_p), run.ref_p, run.cfg.measured, model
 
     def reset(self) -> None:
-        """Restart the reference at its beginning (t = 0 is the path's start)."""
+        """Restart the reference at its beginning (t = 0 is the path's start), and the state the controller keeps
+        between samples (:attr:`flexbase.controllers.base.ControlLaw.reset`: a held torque, a receding horizon)."""
         self._z = np.array([0.0, 1.0])
+        if self._law.reset is not None:
+            for prepared in self._prepared:
+                self._law.reset(prepared)
 
     def step(self, t: float, xi, q, vb, dq, ab=None, target=None) -> np.ndarray:
         """Joint torques for the measured state at time ``t``.
@@ -172,7 +177,9 @@ class Controller:
             call, cfg, model_p, ctrl_p, ref_p, measured, _ = self._path
         else:
             if self._target is None:
-                self._target = self._bind(setup_run(self.scenario, reference=outside))
+                target = setup_run(self.scenario, reference=outside)
+                self._target = self._bind(target)
+                self._prepared.append(target.ctrl_p)
                 if self._carrying:
                     carry(self._target[-1], self._carried[self._carrying])
             call, cfg, model_p, ctrl_p, _, measured, _ = self._target

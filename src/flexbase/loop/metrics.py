@@ -20,11 +20,38 @@ RESIDUAL_WINDOW_S = 1.0
 
 class SummaryKey(NamedTuple):
     """One key of ``summary.json``: its unit (``""``: none, e.g. a name, a flag or a table), its meaning and, for a
-    key :func:`summarize` writes, the kind of its value (a name of :data:`flexbase.results.store.KINDS`)."""
+    key :func:`summarize` writes, the kind of its value (a name of :data:`flexbase.results.store.KINDS`).
+
+    ``reported``: the value comes from the controller's report of its run
+    (:attr:`flexbase.controllers.base.ControlLaw.report`; null for a controller that reports none); ``fields``:
+    the keys of an object value, each with its unit and meaning.
+    """
 
     unit: str
     meaning: str
     kind: str | None = None
+    reported: bool = False
+    fields: dict | None = None
+
+
+#: The keys of ``ocp``: ``optimal``'s solve (SPEC section 9's four, then the grid's and whether it was read back),
+#: ``mpc``'s solves (SPEC's three, then its failed solves, horizon, rate and grid).
+OCP_FIELDS = {
+    "solver": SummaryKey("", "optimal: fddp, or box-fddp within torque limits"),
+    "iterations": SummaryKey("", "optimal: the solver's iterations, every stage of the solve"),
+    "cost": SummaryKey("J s", "optimal: the problem's cost at the solution"),
+    "solve_time_s": SummaryKey("s", "optimal: wall time of the solve (the first one's when read back)"),
+    "converged": SummaryKey("", "optimal: the last stage stopped on its tolerance, not its iteration budget"),
+    "nodes": SummaryKey("", "optimal: nodes of the problem's grid"),
+    "dt_s": SummaryKey("s", "both: node spacing, a whole number of control steps"),
+    "stored": SummaryKey("", "optimal: the solution was read back from a store of an earlier run"),
+    "solves": SummaryKey("", "mpc: problems solved"),
+    "solve_time_median_s": SummaryKey("s", "mpc: median wall time of a solve"),
+    "solve_time_max_s": SummaryKey("s", "mpc: the longest"),
+    "failed_solves": SummaryKey("", "mpc: solves whose iterates went non-finite (the previous solution went on)"),
+    "horizon_s": SummaryKey("s", "mpc: length of the receding horizon"),
+    "rate_hz": SummaryKey("Hz", "mpc: solves per second"),
+}
 
 
 #: Every key of summary.json, in its order: :func:`summarize`'s, then what ``write_run`` adds (:data:`WRITTEN_KEYS`).
@@ -58,6 +85,8 @@ SUMMARY_KEYS = {
     "singularity_crossings_s": SummaryKey("s", "times where det J_vs changes sign", "numbers"),
     "vs_off_intervals_s": SummaryKey("s", "[start, end] of each interval where vibration suppression is off",
                                      "intervals"),
+    "ocp": SummaryKey("", "optimal and mpc: their optimal-control solves, an object (OCP_FIELDS); null for other "
+                          "controllers", "object or null", reported=True, fields=OCP_FIELDS),
     "wall_time_s": SummaryKey("s", "time spent in the simulation loop, compiling left out", "number"),
     "compile_time_s": SummaryKey("s", "time numba spent compiling the run's code (0: all from the cache)", "number"),
     "flexbase_version": SummaryKey("", "the version that ran"),
@@ -67,6 +96,8 @@ SUMMARY_KEYS = {
 }
 #: The keys that :func:`flexbase.results.io.write_run` adds to :func:`summarize`'s.
 WRITTEN_KEYS = ("flexbase_version", "robot", "settings", "warnings")
+#: The keys a controller's report gives (:attr:`flexbase.controllers.base.ControlLaw.report`).
+REPORTED_KEYS = tuple(key for key, k in SUMMARY_KEYS.items() if k.reported)
 #: The kind of each value :func:`summarize` writes, in its order (from :data:`SUMMARY_KEYS`).
 SUMMARY_KINDS = {key: k.kind for key, k in SUMMARY_KEYS.items() if key not in WRITTEN_KEYS}
 
@@ -170,6 +201,7 @@ def summarize(result) -> dict:
         "joint_limits": joint_limit_summary(result),
         "singularity_crossings_s": sign_changes(t, result.det_jvs),
         "vs_off_intervals_s": off_intervals(t, result.vs_active),
+        **{key: result.report.get(key) for key in REPORTED_KEYS},
         "wall_time_s": float(result.wall_time_s),
         "compile_time_s": float(result.compile_time_s),
     }

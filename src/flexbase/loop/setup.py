@@ -11,6 +11,7 @@ keeps of it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -133,6 +134,15 @@ class RunContext:
     limits : RunLimits
         The joint limits that apply (:class:`flexbase.loop.limits.RunLimits`: position, speed and torque
         limits, inf where none; the loop saturates the torques at ``tau_max``).
+    stretches : tuple of Stretch
+        The run's stretches of loads (:func:`flexbase.loop.events.schedule`); the model carries the first's.
+    plan : Plan
+        The path's plan (:class:`flexbase.controllers.trajectory.Plan`).
+    reference_delay : float
+        How much later than the path's the reference reaches its end [s] (an input shaper's duration; 0 without).
+    store : Path or None
+        A folder where ``prepare`` may keep what it computed for later runs of the same problem to read back
+        (``flexbase benchmark`` and ``flexbase reproduce`` give one; None: nothing is kept).
     """
 
     scenario: Scenario
@@ -146,6 +156,10 @@ class RunContext:
     params: ControlParams
     gains: dict
     limits: RunLimits
+    stretches: tuple[Stretch, ...]
+    plan: Plan
+    reference_delay: float
+    store: Path | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,9 +291,9 @@ def loop_config(scenario: Scenario, robot: Robot, limits: RunLimits, noise: np.n
     )
 
 
-def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compiled: bool = True,
-              noise: np.ndarray | None = None, reference=None) -> RunSetup:
-    """Everything ``scenario`` needs before its first sample (module docstring).
+def run_context(scenario: Scenario, controller_robot: Robot | None = None, compiled: bool = True,
+                store: str | Path | None = None, reference=None) -> RunContext:
+    """What ``scenario``'s controller's ``prepare`` hook receives (:class:`RunContext`; :func:`setup_run` calls it).
 
     Parameters
     ----------
@@ -288,8 +302,8 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
         The model the controller believes in (default: the scenario's robot); same k, n and task.
     compiled : bool
         Compiled dynamics where they exist (False: Pinocchio and Python).
-    noise : ndarray, shape (N, 2 k) or (1, 2 k), optional
-        The loop's sensor noise (:class:`~flexbase.structs.LoopConfig`; default none).
+    store : str or Path, optional
+        :attr:`RunContext.store`.
     reference : callable, optional
         A reference factory that replaces the controller's and the path's (:attr:`ControlLaw.reference`'s
         signature), e.g. :func:`flexbase.controllers.trajectory.outside` for a target given at every step.
@@ -329,20 +343,47 @@ def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compile
     params = scenario.control_params(modes)
     gains = dict(zip([g.name for g in law.gains], params.gains.tolist()))
     limits = run_limits(robot, scenario.limits, scenario.torque_limit)
-    ctrl_p = params
-    if law.prepare is not None:
-        ctrl_p = law.prepare(RunContext(scenario, ctrl_robot, model, x0, p0, modes, ref_fn, ref_p, params, gains,
-                                        limits))
+    return RunContext(scenario, ctrl_robot, model, x0, p0, modes, ref_fn, ref_p, params, gains, limits, stretches,
+                      plan, reference.delay, None if store is None else Path(store))
+
+
+def setup_run(scenario: Scenario, controller_robot: Robot | None = None, compiled: bool = True,
+              noise: np.ndarray | None = None, store: str | Path | None = None, reference=None) -> RunSetup:
+    """Everything ``scenario`` needs before its first sample (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller_robot : Robot, optional
+        The model the controller believes in (default: the scenario's robot); same k, n and task.
+    compiled : bool
+        Compiled dynamics where they exist (False: Pinocchio and Python).
+    noise : ndarray, shape (N, 2 k) or (1, 2 k), optional
+        The loop's sensor noise (:class:`~flexbase.structs.LoopConfig`; default none).
+    store : str or Path, optional
+        Where the controller's ``prepare`` may keep its work (:attr:`RunContext.store`).
+    reference : callable, optional
+        A reference factory that replaces the controller's and the path's (:func:`run_context`).
+
+    Raises
+    ------
+    FlexbaseError
+        For a controller robot of other sizes, or a path that leaves the reach.
+    """
+    run = run_context(scenario, controller_robot, compiled, store, reference)
+    robot, model, params, m = scenario.robot, run.model, run.params, scenario.robot.m
+    law = get_controller(scenario.controller)
+    ctrl_p = law.prepare(run) if law.prepare is not None else params
     if law.kind == "acceleration":
-        step = make_control_step(model.terms, law.resolve, task_error_of(m), ref_fn, model.compiled)
+        step = make_control_step(model.terms, law.resolve, task_error_of(m), run.ref_fn, model.compiled)
     else:
-        step = make_torque_step(model.terms, law.torque, ref_fn, model.compiled)
+        step = make_torque_step(model.terms, law.torque, run.ref_fn, model.compiled)
     info = RunInfo(
-        robot=robot.name, k=k, n=robot.n, m=m, dt=scenario.dt, duration=scenario.duration, t_total=scenario.t_total,
-        prismatic=prismatic_mask(robot), xi_eq=scenario.xi_eq.copy(), locked_joints=dict(robot.locked),
-        path_type=scenario.path_type, path_start=p0[:m].copy(), path=values, plan=plan,
-        reference_delay=reference.delay, G_b=params.G_b.copy(), b_b_threshold=params.threshold,
-        vs_cutoff=params.cutoff, gains=gains, limits=limits,
+        robot=robot.name, k=robot.k, n=robot.n, m=m, dt=scenario.dt, duration=scenario.duration,
+        t_total=scenario.t_total, prismatic=prismatic_mask(robot), xi_eq=scenario.xi_eq.copy(),
+        locked_joints=dict(robot.locked), path_type=scenario.path_type, path_start=run.p0[:m].copy(),
+        path=scenario.path_values(), plan=run.plan, reference_delay=run.reference_delay, G_b=params.G_b.copy(),
+        b_b_threshold=params.threshold, vs_cutoff=params.cutoff, gains=run.gains, limits=run.limits,
     )
-    return RunSetup(law, model, x0, step, ref_p, ctrl_p, loop_config(scenario, ctrl_robot, limits, noise), info,
-                    stretches)
+    return RunSetup(law, model, run.x0, step, run.ref_p, ctrl_p, loop_config(scenario, run.robot, run.limits, noise),
+                    info, run.stretches)

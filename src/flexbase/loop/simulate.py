@@ -20,7 +20,7 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -63,6 +63,9 @@ class SimulationResult:
         Seconds numba spent compiling during the run (0 when every compiled function came from the cache).
     info : RunInfo
         The run's sizes and the settings that ran (:class:`flexbase.loop.setup.RunInfo`: the path, the gains).
+    report : dict
+        What the controller reported of its run (:attr:`flexbase.controllers.base.ControlLaw.report`: summary.json
+        keys -> values; empty for most controllers).
     """
 
     scenario: str
@@ -74,6 +77,7 @@ class SimulationResult:
     wall_time_s: float
     compile_time_s: float
     info: RunInfo
+    report: dict = field(default_factory=dict)
 
     @property
     def completed(self) -> bool:
@@ -142,7 +146,8 @@ class _Interrupt:
 
 
 def simulate(
-    scenario: Scenario, *, controller_robot=None, compiled: bool = True, progress=None, max_memory: float | None = None
+    scenario: Scenario, *, controller_robot=None, compiled: bool = True, progress=None, max_memory: float | None = None,
+    store=None,
 ) -> SimulationResult:
     """Run ``scenario`` in closed loop.
 
@@ -159,6 +164,9 @@ def simulate(
     max_memory : float, optional
         Memory budget of the run [bytes], checked before anything is
         allocated (:meth:`Scenario.check_memory`; default a share of the RAM).
+    store : str or Path, optional
+        A folder where the controller's ``prepare`` may keep its work for later runs of the same problem
+        (:attr:`flexbase.loop.setup.RunContext.store`: ``optimal`` keeps its solutions there).
 
     Returns
     -------
@@ -180,15 +188,16 @@ def simulate(
     """
     scenario.check_memory(max_memory)
     with CompileClock() as clock:  # numba compiling in first calls: kept apart from the loop time
-        return _simulate(scenario, controller_robot, compiled, progress, clock)
+        return _simulate(scenario, controller_robot, compiled, progress, clock, store)
 
 
-def _simulate(scenario: Scenario, controller_robot, compiled: bool, progress, clock: CompileClock) -> SimulationResult:
+def _simulate(scenario: Scenario, controller_robot, compiled: bool, progress, clock: CompileClock,
+              store) -> SimulationResult:
     """:func:`simulate` after its memory check; ``clock`` counts the compile time."""
     robot = scenario.robot
     k, n, m = robot.k, robot.n, robot.m
     N = scenario.steps + 1
-    run = setup_run(scenario, controller_robot, compiled, _noise(scenario, N, k))
+    run = setup_run(scenario, controller_robot, compiled, _noise(scenario, N, k), store)
     dt = scenario.dt
     loaded = bool(scenario.disturbances or scenario.payloads)
     stretches = run.stretches
@@ -216,6 +225,7 @@ def _simulate(scenario: Scenario, controller_robot, compiled: bool, progress, cl
             wall += time.perf_counter() - start - (clock.seconds - compiling)
             if progress is not None:
                 progress(min(max(done - 1, 0) * dt, scenario.t_total), scenario.t_total)  # time of the last sample done
+    report = _report(run.law, run.ctrl_p)
     rows = -(-done // scenario.log_stride)  # the logged samples among the first ``done``
     signals = {name: arr[:rows] for name, arr in log._asdict().items()}
     signals["tip_err"] = np.linalg.norm(signals["tip_des"][:, : min(m, 3)] - signals["tip"][:, : min(m, 3)], axis=1)
@@ -239,7 +249,23 @@ def _simulate(scenario: Scenario, controller_robot, compiled: bool, progress, cl
         wall_time_s=wall,
         compile_time_s=clock.seconds,
         info=run.info,
+        report=report,
     )
+
+
+def _report(law, ctrl_p) -> dict:
+    """``law``'s report of its run (:attr:`~flexbase.controllers.base.ControlLaw.report`), its keys checked: each a
+    summary.json key declared ``reported`` (:data:`flexbase.loop.metrics.SUMMARY_KEYS`)."""
+    from ..errors import FlexbaseError
+    from .metrics import REPORTED_KEYS
+
+    report = {} if law.report is None else law.report(ctrl_p)
+    unknown = sorted(set(report) - set(REPORTED_KEYS)) if isinstance(report, dict) else None
+    if unknown is None or unknown:
+        raise FlexbaseError(f"controller {law.name}: report: must give summary.json keys declared as reported, got "
+                            f"{unknown[0] if unknown else type(report).__name__!r}; allowed: "
+                            f"{', '.join(REPORTED_KEYS)}")
+    return report
 
 
 def print_progress(label: str, stream=None):

@@ -413,6 +413,7 @@ KINDS = {
     "numbers or nulls": lambda v: isinstance(v, list) and all(x is None or _number(x) for x in v),
     "intervals": lambda v: isinstance(v, list) and all(isinstance(p, list) and len(p) == 2 and all(map(_number, p))
                                                        for p in v),
+    "object or null": lambda v: v is None or isinstance(v, dict) and all(isinstance(k, str) for k in v),
     "named numbers": lambda v: isinstance(v, dict) and all(isinstance(k, str) and _number(x) for k, x in v.items()),
     "tables of named numbers": lambda v: isinstance(v, dict) and all(
         isinstance(t, dict) and all(isinstance(k, str) and _number(x) for k, x in t.items()) for t in v.values()),
