@@ -177,9 +177,9 @@ class Controller:
             call, cfg, model_p, ctrl_p, ref_p, measured, _ = self._path
         else:
             if self._target is None:
-                target = setup_run(self.scenario, reference=outside)
-                self._target = self._bind(target)
-                self._prepared.append(target.ctrl_p)
+                run = setup_run(self.scenario, reference=outside)
+                self._target = self._bind(run)
+                self._prepared.append(run.ctrl_p)
                 if self._carrying:
                     carry(self._target[-1], self._carried[self._carrying])
             call, cfg, model_p, ctrl_p, _, measured, _ = self._target
