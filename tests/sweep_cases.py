@@ -34,7 +34,9 @@ def fake_summary(case: dict) -> dict:
     """A summary of every SPEC section 5 key for ``case``, its numbers from :func:`_value`."""
     made = {"string": lambda key: f"fake {key}", "bool": lambda key: True,
             "number": lambda key: _value(case["case_id"], key), "number or null": lambda key: None,
-            "numbers": lambda key: [], "intervals": lambda key: [], "named numbers": lambda key: {}}
+            "numbers": lambda key: [], "intervals": lambda key: [], "named numbers": lambda key: {},
+            "numbers or nulls": lambda key: [], "tables of named numbers": lambda key: {},
+            "object or null": lambda key: None}
     summary = {key: made[kind](key) for key, kind in SUMMARY_KINDS.items()}
     summary.update(controller=case["controller"], status="ok", message="")
     return summary

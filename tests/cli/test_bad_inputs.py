@@ -406,7 +406,7 @@ ROWS = [
         "controller-list",
         {"s.toml": PAPER.replace("[initial]", 'controller = ["pinv"]\n[initial]')},
         ["run", "{tmp}/s.toml"],
-        r"controller: unknown \['pinv'\]; allowed: extended-jacobian, pinv, ",
+        r"controller: unknown \['pinv'\]; allowed: extended-jacobian, mpc, optimal, pinv, ",
     ),
     (
         "robot-list",
@@ -418,7 +418,7 @@ ROWS = [
         "sweep-controllers-nested",
         {"w.toml": SWEEP.replace('controllers = ["pinv-vs"]', 'controllers = [["pinv"]]')},
         ["sweep", "{tmp}/w.toml", "--out", "{tmp}/out"],
-        r"controllers: unknown \['pinv'\]; allowed: extended-jacobian, pinv, ",
+        r"controllers: unknown \['pinv'\]; allowed: extended-jacobian, mpc, optimal, pinv, ",
     ),
     (
         "singularity-map-resolution",

@@ -66,7 +66,8 @@ def _paper_torque(pm, scenario, p0, t, x, switch=True):
 def test_compiled_step_is_the_papers_law(name, threshold, controller):
     scenario = flexbase.load_scenario(name)
     G_b = 30.0 * np.eye(scenario.robot.k) if scenario.G_b is None else scenario.G_b  # the gain rule's not needed
-    scenario = scenario.replace(controller=controller, G_b=G_b, b_b_threshold=threshold)
+    # the law's torque, not saturated at the URDF's effort (the loop's [limits] default; random states need more)
+    scenario = scenario.replace(controller=controller, G_b=G_b, b_b_threshold=threshold, limits={"torque": "none"})
     robot = scenario.robot
     k, n = robot.k, robot.n
     pm = build_pinocchio(robot)

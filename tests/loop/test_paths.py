@@ -80,7 +80,8 @@ def test_a_waypoints_plan_passes_every_point_at_its_time_c2_at_rest_at_both_ends
             np.testing.assert_allclose(left, right, rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("controller", sorted(controllers()))
+@pytest.mark.parametrize("controller", sorted(n for n, law in controllers().items()  # the package's (not a test's)
+                                              if law.compiled_function.__module__.startswith("flexbase.")))
 def test_every_controller_passes_every_waypoint_within_1_mm(tmp_path, controller):
     """The compiled loop on paper-3r: each waypoint within 1 mm of where the tip is when the reference passes it
     (summary ``waypoint_errors_m``).  The reference passes the last one at rest at its time (the plan), or later

@@ -8,13 +8,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from ...loop.metrics import SUMMARY_KINDS
+
 if TYPE_CHECKING:
     from .file import Sweep
 
 #: Table columns of the start point and displacement (z0, dz for a robot in space only).
 COORDINATE_COLUMNS = ("x0", "y0", "z0", "dx", "dy", "dz")
-#: Summary keys written as JSON text in the table (lists and objects; Parquet cannot store an empty object).
-LIST_METRICS = ("singularity_crossings_s", "vs_off_intervals_s", "base_equilibrium", "locked_joints")
+#: Summary keys written as JSON text in the table: every kind but a scalar's (lists and objects; Parquet cannot
+#: store an empty object), from their declarations (:data:`flexbase.loop.metrics.SUMMARY_KINDS`).
+LIST_METRICS = tuple(k for k, kind in SUMMARY_KINDS.items()
+                     if kind not in ("string", "bool", "number", "number or null"))
 
 
 def succeeded(summary: dict | None, criteria: dict) -> bool:
