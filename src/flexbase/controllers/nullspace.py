@@ -6,6 +6,12 @@ from .._jit import jit
 
 
 @jit
+def null_basis(J):
+    """An orthonormal basis of the null space of J (m, n), full row rank: U (n, n - m), J U = 0 (the self-motion)."""
+    return np.ascontiguousarray(np.linalg.svd(J)[2][J.shape[0]:].T)
+
+
+@jit
 def self_motion_coupling(J, H_bm):
     """An orthonormal basis of the self-motion and the base force it produces.
 
@@ -26,8 +32,7 @@ def self_motion_coupling(J, H_bm):
         Coupling index: smallest singular value of H_n over ``|H_bm|_F``, in [0, 1]
         (dimensionless; 0 exactly at an algorithmic singularity, det J_vs = 0, for k = n - m).
     """
-    m = J.shape[0]
-    U = np.ascontiguousarray(np.linalg.svd(J)[2][m:].T)
+    U = null_basis(J)
     H_n = H_bm @ U
     kappa = np.linalg.svd(H_n)[1].min() / np.sqrt(np.sum(H_bm * H_bm))
     return U, H_n, kappa
@@ -65,7 +70,7 @@ def coupled_directions(J, H_bm, cutoff):
     """
     m, n = J.shape
     k = H_bm.shape[0]
-    U = np.ascontiguousarray(np.linalg.svd(J)[2][m:].T)
+    U = null_basis(J)
     d = np.empty(k)
     for i in range(k):
         d[i] = np.sqrt(np.sum(H_bm[i] * H_bm[i]))
